@@ -1,0 +1,61 @@
+cmake_minimum_required(VERSION 3.20)
+project(sawflow VERSION 0.1.0 LANGUAGES CXX)
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release)
+endif()
+
+option(SAWFLOW_BUILD_PYTHON "Build the pybind11 module sawflow._core" ON)
+option(SAWFLOW_BUILD_TESTS "Build the GoogleTest suite" ON)
+option(SAWFLOW_BUILD_BENCH "Build the C++ benchmarks" ON)
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(GSL REQUIRED)
+
+set(SAWFLOW_WARNINGS -Wall -Wextra -Wpedantic)
+
+# sawflow::core — shared by both engines: scene, geometry, grains, observers.
+file(GLOB SAWFLOW_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp)
+add_library(sawflow_core STATIC ${SAWFLOW_CORE_SOURCES})
+add_library(sawflow::core ALIAS sawflow_core)
+target_include_directories(sawflow_core PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(sawflow_core PUBLIC Eigen3::Eigen GSL::gsl)
+target_compile_options(sawflow_core PRIVATE ${SAWFLOW_WARNINGS})
+
+# sawflow::soft — the soft-disk engine.
+file(GLOB SAWFLOW_SOFT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/soft/*.cpp)
+add_library(sawflow_soft STATIC ${SAWFLOW_SOFT_SOURCES})
+add_library(sawflow::soft ALIAS sawflow_soft)
+target_link_libraries(sawflow_soft PUBLIC sawflow::core)
+target_compile_options(sawflow_soft PRIVATE ${SAWFLOW_WARNINGS})
+
+if(SAWFLOW_BUILD_PYTHON)
+  find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
+  find_package(pybind11 CONFIG REQUIRED)
+  file(GLOB SAWFLOW_BINDING_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bindings/*.cpp)
+  pybind11_add_module(_core ${SAWFLOW_BINDING_SOURCES})
+  target_link_libraries(_core PRIVATE sawflow::soft sawflow::core)
+  install(TARGETS _core LIBRARY DESTINATION sawflow)
+endif()
+
+if(SAWFLOW_BUILD_TESTS)
+  find_package(GTest REQUIRED)
+  enable_testing()
+  file(GLOB SAWFLOW_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/tests/cpp/*.cpp)
+  add_executable(sawflow_tests ${SAWFLOW_TEST_SOURCES})
+  target_link_libraries(sawflow_tests PRIVATE sawflow::soft sawflow::core GTest::gtest_main)
+  include(GoogleTest)
+  gtest_discover_tests(sawflow_tests DISCOVERY_TIMEOUT 60)
+endif()
+
+if(SAWFLOW_BUILD_BENCH)
+  file(GLOB SAWFLOW_BENCH_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/bench/*.cpp)
+  foreach(src ${SAWFLOW_BENCH_SOURCES})
+    get_filename_component(name ${src} NAME_WE)
+    add_executable(${name} ${src})
+    target_link_libraries(${name} PRIVATE sawflow::soft sawflow::core)
+  endforeach()
+endif()

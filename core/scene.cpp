@@ -1,0 +1,191 @@
+// Validation of the scene tables (shared/DESIGN.md, "Conventions" 2 and 10): every check throws
+// std::invalid_argument with one sentence that names the dotted TOML field, its value and what
+// is allowed, so that a physicist can fix the input without reading this file.
+#include "core/scene.hpp"
+
+#include <charconv>
+#include <cmath>
+#include <initializer_list>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "core/grain_set.hpp"
+
+namespace sawflow::core {
+namespace {
+
+// Shortest text that reads back as the same double ("0.005", not "0.0050000000000000001"),
+// and "nan" / "inf" for the values that are rejected as not finite.
+std::string fmt(double v) {
+    char buf[64];
+    const auto res = std::to_chars(buf, buf + sizeof buf, v);
+    return std::string(buf, res.ptr);
+}
+
+std::string fmt(std::int64_t v) { return std::to_string(v); }
+
+[[noreturn]] void fail(const std::string& sentence) { throw std::invalid_argument(sentence); }
+
+void require_finite(const char* field, double v) {
+    if (!std::isfinite(v)) fail(std::string(field) + " = " + fmt(v) + " is not a finite number");
+}
+
+[[noreturn]] void out_of_range(const char* field, const std::string& value,
+                               const std::string& allowed) {
+    fail(std::string(field) + " = " + value + " is out of range: must be " + allowed);
+}
+
+void require_positive(const char* field, double v, const char* why = nullptr) {
+    require_finite(field, v);
+    if (!(v > 0.0)) out_of_range(field, fmt(v), std::string("> 0") + (why ? std::string(" (") + why + ")" : ""));
+}
+
+void require_non_negative(const char* field, double v, const char* why = nullptr) {
+    require_finite(field, v);
+    if (!(v >= 0.0)) out_of_range(field, fmt(v), std::string(">= 0") + (why ? std::string(" (") + why + ")" : ""));
+}
+
+void require_int_at_least(const char* field, std::int64_t v, std::int64_t lo) {
+    if (v < lo) out_of_range(field, fmt(v), "an integer >= " + fmt(lo));
+}
+
+void require_choice(const char* field, const std::string& v,
+                    std::initializer_list<const char*> choices) {
+    std::string list;
+    for (const char* c : choices) {
+        if (v == c) return;
+        if (!list.empty()) list += ", ";
+        list += std::string("\"") + c + "\"";
+    }
+    fail(std::string(field) + " = \"" + v + "\" is not one of " + list);
+}
+
+}  // namespace
+
+void Box::validate() const {
+    require_positive("box.width", width);
+    require_positive("box.height", height);
+}
+
+void Grains::validate() const {
+    require_int_at_least("grains.columns", columns, 1);
+    require_int_at_least("grains.layers", layers, 1);
+    require_positive("grains.diameter_min", diameter_min);
+    require_positive("grains.diameter_max", diameter_max);
+    if (diameter_min > diameter_max)
+        fail("grains.diameter_min = " + fmt(diameter_min) + " must not exceed grains.diameter_max = " +
+             fmt(diameter_max));
+    require_non_negative("grains.initial_speed", initial_speed);
+    // GSL's mt19937 keeps only the low 32 bits of the seed (gsl/rng/mt.c, mt_set), so larger
+    // seeds would silently alias smaller ones; reject them instead.
+    constexpr std::int64_t kMaxSeed = 4294967295LL;
+    if (seed < 0 || seed > kMaxSeed)
+        out_of_range("grains.seed", fmt(seed),
+                     "an integer in [0, 4294967295] (GSL's mt19937 uses 32 bits of the seed)");
+}
+
+void Base::validate() const {
+    require_choice("base.kind", kind, {"sawtooth", "flat", "none"});
+    require_choice("base.surface", surface, {"disks", "segments"});
+    require_int_at_least("base.teeth", teeth, 1);
+    // The tooth height only shapes a sawtooth; for flat and none it is ignored, but a non-finite
+    // value is still a typo worth reporting.
+    if (kind == "sawtooth")
+        require_positive("base.height", height, "the tooth height of a sawtooth base");
+    else
+        require_finite("base.height", height);
+    require_finite("base.asymmetry", asymmetry);
+    if (!(asymmetry > 0.0 && asymmetry < 1.0))
+        out_of_range("base.asymmetry", fmt(asymmetry),
+                     "strictly between 0 and 1 (the fraction of a tooth's width taken by its rising "
+                     "face; the paper uses 0.99)");
+    require_positive("base.disk_diameter", disk_diameter);
+    require_positive("base.disk_spacing", disk_spacing);
+    if (disk_spacing > disk_diameter)
+        fail("base.disk_spacing = " + fmt(disk_spacing) + " exceeds base.disk_diameter = " +
+             fmt(disk_diameter) +
+             ": neighbouring base disks would not touch, and grains could slip between them; "
+             "choose disk_spacing <= disk_diameter (the paper uses half the diameter)");
+}
+
+void Drive::validate() const {
+    require_non_negative("drive.amplitude", amplitude);
+    require_positive("drive.frequency", frequency, "the drive period is 1 / frequency");
+}
+
+void Contact::validate() const {
+    require_choice("contact.repulsion", repulsion, {"wca", "linear"});
+    require_non_negative("contact.gamma_n", gamma_n);
+    require_non_negative("contact.gamma_s", gamma_s);
+    require_non_negative("contact.mu", mu);
+    require_positive("contact.k", k, "the linear-overlap stiffness");
+}
+
+void SoftParams::validate() const {
+    require_positive("soft.dt", dt);
+    require_positive("soft.skin", skin, "the Verlet-list skin");
+}
+
+void HardParams::validate() const {
+    require_finite("hard.restitution", restitution);
+    if (!(restitution > 0.0 && restitution <= 1.0))
+        out_of_range("hard.restitution", fmt(restitution), "in (0, 1] (1 is an elastic collision)");
+    require_non_negative("hard.mu", mu);
+    require_finite("hard.beta0", beta0);
+    if (!(beta0 >= -1.0 && beta0 <= 1.0))
+        out_of_range("hard.beta0", fmt(beta0),
+                     "in [-1, 1] (Walton's tangential restitution: -1 smooth, 1 perfectly rough)");
+    require_non_negative("hard.tc", tc, "the TC-model time");
+}
+
+void Measure::validate() const {
+    require_int_at_least("measure.cycles", cycles, 1);
+    require_int_at_least("measure.blocks", blocks, 1);
+    if (blocks > cycles)
+        fail("measure.blocks = " + fmt(blocks) + " exceeds measure.cycles = " + fmt(cycles) +
+             ": each block needs at least one cycle");
+    require_positive("measure.stratum", stratum, "the thickness of a stratum; the paper uses 1.2");
+    require_int_at_least("measure.equilibration", equilibration, 0);
+}
+
+void Scene::validate() const {
+    require_non_negative("gravity", gravity, "it acts along -y");
+    box.validate();
+    grains.validate();
+    base.validate();
+    drive.validate();
+    contact.validate();
+    soft.validate();
+    hard.validate();
+    measure.validate();
+
+    if (box.periodic_y && base.kind != "none")
+        fail("box.periodic_y = true requires base.kind = \"none\" (a bulk periodic box has no base), "
+             "but base.kind = \"" + base.kind + "\"");
+    if (box.periodic_y && gravity != 0.0)
+        fail("box.periodic_y = true requires gravity = 0 (grains would fall through a periodic box "
+             "for ever), but gravity = " + fmt(gravity));
+
+    // The initial grid (core/grain_set.hpp): columns evenly across the width (periodic in x, so
+    // the spacing across the boundary is the same) and rows at unit spacing.
+    const double columns_width = static_cast<double>(grains.columns) * grains.diameter_max;
+    if (columns_width > box.width)
+        fail("grains.columns = " + fmt(grains.columns) + " grains of grains.diameter_max = " +
+             fmt(grains.diameter_max) + " need a width of " + fmt(columns_width) +
+             ", more than box.width = " + fmt(box.width) +
+             ": neighbouring grains of the initial grid would overlap; reduce grains.columns or "
+             "widen the box");
+    if (grains.diameter_max > 1.0)
+        fail("grains.diameter_max = " + fmt(grains.diameter_max) +
+             " exceeds the unit row spacing of the initial grid: grains in neighbouring rows would "
+             "overlap (lengths are in units of the largest diameter, so diameter_max <= 1)");
+    const double top = grid_first_row_y(*this) + static_cast<double>(grains.layers - 1) +
+                       0.5 * grains.diameter_max;
+    if (!(top < box.height))
+        fail("box.height = " + fmt(box.height) + " is too low for the initial grid: it starts above the "
+             "base's highest reach and its grains.layers = " + fmt(grains.layers) +
+             " rows reach up to y = " + fmt(top) + ", so box.height must exceed " + fmt(top));
+}
+
+}  // namespace sawflow::core

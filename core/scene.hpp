@@ -1,0 +1,96 @@
+// The scene: every physical and measurement parameter of a run, as plain value structs.
+// Field names and defaults are those of the scene TOML in shared/DESIGN.md ("Interfaces");
+// defaults are the values of Levanon & Rapaport, PRE 64, 011304 (2001).
+// Each struct's validate() throws std::invalid_argument naming the dotted field
+// ("grains.diameter_min"), its value and the allowed range.
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace sawflow::core {
+
+struct Box {
+    double width = 90.0;       // periodic width L
+    double height = 80.0;      // reflecting top wall (lab frame, above the base's mean valley level)
+    bool periodic_y = false;   // bulk periodic box (only with base.kind = "none")
+    void validate() const;
+};
+
+struct Grains {
+    std::int64_t columns = 90;
+    std::int64_t layers = 4;   // the paper's nominal layer thickness h
+    double diameter_min = 0.9;
+    double diameter_max = 1.0;
+    double initial_speed = 0.1;
+    std::int64_t seed = 1;     // in [0, 2^32 - 1]: GSL's mt19937 uses 32 bits (and maps 0 to 4357)
+    void validate() const;
+    std::int64_t count() const { return columns * layers; }
+};
+
+struct Base {
+    std::string kind = "sawtooth";   // sawtooth | flat | none
+    std::int64_t teeth = 10;         // s
+    double height = 2.0;             // tooth height
+    double asymmetry = 0.99;         // fraction of a tooth's width taken by the gentle (rising) face
+    std::string surface = "disks";   // disks | segments
+    double disk_diameter = 0.33;
+    double disk_spacing = 0.165;     // largest distance between neighbouring disk centres along the profile
+    void validate() const;
+};
+
+struct Drive {
+    double amplitude = 1.0;   // A in y_b(t) = A sin(2 pi f t)
+    double frequency = 0.5;   // f
+    void validate() const;
+    double period() const { return 1.0 / frequency; }
+};
+
+struct Contact {
+    std::string repulsion = "wca";  // wca | linear
+    double gamma_n = 5.0;
+    double gamma_s = 5.0;
+    double mu = 0.5;
+    double k = 1000.0;              // linear-overlap stiffness (repulsion = "linear" only)
+    void validate() const;
+};
+
+struct SoftParams {
+    double dt = 0.005;
+    double skin = 0.3;   // Verlet-list skin; affects cost only, never the trajectory's physics
+    void validate() const;
+};
+
+struct HardParams {
+    double restitution = 0.9;
+    double mu = 0.5;
+    double beta0 = 0.3;
+    double tc = 1e-4;
+    void validate() const;
+};
+
+struct Measure {
+    std::int64_t cycles = 1000;
+    std::int64_t blocks = 10;
+    double stratum = 1.2;
+    std::int64_t equilibration = 0;
+    void validate() const;
+};
+
+struct Scene {
+    double gravity = 5.0;
+    Box box;
+    Grains grains;
+    Base base;
+    Drive drive;
+    Contact contact;
+    SoftParams soft;
+    HardParams hard;
+    Measure measure;
+    // Validates every table and the constraints between tables: periodic_y needs base.kind =
+    // "none" and gravity = 0; the grid fits (columns * diameter_max <= box.width,
+    // diameter_max <= 1 for the unit row spacing, top row below box.height).
+    void validate() const;
+};
+
+}  // namespace sawflow::core

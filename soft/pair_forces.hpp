@@ -1,0 +1,224 @@
+// The contact force loop of the soft engine, written once as a template over the repulsive law
+// (soft/contact_laws.hpp) and two flags: Damping (gamma_n > 0) and Tangential (gamma_s > 0 and
+// mu > 0: transverse force, torques and rotation).  Instantiations are in force_kernels.cpp.
+//
+// Forces on grain i from partner j (Levanon & Rapaport 2001; shared/DESIGN.md "The model"),
+// with r_ij = r_i - r_j, n = r_ij / r (pointing from j to i), s = z x n = (-n_y, n_x):
+//   repulsion   f_r = law(r) n
+//   normal      f_n = -gamma_n (v_ij . n) n                       while in contact
+//   transverse  f_t = -sgn(v_s) min(mu |f_r + f_n|, gamma_s |v_s|) s
+// The contact point divides r in the ratio of the diameters (lever arms a_i = r s_i/(s_i+s_j)
+// from i, a_j = r s_j/(s_i+s_j) from j).  The material of i there moves with v_i - w_i a_i s and
+// that of j with v_j + w_j a_j s (w counter-clockwise), so the slip velocity is
+//   v_s = v_ij . s - r (s_i w_i + s_j w_j) / (s_i + s_j).
+// The paper prints "+ r(...)": the same law with w measured clockwise.  The torques are
+// tau_i = (-a_i n) x (f_t s) = -a_i f_t and tau_j = (a_j n) x (-f_t s) = -a_j f_t, so the power
+// of the transverse force, f_t (v_ij . s) + tau_i w_i + tau_j w_j = f_t v_s, is never positive:
+// friction only removes energy.  Base disks are partners of infinite mass that do not rotate and
+// move with velocity (0, v_b).
+#pragma once
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <string>
+
+#include "soft/base_bins.hpp"
+#include "soft/contact_laws.hpp"
+
+namespace sawflow::soft {
+
+struct ForceContext {
+    // Grains (velocities are the predicted ones the velocity-dependent forces see).
+    std::size_t n = 0;
+    const double *x = nullptr, *y = nullptr, *vx = nullptr, *vy = nullptr, *w = nullptr;
+    const double* sigma = nullptr;
+    const std::int32_t *start = nullptr, *partners = nullptr;
+    double width = 0.0, height = 0.0;
+    bool periodic_y = false;
+    // Base, in its own frame, displaced by base_y and moving with base_v.
+    const BaseBins* base = nullptr;
+    double base_y = 0.0, base_v = 0.0, base_sigma = 0.0;
+    // Contact parameters.
+    double gamma_n = 0.0, gamma_s = 0.0, mu = 0.0, k = 0.0;
+    // Outputs: contact force, its dissipative part, torque (Tangential only).
+    double *fx = nullptr, *fy = nullptr, *fdx = nullptr, *fdy = nullptr, *torque = nullptr;
+    double potential_elastic = 0.0;
+    double base_force_y = 0.0;        // total y force of the base on the grains
+    double base_dissipative_y = 0.0;  // its damping and friction part
+    // Deepest overlap beyond the law's limit (j < 0: base disk -1 - j), for the blow-up report.
+    std::int64_t overlap_i = -1, overlap_j = 0;
+    double overlap_ratio = 1.0;       // r / sigma of that contact
+};
+
+struct PairForce {
+    double fx, fy, fdx, fdy, tau_i, tau_j, energy;
+};
+
+template <class Law>
+inline Law make_law(const ForceContext& c);
+template <>
+inline WcaLaw make_law<WcaLaw>(const ForceContext&) { return WcaLaw{}; }
+template <>
+inline LinearLaw make_law<LinearLaw>(const ForceContext& c) { return LinearLaw{c.k}; }
+
+// Force on i from j for a pair already known to be within range; returns it in out.
+template <class Law, bool Damping, bool Tangential>
+inline void pair_force(const Law& law, const ForceContext& c, double dx, double dy, double r,
+                       double si, double sj, double dvx, double dvy, double wi, double wj,
+                       PairForce& out) {
+    const double sij = 0.5 * (si + sj);
+    const double inv_r = 1.0 / r;
+    const double nx = dx * inv_r, ny = dy * inv_r;
+    double fn = law.magnitude(r, sij, out.energy);
+    double fdn = 0.0;
+    if constexpr (Damping) {
+        fdn = -c.gamma_n * (dvx * nx + dvy * ny);
+        fn += fdn;
+    }
+    out.fx = fn * nx;
+    out.fy = fn * ny;
+    out.fdx = fdn * nx;
+    out.fdy = fdn * ny;
+    out.tau_i = out.tau_j = 0.0;
+    if constexpr (Tangential) {
+        const double sx = -ny, sy = nx;
+        const double inv_sum = 1.0 / (si + sj);
+        const double vs = dvx * sx + dvy * sy - r * (si * wi + sj * wj) * inv_sum;
+        const double mag = std::min(c.mu * std::fabs(fn), c.gamma_s * std::fabs(vs));
+        const double ft = vs > 0.0 ? -mag : mag;
+        out.fx += ft * sx;
+        out.fy += ft * sy;
+        out.fdx += ft * sx;
+        out.fdy += ft * sy;
+        out.tau_i = -r * si * inv_sum * ft;
+        out.tau_j = -r * sj * inv_sum * ft;
+    }
+}
+
+template <class Law, bool Damping, bool Tangential>
+void compute_contact_forces(ForceContext& c) {
+    const Law law = make_law<Law>(c);
+    const std::size_t n = c.n;
+    std::fill(c.fx, c.fx + n, 0.0);
+    std::fill(c.fy, c.fy + n, 0.0);
+    std::fill(c.fdx, c.fdx + n, 0.0);
+    std::fill(c.fdy, c.fdy + n, 0.0);
+    if constexpr (Tangential) std::fill(c.torque, c.torque + n, 0.0);
+    double u = 0.0;
+    const double half_w = 0.5 * c.width, half_h = 0.5 * c.height;
+    const double range_factor = law.range(1.0), min_factor = law.min_distance(1.0);
+    double worst = min_factor;   // smallest r/sigma below the limit seen so far
+    PairForce pf;
+
+    for (std::size_t i = 0; i < n; ++i) {
+        const double xi = c.x[i], yi = c.y[i], si = c.sigma[i];
+        const double vxi = c.vx[i], vyi = c.vy[i];
+        const double wi = Tangential ? c.w[i] : 0.0;
+        double fxi = 0.0, fyi = 0.0, fdxi = 0.0, fdyi = 0.0, ti = 0.0;
+        for (std::int32_t k = c.start[i]; k < c.start[i + 1]; ++k) {
+            const std::int32_t j = c.partners[k];
+            double dx = xi - c.x[j];
+            if (dx > half_w) dx -= c.width;
+            else if (dx < -half_w) dx += c.width;
+            double dy = yi - c.y[j];
+            if (c.periodic_y) {
+                if (dy > half_h) dy -= c.height;
+                else if (dy < -half_h) dy += c.height;
+            }
+            const double sj = c.sigma[j];
+            const double sij = 0.5 * (si + sj);
+            const double rr = dx * dx + dy * dy;
+            const double rc = range_factor * sij;
+            if (rr >= rc * rc) continue;
+            const double r = std::sqrt(rr);
+            if (r < worst * sij) {
+                worst = r / sij;
+                c.overlap_i = static_cast<std::int64_t>(i);
+                c.overlap_j = j;
+            }
+            pair_force<Law, Damping, Tangential>(law, c, dx, dy, r, si, sj, vxi - c.vx[j], vyi - c.vy[j], wi,
+                                                 Tangential ? c.w[j] : 0.0, pf);
+            u += pf.energy;
+            fxi += pf.fx;
+            fyi += pf.fy;
+            c.fx[j] -= pf.fx;
+            c.fy[j] -= pf.fy;
+            fdxi += pf.fdx;
+            fdyi += pf.fdy;
+            c.fdx[j] -= pf.fdx;
+            c.fdy[j] -= pf.fdy;
+            if constexpr (Tangential) {
+                ti += pf.tau_i;
+                c.torque[j] += pf.tau_j;
+            }
+        }
+        c.fx[i] += fxi;
+        c.fy[i] += fyi;
+        c.fdx[i] += fdxi;
+        c.fdy[i] += fdyi;
+        if constexpr (Tangential) c.torque[i] += ti;
+    }
+
+    double base_fy = 0.0, base_fdy = 0.0;
+    if (c.base && !c.base->empty()) {
+        const BaseBins& b = *c.base;
+        const double sb = c.base_sigma;
+        for (std::size_t i = 0; i < n; ++i) {
+            const double si = c.sigma[i];
+            const double rc = range_factor * 0.5 * (si + sb);
+            const double yrel = c.y[i] - c.base_y;
+            if (yrel - b.top >= rc) continue;   // most grains: far above every tooth
+            const double xi = c.x[i];
+            int bx = static_cast<int>(xi / b.bin_width);
+            bx = std::clamp(bx, 0, b.n_bins - 1);
+            int bins[3];
+            int nbins = 0;
+            for (int o = -1; o <= 1; ++o) {
+                const int bb = (bx + o + b.n_bins) % b.n_bins;
+                if (std::find(bins, bins + nbins, bb) == bins + nbins) bins[nbins++] = bb;
+            }
+            const double vxi = c.vx[i], vyi = c.vy[i] - c.base_v;
+            const double wi = Tangential ? c.w[i] : 0.0;
+            for (int q = 0; q < nbins; ++q) {
+                const int bb = bins[q];
+                if (yrel - b.bin_top[bb] >= rc) continue;
+                for (std::int32_t d = b.start[bb]; d < b.start[bb + 1]; ++d) {
+                    double dx = xi - b.disk_x[d];
+                    if (dx > half_w) dx -= c.width;
+                    else if (dx < -half_w) dx += c.width;
+                    const double dy = yrel - b.disk_y[d];
+                    const double rr = dx * dx + dy * dy;
+                    if (rr >= rc * rc) continue;
+                    const double r = std::sqrt(rr);
+                    const double sij = 0.5 * (si + sb);
+                    if (r < worst * sij) {
+                        worst = r / sij;
+                        c.overlap_i = static_cast<std::int64_t>(i);
+                        c.overlap_j = -1 - static_cast<std::int64_t>(d);
+                    }
+                    pair_force<Law, Damping, Tangential>(law, c, dx, dy, r, si, sb, vxi, vyi, wi, 0.0, pf);
+                    u += pf.energy;
+                    c.fx[i] += pf.fx;
+                    c.fy[i] += pf.fy;
+                    c.fdx[i] += pf.fdx;
+                    c.fdy[i] += pf.fdy;
+                    if constexpr (Tangential) c.torque[i] += pf.tau_i;
+                    base_fy += pf.fy;
+                    base_fdy += pf.fdy;
+                }
+            }
+        }
+    }
+    c.potential_elastic = u;
+    c.base_force_y = base_fy;
+    c.base_dissipative_y = base_fdy;
+    c.overlap_ratio = worst;
+}
+
+using ForceKernel = void (*)(ForceContext&);
+
+// The kernel for a law name ("wca" | "linear") and the two flags.
+ForceKernel select_force_kernel(const std::string& repulsion, bool damping, bool tangential);
+
+}  // namespace sawflow::soft

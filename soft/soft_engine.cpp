@@ -1,0 +1,589 @@
+#include "soft/soft_engine.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <string>
+
+#include "core/base_geometry.hpp"
+#include "core/drive.hpp"
+#include "core/grain_set.hpp"
+#include "core/strata_flow.hpp"
+#include "soft/base_bins.hpp"
+#include "soft/contact_laws.hpp"
+#include "soft/neighbour_list.hpp"
+#include "soft/pair_forces.hpp"
+
+namespace sawflow::soft {
+
+namespace {
+
+std::string fmt(double v) {
+    std::ostringstream s;
+    s.precision(6);
+    s << v;
+    return s.str();
+}
+
+double law_range_factor(const core::Contact& c) {
+    return c.repulsion == "wca" ? WcaLaw::kRangeFactor : 1.0;
+}
+
+double law_min_factor(const core::Contact& c) {
+    return c.repulsion == "wca" ? WcaLaw::kMinDistanceFactor : LinearLaw::kMinDistanceFactor;
+}
+
+double law_stiffness(const core::Contact& c, double sigma) {
+    return c.repulsion == "wca" ? WcaLaw{}.stiffness(sigma) : LinearLaw{c.k}.stiffness(sigma);
+}
+
+struct StepLimit {
+    double dt;
+    std::string reason;
+};
+
+// Largest accepted step: at least 10 steps per contact duration pi / omega_0 of the stiffest
+// pair (omega_0^2 = k / m_red, k the law's stiffness at a gentle contact), and a viscous step
+// dt gamma / m_red <= 1/4 for the explicit damping.  The stiffest pairs are the smallest grains
+// against each other and against the (infinitely massive) base disks.
+StepLimit step_limit(const core::Scene& s) {
+    const double dmin = s.grains.diameter_min;
+    const double m = dmin * dmin;
+    struct Pair {
+        const char* name;
+        double sigma, m_red;
+    };
+    std::vector<Pair> pairs{{"grain-grain", dmin, 0.5 * m}};
+    if (s.base.kind != "none") pairs.push_back({"grain-base", 0.5 * (dmin + s.base.disk_diameter), m});
+    StepLimit best{1e300, ""};
+    const double gamma = std::max(s.contact.gamma_n, s.contact.gamma_s);
+    for (const Pair& p : pairs) {
+        const double k = law_stiffness(s.contact, p.sigma);
+        const double contact_time = M_PI / std::sqrt(k / p.m_red);
+        const double elastic = contact_time / 10.0;
+        if (elastic < best.dt)
+            best = {elastic, "a " + std::string(p.name) + " contact (stiffness " + fmt(k) + ", reduced mass " +
+                                 fmt(p.m_red) + ") lasts " + fmt(contact_time) + " and needs at least 10 steps"};
+        if (gamma > 0.0) {
+            const double viscous = 0.25 * p.m_red / gamma;
+            if (viscous < best.dt)
+                best = {viscous, "the damping " + fmt(gamma) + " on a " + std::string(p.name) +
+                                     " pair of reduced mass " + fmt(p.m_red) + " needs dt * gamma / m_red <= 1/4"};
+        }
+    }
+    return best;
+}
+
+}  // namespace
+
+class SoftEngineImpl {
+public:
+    explicit SoftEngineImpl(const core::Scene& s);
+
+    void step_once();
+    std::vector<core::CycleRecord> run_to_step(std::int64_t target);
+    void compute_forces();
+    void second_kick_and_ledger(bool kick, bool accumulate);
+    void begin_cycle();
+    core::CycleRecord end_cycle();
+    double time_at(std::int64_t n) const { return t0 + static_cast<double>(n) * dt; }
+    double z_offset() const { return has_base ? drive.position(time_at(step)) : 0.0; }
+    core::EnergyLedger ledger_now() const;
+    void resize(std::size_t n);
+    void set_masses();
+    void reset_runaway_limit();
+    [[noreturn]] void fail(const std::string& what) const;
+
+    core::Scene scene;
+    core::DriveMotion drive;
+    core::BaseGeometry geometry;
+    BaseBins bins;
+    bool has_base, damping, tangential, periodic_y, bottom_wall;
+    double g, dt, period, t0, skin;
+    std::int64_t steps_per_cycle;
+    std::int64_t step = 0, cycle = 0;
+
+    std::vector<double> x, y, vx, vy, w, sigma, mass, inv_mass, inertia, inv_inertia;
+    std::vector<double> fx, fy, fdx, fdy, torque, xu, vpx, vpy, wp;
+    NeighbourList nlist;
+    bool rebuild_pending = true;
+    std::vector<double> x_built, y_built;   // unwrapped x and y at the last neighbour-list build
+    ForceKernel kernel;
+    ForceContext ctx;
+    double v_limit = 0.0;
+
+    double potential_elastic = 0.0;
+    double step_work = 0.0, step_diss = 0.0;   // W_n, D_n of the latest force evaluation
+    double work_total = 0.0, diss_total = 0.0, cycle_work = 0.0, cycle_diss = 0.0;
+    std::int64_t top_hits_total = 0, top_hits_cycle = 0;
+    core::StrataFlow strata;
+    std::vector<unsigned char> rng_state;
+};
+
+static core::Scene validated(const core::Scene& s) {
+    s.validate();
+    if (s.base.kind != "none" && s.base.surface != "disks")
+        throw std::invalid_argument("base.surface = '" + s.base.surface +
+                                    "' is not supported by the soft engine yet: use base.surface = 'disks'");
+    const StepLimit lim = step_limit(s);
+    if (s.soft.dt > lim.dt)
+        throw std::invalid_argument("soft.dt = " + fmt(s.soft.dt) + " exceeds the stability limit " + fmt(lim.dt) +
+                                    " for this contact stiffness: " + lim.reason);
+    return s;
+}
+
+SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
+    : scene(validated(s)),
+      drive(scene.drive),
+      geometry(core::build_base_geometry(scene.base, scene.box.width)),
+      has_base(scene.base.kind != "none"),
+      damping(scene.contact.gamma_n > 0.0),
+      tangential(scene.contact.gamma_s > 0.0 && scene.contact.mu > 0.0),
+      periodic_y(scene.box.periodic_y),
+      bottom_wall(scene.base.kind == "none" && !scene.box.periodic_y),
+      g(scene.gravity),
+      skin(scene.soft.skin),
+      nlist(scene.box.width, scene.box.height, scene.box.periodic_y,
+            law_range_factor(scene.contact) * scene.grains.diameter_max + scene.soft.skin),
+      kernel(select_force_kernel(scene.contact.repulsion, damping, tangential)),
+      strata(scene.measure.stratum,
+             static_cast<std::int64_t>(std::ceil((scene.box.height + scene.drive.amplitude) / scene.measure.stratum)) + 1) {
+    period = drive.period;
+    steps_per_cycle = static_cast<std::int64_t>(std::ceil(period / scene.soft.dt - 1e-9));
+    dt = period / static_cast<double>(steps_per_cycle);
+    t0 = drive.lowest_time(0);
+    if (has_base)
+        bins = BaseBins(geometry, scene.box.width,
+                        law_range_factor(scene.contact) * 0.5 * (scene.grains.diameter_max + scene.base.disk_diameter));
+
+    const core::GrainSet grains = core::generate_grains(scene);
+    resize(grains.size());
+    x = grains.x;
+    y = grains.y;
+    vx = grains.vx;
+    vy = grains.vy;
+    w = grains.omega;
+    sigma = grains.diameter;
+    rng_state = grains.rng_state;
+    xu = x;
+    set_masses();
+    reset_runaway_limit();
+    vpx = vx;
+    vpy = vy;
+    wp = w;
+    rebuild_pending = true;
+    compute_forces();
+    second_kick_and_ledger(false, false);   // W_0, D_0 only
+    begin_cycle();
+}
+
+void SoftEngineImpl::resize(std::size_t n) {
+    for (auto* v : {&x, &y, &vx, &vy, &w, &sigma, &mass, &inv_mass, &inertia, &inv_inertia, &fx, &fy, &fdx, &fdy,
+                    &torque, &xu, &vpx, &vpy, &wp})
+        v->assign(n, 0.0);
+}
+
+void SoftEngineImpl::set_masses() {
+    for (std::size_t i = 0; i < sigma.size(); ++i) {
+        mass[i] = sigma[i] * sigma[i];          // 2D: mass scales with area, unit diameter = unit mass
+        inertia[i] = mass[i] * sigma[i] * sigma[i] / 8.0;   // uniform disk, I = m R^2 / 2
+        inv_mass[i] = 1.0 / mass[i];
+        inv_inertia[i] = 1.0 / inertia[i];
+    }
+}
+
+void SoftEngineImpl::reset_runaway_limit() {
+    // Faster than any speed the drive, a fall through the box or the given state can produce.
+    double vmax = scene.drive.amplitude * drive.omega + std::sqrt(2.0 * g * scene.box.height) + scene.grains.initial_speed;
+    for (std::size_t i = 0; i < vx.size(); ++i) vmax = std::max(vmax, std::hypot(vx[i], vy[i]));
+    v_limit = 20.0 * std::max(1.0, vmax);
+}
+
+void SoftEngineImpl::fail(const std::string& what) const {
+    throw std::runtime_error("soft engine stopped in cycle " + std::to_string(cycle) + " (t = " + fmt(time_at(step)) +
+                             ", step " + std::to_string(step) + "): " + what);
+}
+
+void SoftEngineImpl::compute_forces() {
+    if (rebuild_pending) {
+        nlist.build(x, y);
+        x_built = xu;
+        y_built = y;
+        rebuild_pending = false;
+    }
+    const double t = time_at(step);
+    ctx.n = x.size();
+    ctx.x = x.data();
+    ctx.y = y.data();
+    ctx.vx = vpx.data();
+    ctx.vy = vpy.data();
+    ctx.w = wp.data();
+    ctx.sigma = sigma.data();
+    ctx.start = nlist.start().data();
+    ctx.partners = nlist.partners().data();
+    ctx.width = scene.box.width;
+    ctx.height = scene.box.height;
+    ctx.periodic_y = periodic_y;
+    ctx.base = has_base ? &bins : nullptr;
+    ctx.base_y = has_base ? drive.position(t) : 0.0;
+    ctx.base_v = has_base ? drive.velocity(t) : 0.0;
+    ctx.base_sigma = scene.base.disk_diameter;
+    ctx.gamma_n = scene.contact.gamma_n;
+    ctx.gamma_s = scene.contact.gamma_s;
+    ctx.mu = scene.contact.mu;
+    ctx.k = scene.contact.k;
+    ctx.fx = fx.data();
+    ctx.fy = fy.data();
+    ctx.fdx = fdx.data();
+    ctx.fdy = fdy.data();
+    ctx.torque = torque.data();
+    ctx.overlap_i = -1;
+    kernel(ctx);
+    potential_elastic = ctx.potential_elastic;
+    if (ctx.overlap_i >= 0) {
+        const std::string partner = ctx.overlap_j >= 0 ? "grain " + std::to_string(ctx.overlap_j)
+                                                       : "base disk " + std::to_string(-1 - ctx.overlap_j);
+        fail("grain " + std::to_string(ctx.overlap_i) + " and " + partner + " overlap to r = " +
+             fmt(ctx.overlap_ratio) + " sigma, deeper than the '" + scene.contact.repulsion +
+             "' law can hold (limit " + fmt(law_min_factor(scene.contact)) +
+             " sigma). Likely cause: soft.dt = " + fmt(scene.soft.dt) +
+             " is too large for these impact speeds" +
+             (scene.contact.repulsion == "linear" ? std::string(", or contact.k = ") + fmt(scene.contact.k) + " is too soft"
+                                                  : std::string()) +
+             "; reduce soft.dt.");
+    }
+}
+
+// Second half kick v_n = v_{n-1/2} + dt/2 a_n (skipped at construction and after set_state,
+// where v_n is given), then the ledger's W_n and D_n with the synchronised velocity v_n (see the
+// header); accumulate adds the step's trapezoid share to the totals.
+void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate) {
+    const double half = 0.5 * dt;
+    const std::size_t n = x.size();
+    double power_dissipative = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+        if (kick) {
+            vx[i] += half * fx[i] * inv_mass[i];
+            vy[i] += half * (fy[i] * inv_mass[i] - g);
+            if (tangential) w[i] += half * torque[i] * inv_inertia[i];
+        }
+        power_dissipative += fdx[i] * vx[i] + fdy[i] * vy[i];
+        if (tangential) power_dissipative += torque[i] * w[i];
+    }
+    const double v_base = ctx.base_v;
+    const double w_prev = step_work, d_prev = step_diss;
+    step_work = dt * v_base * ctx.base_force_y;
+    step_diss = -dt * (power_dissipative - v_base * ctx.base_dissipative_y);
+    if (accumulate) {
+        const double dw = 0.5 * (w_prev + step_work), dd = 0.5 * (d_prev + step_diss);
+        work_total += dw;
+        diss_total += dd;
+        cycle_work += dw;
+        cycle_diss += dd;
+    }
+}
+
+void SoftEngineImpl::step_once() {
+    const double half = 0.5 * dt;
+    const std::size_t n = x.size();
+    const double width = scene.box.width, height = scene.box.height;
+    const double limit2 = v_limit * v_limit;
+    double max_d2 = 0.0;
+    std::int64_t bad = -1;
+    // First half kick and drift: v_{n+1/2}, x_{n+1}; then the predicted v~_{n+1} that the
+    // velocity-dependent forces at n+1 see.
+    for (std::size_t i = 0; i < n; ++i) {
+        const double ax = fx[i] * inv_mass[i], ay = fy[i] * inv_mass[i] - g;
+        double vxi = vx[i] + half * ax, vyi = vy[i] + half * ay;
+        const double v2 = vxi * vxi + vyi * vyi;
+        if (!(v2 <= limit2) && bad < 0) bad = static_cast<std::int64_t>(i);   // also catches NaN
+        double xi = x[i] + dt * vxi;
+        xu[i] += dt * vxi;
+        if (xi >= width) xi -= width;
+        else if (xi < 0.0) xi += width;
+        double yi = y[i] + dt * vyi;
+        if (periodic_y) {
+            if (yi >= height) yi -= height;
+            else if (yi < 0.0) yi += height;
+        } else {
+            const double top = height - 0.5 * sigma[i];
+            if (yi > top) {   // specular reflection at the top wall, counted
+                yi = 2.0 * top - yi;
+                vyi = -vyi;
+                ++top_hits_cycle;
+                ++top_hits_total;
+            }
+            if (bottom_wall) {
+                const double bottom = 0.5 * sigma[i];
+                if (yi < bottom) {
+                    yi = 2.0 * bottom - yi;
+                    vyi = -vyi;
+                }
+            }
+        }
+        // Largest displacement since the neighbour list was built (a periodic wrap in y looks
+        // like a jump and only causes an early rebuild).
+        const double ddx = xu[i] - x_built[i], ddy = yi - y_built[i];
+        max_d2 = std::max(max_d2, ddx * ddx + ddy * ddy);
+        x[i] = xi;
+        y[i] = yi;
+        vx[i] = vxi;
+        vy[i] = vyi;
+        vpx[i] = vxi + half * ax;
+        vpy[i] = vyi + half * ay;
+        if (tangential) {
+            w[i] += half * torque[i] * inv_inertia[i];
+            wp[i] = w[i] + half * torque[i] * inv_inertia[i];
+        }
+    }
+    if (bad >= 0) {
+        const double v = std::hypot(vx[bad], vy[bad]);
+        fail("grain " + std::to_string(bad) + (std::isfinite(v) ? " reached speed " + fmt(v) : std::string(" has a non-finite velocity")) +
+             " (runaway limit " + fmt(v_limit) + "): the integration is unstable; reduce soft.dt (now " +
+             fmt(scene.soft.dt) + ")");
+    }
+    // Two grains close in by at most twice the largest displacement: rebuild before the skin is used up.
+    if (4.0 * max_d2 > skin * skin) rebuild_pending = true;
+    ++step;
+    compute_forces();
+    second_kick_and_ledger(true, true);
+}
+
+void SoftEngineImpl::begin_cycle() {
+    const std::size_t n = x.size();
+    std::vector<double> z(n);
+    const double offset = z_offset();
+    for (std::size_t i = 0; i < n; ++i) z[i] = y[i] - offset;
+    strata.begin(z.data(), xu.data(), n);
+    cycle_work = cycle_diss = 0.0;
+    top_hits_cycle = 0;
+    // The neighbour list is rebuilt at the first step of every cycle, so that the state at a
+    // cycle boundary determines the rest of the run (a restart continues bit for bit).
+    rebuild_pending = true;
+}
+
+core::CycleRecord SoftEngineImpl::end_cycle() {
+    core::CycleRecord r;
+    r.cycle = cycle;
+    r.time_end = time_at(step);
+    core::CycleFlow f = strata.end(xu.data(), x.size(), period);
+    r.flow = f.flow;
+    r.stratum_displacement = std::move(f.stratum_displacement);
+    r.stratum_count = std::move(f.stratum_count);
+    r.energy = ledger_now();
+    r.energy.work_base = cycle_work;
+    r.energy.dissipated = cycle_diss;
+    r.top_wall_hits = top_hits_cycle;
+    return r;
+}
+
+std::vector<core::CycleRecord> SoftEngineImpl::run_to_step(std::int64_t target) {
+    std::vector<core::CycleRecord> out;
+    while (step < target) {
+        step_once();
+        if (step % steps_per_cycle == 0) {
+            out.push_back(end_cycle());
+            ++cycle;
+            begin_cycle();
+        }
+    }
+    return out;
+}
+
+core::EnergyLedger SoftEngineImpl::ledger_now() const {
+    core::EnergyLedger e;
+    const std::size_t n = x.size();
+    for (std::size_t i = 0; i < n; ++i) {
+        e.kinetic_translational += 0.5 * mass[i] * (vx[i] * vx[i] + vy[i] * vy[i]);
+        e.kinetic_rotational += 0.5 * inertia[i] * w[i] * w[i];
+        e.potential_gravity += mass[i] * g * y[i];
+    }
+    e.potential_elastic = potential_elastic;
+    e.work_base = work_total;
+    e.dissipated = diss_total;
+    return e;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+SoftEngine::SoftEngine(const core::Scene& scene) : impl_(std::make_unique<SoftEngineImpl>(scene)) {}
+SoftEngine::~SoftEngine() = default;
+SoftEngine::SoftEngine(SoftEngine&&) noexcept = default;
+SoftEngine& SoftEngine::operator=(SoftEngine&&) noexcept = default;
+
+std::vector<core::CycleRecord> SoftEngine::advance_cycles(std::int64_t n) {
+    if (n < 0) throw std::invalid_argument("advance_cycles: n = " + std::to_string(n) + " must be >= 0");
+    return impl_->run_to_step((impl_->cycle + n) * impl_->steps_per_cycle);
+}
+
+std::vector<core::CycleRecord> SoftEngine::advance_to(double t) {
+    if (!std::isfinite(t)) throw std::invalid_argument("advance_to: t = " + fmt(t) + " is not finite");
+    const auto target = static_cast<std::int64_t>(std::floor((t - impl_->t0) / impl_->dt + 1e-9));
+    if (target < impl_->step)
+        throw std::invalid_argument("advance_to: t = " + fmt(t) + " is before the current time " + fmt(time()));
+    return impl_->run_to_step(target);
+}
+
+double SoftEngine::time() const { return impl_->time_at(impl_->step); }
+double SoftEngine::dt() const { return impl_->dt; }
+double SoftEngine::period() const { return impl_->period; }
+std::int64_t SoftEngine::step() const { return impl_->step; }
+std::int64_t SoftEngine::cycle() const { return impl_->cycle; }
+std::size_t SoftEngine::size() const { return impl_->x.size(); }
+std::vector<double> SoftEngine::x() const { return impl_->x; }
+std::vector<double> SoftEngine::y() const { return impl_->y; }
+std::vector<double> SoftEngine::vx() const { return impl_->vx; }
+std::vector<double> SoftEngine::vy() const { return impl_->vy; }
+std::vector<double> SoftEngine::omega() const { return impl_->w; }
+std::vector<double> SoftEngine::diameter() const { return impl_->sigma; }
+std::vector<double> SoftEngine::mass() const { return impl_->mass; }
+std::vector<double> SoftEngine::x_unwrapped() const { return impl_->xu; }
+double SoftEngine::base_offset() const { return impl_->has_base ? impl_->drive.position(time()) : 0.0; }
+core::EnergyLedger SoftEngine::energy() const { return impl_->ledger_now(); }
+std::int64_t SoftEngine::top_wall_hits() const { return impl_->top_hits_total; }
+std::int64_t SoftEngine::neighbour_rebuilds() const { return impl_->nlist.builds(); }
+
+void SoftEngine::set_state(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& vx,
+                           const std::vector<double>& vy, const std::vector<double>& omega,
+                           const std::vector<double>& diameter) {
+    SoftEngineImpl& e = *impl_;
+    std::size_t n = e.x.size();
+    if (!diameter.empty()) {
+        if (x.empty() || y.empty() || vx.empty() || vy.empty())
+            throw std::invalid_argument("set_state: new diameters need positions and velocities of the same length");
+        n = diameter.size();
+        for (std::size_t i = 0; i < n; ++i)
+            if (!(diameter[i] > 0.0) || !std::isfinite(diameter[i]))
+                throw std::invalid_argument("set_state: diameters[" + std::to_string(i) + "] = " + fmt(diameter[i]) +
+                                            " must be a positive finite number");
+    }
+    auto check = [n](const std::vector<double>& v, const char* name) {
+        if (v.empty()) return;
+        if (v.size() != n)
+            throw std::invalid_argument(std::string("set_state: ") + name + " has " + std::to_string(v.size()) +
+                                        " entries, expected " + std::to_string(n));
+        for (std::size_t i = 0; i < n; ++i)
+            if (!std::isfinite(v[i]))
+                throw std::invalid_argument(std::string("set_state: ") + name + "[" + std::to_string(i) + "] = " +
+                                            fmt(v[i]) + " is not finite");
+    };
+    check(x, "x");
+    check(y, "y");
+    check(vx, "vx");
+    check(vy, "vy");
+    check(omega, "omega");
+    if (!diameter.empty()) {
+        e.resize(n);
+        e.sigma = diameter;
+        e.set_masses();
+    }
+    if (!x.empty()) {
+        // Keep the unwrapped coordinate continuous across the jump to the new position.
+        for (std::size_t i = 0; i < n; ++i) {
+            double xi = std::fmod(x[i], e.scene.box.width);
+            if (xi < 0.0) xi += e.scene.box.width;
+            e.xu[i] += xi - e.x[i];
+            e.x[i] = xi;
+        }
+    }
+    if (!y.empty()) e.y = y;
+    if (!vx.empty()) e.vx = vx;
+    if (!vy.empty()) e.vy = vy;
+    if (!omega.empty()) e.w = omega;
+    e.reset_runaway_limit();
+    e.vpx = e.vx;
+    e.vpy = e.vy;
+    e.wp = e.w;
+    e.rebuild_pending = true;
+    e.compute_forces();
+    e.second_kick_and_ledger(false, false);
+    const std::int64_t hits = e.top_hits_cycle;
+    const double cw = e.cycle_work, cd = e.cycle_diss;
+    e.begin_cycle();
+    e.top_hits_cycle = hits;
+    e.cycle_work = cw;
+    e.cycle_diss = cd;
+}
+
+SoftCheckpoint SoftEngine::checkpoint() const {
+    const SoftEngineImpl& e = *impl_;
+    if (e.step % e.steps_per_cycle != 0)
+        throw std::runtime_error("checkpoint: the engine is at step " + std::to_string(e.step) +
+                                 ", inside a cycle; checkpoints are taken only at cycle boundaries");
+    SoftCheckpoint c;
+    c.step = e.step;
+    c.cycle = e.cycle;
+    c.x = e.x;
+    c.y = e.y;
+    c.vx = e.vx;
+    c.vy = e.vy;
+    c.omega = e.w;
+    c.fx = e.fx;
+    c.fy = e.fy;
+    c.torque = e.torque;
+    c.x_unwrapped = e.xu;
+    c.diameter = e.sigma;
+    c.boundary_power = {e.step_work, e.step_diss};
+    c.work_base_total = e.work_total;
+    c.dissipated_total = e.diss_total;
+    c.top_wall_hits_total = e.top_hits_total;
+    c.rng_state = e.rng_state;
+    return c;
+}
+
+void SoftEngine::restore(const SoftCheckpoint& c) {
+    SoftEngineImpl& e = *impl_;
+    const std::size_t n = c.diameter.size();
+    for (const auto* v : {&c.x, &c.y, &c.vx, &c.vy, &c.omega, &c.fx, &c.fy, &c.torque, &c.x_unwrapped})
+        if (v->size() != n)
+            throw std::invalid_argument("restore: checkpoint arrays disagree in length (" + std::to_string(v->size()) +
+                                        " vs " + std::to_string(n) + " diameters)");
+    if (c.boundary_power.size() != 2) throw std::invalid_argument("restore: boundary_power must hold 2 values");
+    if (c.step % e.steps_per_cycle != 0 || c.step != c.cycle * e.steps_per_cycle)
+        throw std::invalid_argument("restore: step " + std::to_string(c.step) + " and cycle " + std::to_string(c.cycle) +
+                                    " are not a cycle boundary of this scene (" + std::to_string(e.steps_per_cycle) +
+                                    " steps per cycle)");
+    e.resize(n);
+    e.sigma = c.diameter;
+    e.set_masses();
+    e.x = c.x;
+    e.y = c.y;
+    e.vx = c.vx;
+    e.vy = c.vy;
+    e.w = c.omega;
+    e.fx = c.fx;
+    e.fy = c.fy;
+    e.torque = c.torque;
+    e.xu = c.x_unwrapped;
+    e.step = c.step;
+    e.cycle = c.cycle;
+    e.step_work = c.boundary_power[0];
+    e.step_diss = c.boundary_power[1];
+    e.work_total = c.work_base_total;
+    e.diss_total = c.dissipated_total;
+    e.top_hits_total = c.top_wall_hits_total;
+    e.rng_state = c.rng_state;
+    e.reset_runaway_limit();
+    // The elastic energy at the boundary is needed for the ledger: evaluate it without touching
+    // the restored forces (the forces of the original run saw predicted velocities).
+    {
+        std::vector<double> fx_keep = e.fx, fy_keep = e.fy, t_keep = e.torque;
+        e.vpx = e.vx;
+        e.vpy = e.vy;
+        e.wp = e.w;
+        e.rebuild_pending = true;
+        e.compute_forces();
+        e.fx.swap(fx_keep);
+        e.fy.swap(fy_keep);
+        e.torque.swap(t_keep);
+    }
+    e.begin_cycle();
+}
+
+double SoftEngine::max_stable_dt(const core::Scene& scene) {
+    scene.validate();
+    return step_limit(scene).dt;
+}
+
+}  // namespace sawflow::soft

@@ -1,0 +1,92 @@
+// The soft-disk engine: the model of Levanon & Rapaport, PRE 64, 011304 (2001), in reduced units.
+//
+// Integrator: leapfrog in kick-drift-kick form (velocity Verlet), fixed step.  The damping and
+// friction forces depend on velocity; at step n they see the predicted velocity
+// v~_n = v_{n-1/2} + (dt/2) a_{n-1}, which is second-order accurate, so the scheme stays second
+// order.  The step is adjusted down so that a base period holds an integer number of steps and
+// every cycle starts exactly at a lowest point: dt = T / ceil(T / soft.dt).
+//
+// Time starts at the first lowest point t_0 = 3T/4 (the base at rest at its bottom), so that
+// cycle k runs over [t_0 + kT, t_0 + (k+1)T].
+//
+// Energy ledger (exact discrete identity): with v_n = (v_{n-1/2} + v_{n+1/2})/2 the kinetic
+// energy changes over a step by dt (F_n . v_n + tau_n w_n), so the work of the base at step n is
+// dt v_b(t_n) F^base_y and the dissipation dt times minus the power of the damping and friction
+// forces in the contacts' relative velocities; both are summed over a cycle with half weight at
+// its two ends (trapezoid in the step index), which leaves only the O(dt^2) quadrature error of
+// the conservative forces in the closure.
+#pragma once
+
+#include <cstdint>
+#include <memory>
+#include <vector>
+
+#include "core/cycle_record.hpp"
+#include "core/energy_ledger.hpp"
+#include "core/scene.hpp"
+
+namespace sawflow::soft {
+
+// Everything needed to continue a run bit for bit; taken at a cycle boundary.
+struct SoftCheckpoint {
+    std::int64_t step = 0;
+    std::int64_t cycle = 0;
+    std::vector<double> x, y, vx, vy, omega, fx, fy, torque, x_unwrapped, diameter;
+    std::vector<double> boundary_power;   // {work_base, dissipated} of the boundary step (full weight)
+    double work_base_total = 0.0, dissipated_total = 0.0;
+    std::int64_t top_wall_hits_total = 0;
+    std::vector<unsigned char> rng_state;
+};
+
+class SoftEngineImpl;
+
+class SoftEngine {
+public:
+    explicit SoftEngine(const core::Scene& scene);
+    ~SoftEngine();
+    SoftEngine(SoftEngine&&) noexcept;
+    SoftEngine& operator=(SoftEngine&&) noexcept;
+
+    // Advance by whole cycles (from the current time to the n-th next lowest point).
+    std::vector<core::CycleRecord> advance_cycles(std::int64_t n);
+    // Advance to the last step at or before t; returns the cycles completed on the way.
+    std::vector<core::CycleRecord> advance_to(double t);
+
+    double time() const;
+    double dt() const;
+    double period() const;
+    std::int64_t step() const;
+    std::int64_t cycle() const;    // index of the cycle in progress
+    std::size_t size() const;
+
+    // Copies, grain by grain.
+    std::vector<double> x() const, y() const, vx() const, vy() const, omega() const;
+    std::vector<double> diameter() const, mass() const;
+    std::vector<double> x_unwrapped() const;
+    double base_offset() const;    // y_b(t) now
+
+    // Replace any subset of the state (empty vector = keep).  A new diameter vector may change
+    // the number of grains; then every other given vector must have that length and positions
+    // and velocities must be given.  Forces are recomputed; the cycle in progress restarts its
+    // strata assignment from the new state.
+    void set_state(const std::vector<double>& x, const std::vector<double>& y,
+                   const std::vector<double>& vx, const std::vector<double>& vy,
+                   const std::vector<double>& omega, const std::vector<double>& diameter);
+
+    // Ledger so far: K and U now, work and dissipation since the engine was created.
+    core::EnergyLedger energy() const;
+    std::int64_t top_wall_hits() const;
+    std::int64_t neighbour_rebuilds() const;
+
+    // Only at a cycle boundary (after advance_cycles, or at construction).
+    SoftCheckpoint checkpoint() const;
+    void restore(const SoftCheckpoint& c);
+
+    // The largest step the engine accepts for this scene, and why (for messages and tests).
+    static double max_stable_dt(const core::Scene& scene);
+
+private:
+    std::unique_ptr<SoftEngineImpl> impl_;
+};
+
+}  // namespace sawflow::soft
