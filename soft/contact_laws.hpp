@@ -30,7 +30,7 @@ struct WcaLaw {
     }
     // d^2U/dr^2 at the cut, 72 2^(-1/3) / sigma^2 = 57.146 / sigma^2: the stiffness of a gentle
     // contact (shared/DESIGN.md, "References": k ~ 57.15 for unit grains).
-    double stiffness(double sigma) const { return 57.14623677 / (sigma * sigma); }
+    double stiffness(double sigma) const { return 57.146437870855145 / (sigma * sigma); }
 };
 
 // Linear overlap (Hookean spring; Schaefer, Dippel & Wolf, J. Phys. I 6, 5 (1996)):
