@@ -11,11 +11,17 @@ endif()
 option(SAWFLOW_BUILD_PYTHON "Build the pybind11 module sawflow._core" ON)
 option(SAWFLOW_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SAWFLOW_BUILD_BENCH "Build the C++ benchmarks" ON)
+# -march=native is about 15 % faster on the soft engine's h = 12 bench here, but the binary then
+# runs only on CPUs like the build machine and its trajectories differ in the last bits (FMA).
+option(SAWFLOW_NATIVE "Optimise for the build machine's CPU (-march=native)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(GSL REQUIRED)
 
 set(SAWFLOW_WARNINGS -Wall -Wextra -Wpedantic)
+if(SAWFLOW_NATIVE)
+  add_compile_options(-march=native)
+endif()
 
 # sawflow::core — shared by both engines: scene, geometry, grains, observers.
 file(GLOB SAWFLOW_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp)

@@ -1,8 +1,8 @@
 // Repulsive contact laws of the soft engine: small stateless evaluators (HOOMD's Evaluator
 // pattern).  The pair loop (soft/pair_forces.hpp) is written once as a template over these.
 // Every quantity is for a pair of effective diameter sigma = (sigma_i + sigma_j) / 2 at centre
-// distance r; magnitude() is the repulsive force along r_hat (positive pushes apart) and
-// stores the pair's potential energy.
+// distance r (inv_r = 1/r, which the pair loop has anyway); magnitude() is the repulsive force
+// along r_hat (positive pushes apart) and stores the pair's potential energy.
 #pragma once
 
 #include <cmath>
@@ -21,13 +21,15 @@ struct WcaLaw {
 
     double range(double sigma) const { return kRangeFactor * sigma; }
     double min_distance(double sigma) const { return kMinDistanceFactor * sigma; }
-    double magnitude(double r, double sigma, double& energy) const {
-        const double sr2 = (sigma * sigma) / (r * r);
+    double magnitude(double r, double inv_r, double sigma, double& energy) const {
+        (void)r;
+        const double sr2 = sigma * sigma * inv_r * inv_r;
         const double sr6 = sr2 * sr2 * sr2;
         const double sr12 = sr6 * sr6;
         energy = 4.0 * (sr12 - sr6) + 1.0;
-        return 48.0 * (sr12 - 0.5 * sr6) / r;
+        return 48.0 * (sr12 - 0.5 * sr6) * inv_r;
     }
+    double magnitude(double r, double sigma, double& energy) const { return magnitude(r, 1.0 / r, sigma, energy); }
     // d^2U/dr^2 at the cut, 72 2^(-1/3) / sigma^2 = 57.146 / sigma^2: the stiffness of a gentle
     // contact (shared/DESIGN.md, "References": k ~ 57.15 for unit grains).
     double stiffness(double sigma) const { return 57.146437870855145 / (sigma * sigma); }
@@ -42,11 +44,12 @@ struct LinearLaw {
 
     double range(double sigma) const { return sigma; }
     double min_distance(double sigma) const { return kMinDistanceFactor * sigma; }
-    double magnitude(double r, double sigma, double& energy) const {
+    double magnitude(double r, double /*inv_r*/, double sigma, double& energy) const {
         const double overlap = sigma - r;
         energy = 0.5 * k * overlap * overlap;
         return k * overlap;
     }
+    double magnitude(double r, double sigma, double& energy) const { return magnitude(r, 1.0 / r, sigma, energy); }
     double stiffness(double /*sigma*/) const { return k; }
 };
 

@@ -70,7 +70,7 @@ inline void pair_force(const Law& law, const ForceContext& c, double dx, double 
     const double sij = 0.5 * (si + sj);
     const double inv_r = 1.0 / r;
     const double nx = dx * inv_r, ny = dy * inv_r;
-    double fn = law.magnitude(r, sij, out.energy);
+    double fn = law.magnitude(r, inv_r, sij, out.energy);
     double fdn = 0.0;
     if constexpr (Damping) {
         fdn = -c.gamma_n * (dvx * nx + dvy * ny);

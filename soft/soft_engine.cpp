@@ -86,6 +86,7 @@ public:
     void compute_forces();
     void second_kick_and_ledger(bool kick, bool accumulate);
     void begin_cycle();
+    bool within_skin_of_mean() const;
     core::CycleRecord end_cycle();
     double time_at(std::int64_t n) const { return t0 + static_cast<double>(n) * dt; }
     double z_offset() const { return has_base ? drive.position(time_at(step)) : 0.0; }
@@ -343,11 +344,31 @@ void SoftEngineImpl::step_once() {
              " (runaway limit " + fmt(v_limit) + "): the integration is unstable; reduce soft.dt (now " +
              fmt(scene.soft.dt) + ")");
     }
-    // Two grains close in by at most twice the largest displacement: rebuild before the skin is used up.
-    if (4.0 * max_d2 > skin * skin) rebuild_pending = true;
+    // The list stays valid while every pair has closed in by less than the skin.  For any common
+    // vector c, |d_i - d_j| <= |d_i - c| + |d_j - c| (d the displacements since the build), so
+    // it is enough that max |d_i - c| <= skin / 2.  c = 0 is the usual test; c = the mean
+    // displacement also discounts the layer's coherent flight, which is most of the motion here.
+    if (4.0 * max_d2 > skin * skin && !within_skin_of_mean()) rebuild_pending = true;
     ++step;
     compute_forces();
     second_kick_and_ledger(true, true);
+}
+
+bool SoftEngineImpl::within_skin_of_mean() const {
+    const std::size_t n = x.size();
+    double cx = 0.0, cy = 0.0;
+    for (std::size_t i = 0; i < n; ++i) {
+        cx += xu[i] - x_built[i];
+        cy += y[i] - y_built[i];
+    }
+    cx /= static_cast<double>(n);
+    cy /= static_cast<double>(n);
+    const double limit2 = 0.25 * skin * skin;
+    for (std::size_t i = 0; i < n; ++i) {
+        const double ex = xu[i] - x_built[i] - cx, ey = y[i] - y_built[i] - cy;
+        if (ex * ex + ey * ey > limit2) return false;
+    }
+    return true;
 }
 
 void SoftEngineImpl::begin_cycle() {
