@@ -63,21 +63,29 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
 
     const double rr_max = range_ * range_;
     const double half_w = 0.5 * width_, half_h = 0.5 * height_;
-    // The distinct neighbouring cells of every cell (small grids fold several stencil entries
-    // onto one cell: each is visited once).
+    // Half stencil: a grain meets the later grains of its own cell and every grain of the four
+    // "forward" cells (+1,0), (-1,+1), (0,+1), (+1,+1), so each pair of cells is visited once.
+    // That needs at least 3 cells along every periodic direction; smaller grids fold stencil
+    // entries onto each other and use the full 3x3 stencil of distinct cells, keeping j > i.
+    const bool half = ncx >= 3 && (!periodic_y_ || ncy >= 3);
+    static const int kForward[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
     stencil_start_.assign(ncell + 1, 0);
     stencil_.clear();
     for (int c = 0; c < ncell; ++c) {
         const int cx = c % ncx, cy = c / ncx;
         const std::size_t first = stencil_.size();
-        for (int oy = -1; oy <= 1; ++oy) {
+        auto add = [&](int ox, int oy) {
             int ny = cy + oy;
             if (periodic_y_) ny = (ny + ncy) % ncy;
-            else if (ny < 0 || ny >= ncy) continue;
-            for (int ox = -1; ox <= 1; ++ox) {
-                const int cell = (cx + ox + ncx) % ncx + ncx * ny;
-                if (std::find(stencil_.begin() + first, stencil_.end(), cell) == stencil_.end()) stencil_.push_back(cell);
-            }
+            else if (ny < 0 || ny >= ncy) return;
+            const int cell = (cx + ox + ncx) % ncx + ncx * ny;
+            if (std::find(stencil_.begin() + first, stencil_.end(), cell) == stencil_.end()) stencil_.push_back(cell);
+        };
+        if (half) {
+            for (const auto& o : kForward) add(o[0], o[1]);
+        } else {
+            for (int oy = -1; oy <= 1; ++oy)
+                for (int ox = -1; ox <= 1; ++ox) add(ox, oy);
         }
         stencil_start_[c + 1] = static_cast<std::int32_t>(stencil_.size());
     }
@@ -88,11 +96,10 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
         start_[i] = static_cast<std::int32_t>(partners_.size());
         const int c = grain_cell_[i];
         const double xi = x[i], yi = y[i];
-        for (int s = stencil_start_[c]; s < stencil_start_[c + 1]; ++s) {
-            const int cell = stencil_[s];
+        auto visit = [&](int cell, bool later_only) {
             for (int k = cell_start_[cell]; k < cell_start_[cell + 1]; ++k) {
                 const std::int32_t j = cell_grains_[k];
-                if (j <= static_cast<std::int32_t>(i)) continue;
+                if (later_only && j <= static_cast<std::int32_t>(i)) continue;
                 double dx = xi - x[j];
                 if (dx > half_w) dx -= width_;
                 else if (dx < -half_w) dx += width_;
@@ -103,7 +110,9 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
                 }
                 if (dx * dx + dy * dy < rr_max) partners_.push_back(j);
             }
-        }
+        };
+        if (half) visit(c, true);
+        for (int s = stencil_start_[c]; s < stencil_start_[c + 1]; ++s) visit(stencil_[s], !half);
     }
     start_[n] = static_cast<std::int32_t>(partners_.size());
 }
