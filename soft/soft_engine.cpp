@@ -198,7 +198,10 @@ void SoftEngineImpl::reset_runaway_limit() {
     // Faster than any speed the drive, a fall through the box or the given state can produce.
     double vmax = scene.drive.amplitude * drive.omega + std::sqrt(2.0 * g * scene.box.height) + scene.grains.initial_speed;
     for (std::size_t i = 0; i < vx.size(); ++i) vmax = std::max(vmax, std::hypot(vx[i], vy[i]));
-    v_limit = 20.0 * std::max(1.0, vmax);
+    // Past half the smallest diameter per step a grain can pass through a partner between two
+    // force evaluations, whatever the drive: that bounds the limit too.
+    const double dmin = *std::min_element(sigma.begin(), sigma.end());
+    v_limit = std::min(20.0 * std::max(1.0, vmax), 0.5 * dmin / dt);
 }
 
 void SoftEngineImpl::fail(const std::string& what) const {
@@ -341,7 +344,9 @@ void SoftEngineImpl::step_once() {
     if (bad >= 0) {
         const double v = std::hypot(vx[bad], vy[bad]);
         fail("grain " + std::to_string(bad) + (std::isfinite(v) ? " reached speed " + fmt(v) : std::string(" has a non-finite velocity")) +
-             " (runaway limit " + fmt(v_limit) + "): the integration is unstable; reduce soft.dt (now " +
+             " (runaway limit " + fmt(v_limit) + ", the smaller of 20 times the largest speed the drive, a fall "
+             "through the box or the given state can produce, and half the smallest diameter per step): the "
+             "integration is unstable or grains can pass through each other; reduce soft.dt (now " +
              fmt(scene.soft.dt) + ")");
     }
     // The list stays valid while every pair has closed in by less than the skin.  For any common

@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <set>
+#include <string>
 #include <utility>
 #include <vector>
 
@@ -74,6 +75,11 @@ INSTANTIATE_TEST_SUITE_P(
                       Case{4.0, 30.0, false, 1.42, 80},     // 2 cells across: full stencil
                       Case{3.0, 3.0, true, 1.42, 12},       // 2 x 2 periodic cells: full stencil
                       Case{4.5, 4.5, true, 1.42, 20},       // exactly 3 x 3 periodic cells
-                      Case{30.0, 5.0, false, 2.5, 200}));   // long range, few rows
+                      Case{30.0, 5.0, false, 2.5, 200}),    // long range, few rows
+    [](const ::testing::TestParamInfo<Case>& info) {
+        const Case& c = info.param;
+        return std::to_string(static_cast<int>(c.width)) + "x" + std::to_string(static_cast<int>(c.height)) +
+               (c.periodic_y ? "_periodic_" : "_walled_") + std::to_string(c.n);
+    });
 
 }  // namespace

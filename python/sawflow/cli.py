@@ -1,0 +1,195 @@
+"""The ``sawflow`` command line (also ``python -m sawflow``).
+
+    sawflow run SCENE.toml -o RUN.h5 [--engine soft|hard] [--set key=value ...]
+                [--checkpoint-every N] [--resume] [--frames-every N] [--no-progress]
+    sawflow plot RUN.h5 -o FIG.png [--kind profile|snapshot|energy]
+    sawflow demo [-o DIR] [--cycles N]
+
+Errors print ``sawflow: error: <message>`` and exit with status 2 for bad input (scene, options,
+files) or 1 when a run fails (e.g. a numerical blow-up); nothing is written then.
+"""
+
+import argparse
+import os
+import sys
+
+__all__ = ["main"]
+
+BAD_INPUT = 2
+RUN_FAILED = 1
+
+
+class _InputError(Exception):
+    """Bad input detected before the run starts (exit status 2)."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="sawflow",
+        description="Granular layers on a vertically vibrated sawtooth base "
+                    "(Levanon & Rapaport, PRE 64, 011304 (2001)).")
+    sub = p.add_subparsers(dest="command", required=True, metavar="{run,plot,demo}")
+
+    r = sub.add_parser("run", help="run a scene and write its HDF5 run file")
+    r.add_argument("scene", help="scene TOML file")
+    r.add_argument("-o", "--output", required=True, help="run file to write (HDF5)")
+    r.add_argument("--engine", choices=["soft", "hard"], default="soft")
+    r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scene field, e.g. --set base.teeth=20 (repeatable)")
+    r.add_argument("--checkpoint-every", type=int, default=0, metavar="N",
+                   help="write OUTPUT.part every N measured cycles")
+    r.add_argument("--resume", action="store_true", help="continue from OUTPUT.part")
+    r.add_argument("--frames-every", type=int, default=0, metavar="N",
+                   help="store a configuration every N measured cycles")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    q = sub.add_parser("plot", help="plot a run file")
+    q.add_argument("run", help="run file (HDF5)")
+    q.add_argument("-o", "--output", required=True, help="figure file (png, pdf, svg)")
+    q.add_argument("--kind", choices=["profile", "snapshot", "energy"], default="profile")
+
+    d = sub.add_parser("demo", help="h = 8, s = 20, f = 0.5: run, plot and print the profile")
+    d.add_argument("-o", "--output", default="sawflow-demo", metavar="DIR",
+                   help="directory for demo.h5 and the figures (default ./sawflow-demo)")
+    d.add_argument("--cycles", type=int, default=200, help="measured cycles (default 200)")
+    d.add_argument("--no-progress", action="store_true", help="no progress bar")
+    return p
+
+
+def _scene_for_run(args):
+    from sawflow.scene import Scene, parse_assignment
+
+    try:
+        scene = Scene.from_toml(args.scene)
+    except FileNotFoundError:
+        raise _InputError(f"{args.scene}: no such scene file") from None
+    except OSError as exc:
+        raise _InputError(f"{args.scene}: {exc.strerror or exc}") from None
+    except ValueError as exc:   # includes tomllib.TOMLDecodeError
+        raise _InputError(f"{args.scene}: {exc}") from None
+    changes = {}
+    for text in args.overrides:
+        try:
+            key, value = parse_assignment(text)
+        except ValueError as exc:
+            raise _InputError(str(exc)) from None
+        changes[key] = value
+    try:
+        return scene.replace(**changes).validate()
+    except ValueError as exc:
+        raise _InputError(str(exc)) from None
+
+
+def _cmd_run(args) -> int:
+    scene = _scene_for_run(args)
+    for name in ("checkpoint_every", "frames_every"):
+        if getattr(args, name) < 0:
+            raise _InputError(f"--{name.replace('_', '-')} = {getattr(args, name)}: "
+                              "expected an integer >= 0")
+    result = _guarded_run(scene, engine=args.engine, output=args.output,
+                          progress=not args.no_progress, checkpoint_every=args.checkpoint_every,
+                          resume=args.resume, frames_every=args.frames_every)
+    print(f"flow = {result.flow:.6g} ± {result.flow_err:.2g} over "
+          f"{len(result.cycles['flow'])} cycles ({result.wall_seconds:.1f} s); wrote {args.output}")
+    return 0
+
+
+def _guarded_run(scene, engine="soft", output=None, progress=True, checkpoint_every=0,
+                 resume=False, frames_every=0):
+    """Run; errors found before the engine starts (sawflow.run._prepare: the scene, the
+    options, the engine's own checks such as the time-step limit) are bad input, errors after
+    that are run failures."""
+    from sawflow.run import _execute, _prepare
+
+    try:
+        plan = _prepare(scene, engine, output, progress, checkpoint_every, resume,
+                        frames_every, None)
+    except ValueError as exc:
+        raise _InputError(str(exc)) from None
+    return _execute(plan)
+
+
+def _cmd_plot(args) -> int:
+    from sawflow import plots
+    from sawflow.io import load
+
+    try:
+        result = load(args.run)
+    except FileNotFoundError:
+        raise _InputError(f"{args.run}: no such run file") from None
+    except ValueError as exc:
+        raise _InputError(str(exc)) from None
+    _check_parent(args.output)
+    fig = {"profile": plots.plot_profile, "snapshot": plots.plot_snapshot,
+           "energy": plots.plot_energy}[args.kind](result)
+    plots.save_figure(fig, args.output)
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _check_parent(path: str) -> None:
+    parent = os.path.dirname(os.path.abspath(path))
+    if not os.path.isdir(parent):
+        raise _InputError(f"{path}: directory {parent} does not exist")
+
+
+def demo_scene(cycles: int = 200):
+    """The demo: h = 8 layers, s = 20 teeth, f = 0.5, 10 blocks."""
+    from sawflow.scene import Scene
+
+    return Scene().replace(**{"grains.layers": 8, "base.teeth": 20, "drive.frequency": 0.5,
+                              "measure.cycles": cycles, "measure.blocks": min(10, max(cycles, 1))})
+
+
+def _cmd_demo(args) -> int:
+    from sawflow import plots
+
+    if args.cycles < 1:
+        raise _InputError(f"--cycles = {args.cycles}: expected an integer >= 1")
+    try:
+        scene = demo_scene(args.cycles).validate()
+    except ValueError as exc:
+        raise _InputError(str(exc)) from None
+    out = args.output
+    if os.path.exists(out) and not os.path.isdir(out):
+        raise _InputError(f"{out} exists and is not a directory")
+    os.makedirs(out, exist_ok=True)
+    h5 = os.path.join(out, "demo.h5")
+    print(f"sawflow demo: h = 8, s = 20, f = 0.5, {args.cycles} cycles -> {out}")
+    result = _guarded_run(scene, output=h5, progress=not args.no_progress)
+    plots.save_figure(plots.plot_profile(result), os.path.join(out, "demo_profile.png"))
+    plots.save_figure(plots.plot_snapshot(result), os.path.join(out, "demo_snapshot.png"))
+    print(f"flow = {result.flow:.5g} ± {result.flow_err:.2g}  "
+          f"({result.blocks_used} blocks, {result.wall_seconds:.1f} s)")
+    print(_profile_table(result))
+    print(f"wrote {h5}, demo_profile.png, demo_snapshot.png")
+    return 0
+
+
+def _profile_table(result) -> str:
+    p = result.profile
+    lines = [f"{'z':>6} | {'v':>10} | {'err':>9} | {'count':>7}",
+             f"{'-' * 6}-+-{'-' * 10}-+-{'-' * 9}-+-{'-' * 7}"]
+    for z, v, e, c in zip(p.z, p.velocity, p.error, p.count):
+        lines.append(f"{z:6.2f} | {v:+10.5f} | {e:9.5f} | {c:7.2f}")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    args = _parser().parse_args(argv)
+    command = {"run": _cmd_run, "plot": _cmd_plot, "demo": _cmd_demo}[args.command]
+    try:
+        return command(args)
+    except _InputError as exc:
+        print(f"sawflow: error: {exc}", file=sys.stderr)
+        return BAD_INPUT
+    except (RuntimeError, ValueError, OSError) as exc:
+        print(f"sawflow: error: {exc}", file=sys.stderr)
+        return RUN_FAILED
+    except KeyboardInterrupt:
+        print("sawflow: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,147 @@
+"""Figures of a run (matplotlib, Agg canvas; no pyplot state, nothing is shown).
+
+plot_profile   stratified v(z) with error bars (Levanon & Rapaport 2001, Fig. 5)
+plot_snapshot  grains, the base at its stored offset and one arrow per stratum (their Fig. 1)
+plot_energy    the per-cycle energy ledger and its closure residual
+save_figure    write a figure atomically (temporary name, then os.replace)
+"""
+
+import os
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.collections import EllipseCollection
+from matplotlib.figure import Figure
+
+from sawflow.io import replace_atomically
+from sawflow.result import Result
+
+__all__ = ["plot_profile", "plot_snapshot", "plot_energy", "save_figure"]
+
+
+def _figure(**kw) -> Figure:
+    fig = Figure(**kw)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _label(result: Result) -> str:
+    s = result.scene
+    base = (f"s = {s.base.teeth}" if s.base.kind == "sawtooth" else f"base {s.base.kind}")
+    return f"h = {s.grains.layers}, {base}, f = {s.drive.frequency:g}"
+
+
+def plot_profile(result: Result, ax=None):
+    """Stratum flow velocity v against height z above the base, with standard errors, a zero
+    line and the overall flow in the title. Returns the figure."""
+    if ax is None:
+        fig = _figure(figsize=(6.0, 4.2), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
+    p = result.profile
+    ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
+    ax.errorbar(p.z, p.velocity, yerr=p.error, marker="o", ms=4, capsize=3, lw=1.2,
+                label=_label(result))
+    ax.set_xlabel("z (height above the base valleys)")
+    ax.set_ylabel("v (stratum flow velocity)")
+    ax.set_title(f"{_label(result)}: flow = {result.flow:.4g} ± {result.flow_err:.2g}")
+    if len(p.z):
+        ax.set_xlim(0.0, (len(p.z)) * result.scene.measure.stratum)
+    return fig
+
+
+def _circles(ax, x, y, d, **kw) -> None:
+    ax.add_collection(EllipseCollection(d, d, np.zeros_like(d), units="xy",
+                                        offsets=np.column_stack([x, y]),
+                                        offset_transform=ax.transData, **kw))
+
+
+def plot_snapshot(result: Result, ax=None):
+    """The final configuration: grains as circles of their diameters (x wrapped into the
+    periodic width), the base disks (or the exact profile) at the stored base offset, and one
+    arrow per profile stratum at its height, its length and direction showing the stratum's
+    mean flow. Returns the figure."""
+    from sawflow import _core
+
+    s = result.scene
+    width = s.box.width
+    pos = result.positions
+    d = result.diameters
+    offset = result.base_offset
+    x = np.mod(pos[:, 0], width)
+    y = pos[:, 1]
+    top = float(np.max(y + 0.5 * d)) if len(d) else offset + 1.0
+    bottom = offset - 1.0
+    margin = 0.16 * width   # room for the arrows on the right
+    aspect = (top + 1.0 - bottom) / (width + margin)
+    if ax is None:
+        fig = _figure(figsize=(12.0, max(2.5, 12.0 * aspect + 1.0)), layout="constrained")
+        ax = fig.add_subplot()
+    else:
+        fig = ax.figure
+
+    _circles(ax, x, y, d, facecolors="tab:orange", edgecolors="0.3", linewidths=0.3)
+    if s.base.kind != "none":
+        g = _core.build_base_geometry(s.to_core().base, width)
+        if s.base.surface == "disks" and len(g.disk_x):
+            dd = np.full(len(g.disk_x), g.disk_diameter)
+            _circles(ax, g.disk_x, g.disk_y + offset, dd, facecolors="0.35", edgecolors="none")
+        else:
+            ax.plot(g.vertex_x, g.vertex_y + offset, color="0.25", lw=1.5)
+
+    p = result.profile
+    populated = p.count > 0
+    if np.any(populated):
+        v = p.velocity[populated]
+        zs = p.z[populated] + offset
+        vmax = float(np.max(np.abs(v))) or 1.0
+        length = 0.4 * margin * v / vmax          # the largest |v| spans 40 % of the margin
+        x0 = width + 0.5 * margin
+        ax.quiver(np.full(len(v), x0) - 0.5 * length, zs, length, np.zeros_like(length),
+                  angles="xy", scale_units="xy", scale=1.0, width=0.003,
+                  color=np.where(v >= 0, "tab:blue", "tab:red"))
+        ax.text(x0, top + 0.3, f"|v| max {vmax:.3g}", ha="center", va="bottom", fontsize=8)
+    ax.axvline(width, color="0.8", lw=0.8)
+    ax.set_xlim(0.0, width + margin)
+    ax.set_ylim(bottom, top + 1.0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.set_title(f"{_label(result)}, t = {result.time:.4g} "
+                 f"(arrows: stratum flow, flow = {result.flow:.4g} ± {result.flow_err:.2g})")
+    return fig
+
+
+def plot_energy(result: Result):
+    """Per cycle: kinetic and potential energy at the end of the cycle, work done by the base
+    and energy dissipated over it, and the closure residual d(K + U) - (W_base - D)."""
+    e = result.energy
+    c = np.arange(len(e["kinetic"]))
+    fig = _figure(figsize=(7.0, 7.5), layout="constrained")
+    ax_k, ax_u, ax_w, ax_r = fig.subplots(4, 1, sharex=True)
+    ax_k.plot(c, e["kinetic"], label="kinetic")
+    ax_k.plot(c, e["kinetic_rotational"], label="  rotational", lw=0.8)
+    ax_k.set_ylabel("K (end of cycle)")
+    ax_k.legend(fontsize=8)
+    ax_u.plot(c, e["potential"], label="potential")
+    ax_u.plot(c, e["potential_gravity"], label="  gravity", lw=0.8, ls="--")
+    ax_u.set_ylabel("U (end of cycle)")
+    ax_u.legend(fontsize=8)
+    ax_w.plot(c, e["work_base"], label="work by base")
+    ax_w.plot(c, e["dissipated"], label="dissipated")
+    ax_w.set_ylabel("per cycle")
+    ax_w.legend(fontsize=8)
+    ax_r.axhline(0.0, color="0.6", lw=0.8)
+    ax_r.plot(c, result.closure_residual(), color="k", marker=".", lw=0.8)
+    ax_r.set_ylabel("Δ(K+U) − (W − D)")
+    ax_r.set_xlabel("measured cycle")
+    ax_k.set_title(f"energy ledger: {_label(result)}")
+    return fig
+
+
+def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> None:
+    """Save a figure atomically; the format follows the file's extension (png by default)."""
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lstrip(".").lower() or "png"
+    replace_atomically(path, lambda tmp: fig.savefig(tmp, format=ext, dpi=dpi))

@@ -1,0 +1,135 @@
+"""What a run returns and what a run file holds (``sawflow.run`` / ``sawflow.load``)."""
+
+import dataclasses
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sawflow.scene import Scene
+
+__all__ = ["Result", "Profile", "Strata", "Frames", "ENERGY_KEYS", "ENERGY_STATE_KEYS",
+           "same_values"]
+
+# Per-cycle energy ledger: kinetic* and potential* at the end of each cycle, work_base and
+# dissipated summed over it (core/cycle_record.hpp).
+ENERGY_KEYS = ("kinetic", "potential", "work_base", "dissipated", "kinetic_translational",
+               "kinetic_rotational", "potential_gravity", "potential_elastic")
+# The instantaneous terms, also recorded at the start of the first measured cycle.
+ENERGY_STATE_KEYS = ("kinetic", "potential", "kinetic_translational", "kinetic_rotational",
+                     "potential_gravity", "potential_elastic")
+
+
+def same_values(a: Any, b: Any) -> bool:
+    """Exact equality of nested results: arrays element by element with equal shape and dtype
+    kind, dicts key by key, dataclasses field by field (fields marked compare=False skipped)."""
+    if isinstance(a, np.ndarray) or isinstance(b, np.ndarray):
+        a, b = np.asarray(a), np.asarray(b)
+        return a.shape == b.shape and a.dtype.kind == b.dtype.kind and bool(np.array_equal(a, b))
+    if isinstance(a, dict) and isinstance(b, dict):
+        return a.keys() == b.keys() and all(same_values(a[k], b[k]) for k in a)
+    if dataclasses.is_dataclass(a) and type(a) is type(b) and not isinstance(a, Scene):
+        return all(same_values(getattr(a, f.name), getattr(b, f.name))
+                   for f in dataclasses.fields(a) if f.compare)
+    return bool(a == b)
+
+
+class _ExactEq:
+    """``==`` compares every array exactly (dataclass eq would fail on numpy arrays)."""
+
+    def __eq__(self, other: Any) -> bool:
+        if type(other) is not type(self):
+            return NotImplemented
+        return same_values(self, other)
+
+    __hash__ = None  # type: ignore[assignment]
+
+
+@dataclass(eq=False)
+class Profile(_ExactEq):
+    """Stratified flow v(z): block mean ± standard error per stratum (the paper's Fig. 5).
+    ``z`` is the stratum centre above the valleys of the base, ``count`` the mean number of
+    members per cycle."""
+    z: np.ndarray
+    velocity: np.ndarray
+    error: np.ndarray
+    count: np.ndarray
+
+
+@dataclass(eq=False)
+class Strata(_ExactEq):
+    """Per-cycle stratum data: ``velocity`` and ``count`` are (cycles x strata); the velocity of
+    an empty stratum is stored as 0 (its count says it is empty)."""
+    z: np.ndarray
+    velocity: np.ndarray
+    count: np.ndarray
+
+
+@dataclass(eq=False)
+class Frames(_ExactEq):
+    """Stored configurations at cycle boundaries; the last one is the final state.
+    ``positions`` is (frames x N x 2); ``diameters`` is (N,), the same for every frame."""
+    time: np.ndarray
+    positions: np.ndarray
+    diameters: np.ndarray
+    base_offset: np.ndarray
+
+
+@dataclass(eq=False)
+class Result(_ExactEq):
+    """The outcome of ``sawflow.run`` (or ``sawflow.load``).
+
+    flow, flow_err: overall horizontal flow velocity, mean of block means ± standard error.
+    profile: stratified v(z) (:class:`Profile`).
+    energy: per-cycle ledger, numpy arrays keyed by ENERGY_KEYS; ``energy_initial`` holds the
+        instantaneous terms at the start of the first measured cycle, so that
+        ``closure_residual()`` covers every cycle.
+    cycles: per-cycle ``time`` (end of cycle), ``flow`` and ``top_wall_hits``.
+    strata: per-cycle stratum velocities and counts (:class:`Strata`).
+    frames: stored configurations (:class:`Frames`), the final state last.
+    checkpoint: the engine checkpoint of the final state when the run was checkpointed.
+    """
+    scene: Scene
+    engine: str
+    flow: float
+    flow_err: float
+    profile: Profile
+    energy: dict[str, np.ndarray]
+    energy_initial: dict[str, float]
+    cycles: dict[str, np.ndarray]
+    strata: Strata
+    frames: Frames
+    wall_seconds: float
+    blocks_used: int = 0
+    checkpoint: dict[str, Any] | None = None
+    sawflow_version: str = ""
+    path: str | None = field(default=None, compare=False)
+
+    # The final state, for snapshot plots.
+    @property
+    def positions(self) -> np.ndarray:
+        return self.frames.positions[-1]
+
+    @property
+    def diameters(self) -> np.ndarray:
+        return self.frames.diameters
+
+    @property
+    def base_offset(self) -> float:
+        return float(self.frames.base_offset[-1])
+
+    @property
+    def time(self) -> float:
+        return float(self.frames.time[-1])
+
+    def closure_residual(self) -> np.ndarray:
+        """Per cycle: change of kinetic + potential minus (work_base - dissipated); O(dt^2) for
+        the soft engine."""
+        e_end = self.energy["kinetic"] + self.energy["potential"]
+        e_start = np.concatenate(
+            [[self.energy_initial["kinetic"] + self.energy_initial["potential"]], e_end[:-1]])
+        return (e_end - e_start) - (self.energy["work_base"] - self.energy["dissipated"])
+
+    def __repr__(self) -> str:
+        return (f"<sawflow.Result {self.engine}: flow = {self.flow:.6g} ± {self.flow_err:.2g} "
+                f"over {len(self.cycles['flow'])} cycles, {len(self.profile.z)} strata>")

@@ -1,0 +1,364 @@
+"""The scene: every physical and measurement parameter of a run (shared/DESIGN.md, "Interfaces").
+
+A :class:`Scene` is a tree of frozen dataclasses whose tables and field names are those of the
+scene TOML; a missing key takes the value of Levanon & Rapaport, PRE 64, 011304 (2001)::
+
+    gravity = 5.0
+    [box]     width = 90.0  height = 80.0  periodic_y = false
+    [grains]  columns = 90  layers = 4  diameter_min = 0.9  diameter_max = 1.0
+              initial_speed = 0.1  seed = 1
+    [base]    kind = "sawtooth"  teeth = 10  height = 2.0  asymmetry = 0.99
+              surface = "disks"  disk_diameter = 0.33  disk_spacing = 0.165
+    [drive]   amplitude = 1.0  frequency = 0.5
+    [contact] repulsion = "wca"  gamma_n = 5.0  gamma_s = 5.0  mu = 0.5  k = 1000.0
+    [soft]    dt = 0.005  skin = 0.3
+    [hard]    restitution = 0.9  mu = 0.5  beta0 = 0.3  tc = 1e-4
+    [measure] cycles = 1000  blocks = 10  stratum = 1.2  equilibration = 0
+
+Python checks only the shape of the input: unknown tables and keys, and types (a string where a
+number is expected, a float for an integer count, a number for a flag). Every range check lives
+in one place, the C++ ``validate()`` of ``core/scene.hpp``, which :meth:`Scene.validate` calls.
+Integers are accepted for float fields and stored as floats.
+"""
+
+
+import dataclasses
+import numbers
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+import tomli_w
+
+__all__ = [
+    "Box", "Grains", "Base", "Drive", "Contact", "Soft", "Hard", "Measure", "Scene",
+    "parse_assignment",
+]
+
+
+def _describe(value: Any) -> str:
+    return f"{value!r} ({type(value).__name__})"
+
+
+def _check_value(key: str, kind: type, value: Any) -> Any:
+    """The value converted to the field's type, or ValueError naming key, value and type."""
+    if kind is bool:
+        if isinstance(value, (bool, np.bool_)):
+            return bool(value)
+        raise ValueError(f"{key} = {_describe(value)}: expected true or false")
+    if kind is int:
+        if isinstance(value, numbers.Integral) and not isinstance(value, (bool, np.bool_)):
+            return int(value)
+        raise ValueError(f"{key} = {_describe(value)}: expected an integer")
+    if kind is float:
+        if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+            return float(value)
+        raise ValueError(f"{key} = {_describe(value)}: expected a number")
+    if kind is str:
+        if isinstance(value, str):
+            return value
+        raise ValueError(f"{key} = {_describe(value)}: expected a string")
+    raise TypeError(f"unsupported field type {kind!r} for {key}")   # pragma: no cover
+
+
+class _Table:
+    """Mixin for the tables: type checking on construction, dict conversion."""
+
+    _table: str = ""
+
+    def __post_init__(self) -> None:
+        for f in dataclasses.fields(self):
+            key = f"{self._table}.{f.name}" if self._table else f.name
+            object.__setattr__(self, f.name, _check_value(key, f.type, getattr(self, f.name)))
+
+    @classmethod
+    def keys(cls) -> list[str]:
+        return [f.name for f in dataclasses.fields(cls)]
+
+    @classmethod
+    def field_type(cls, name: str) -> type:
+        return {f.name: f.type for f in dataclasses.fields(cls)}[name]
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]):
+        if not isinstance(d, Mapping):
+            raise ValueError(f"[{cls._table}] = {_describe(d)}: expected a table of "
+                             f"keys {', '.join(cls.keys())}")
+        unknown = [k for k in d if k not in cls.keys()]
+        if unknown:
+            raise ValueError(f"unknown key '{cls._table}.{unknown[0]}' in the scene; valid keys "
+                             f"of [{cls._table}]: {', '.join(cls.keys())}")
+        return cls(**d)
+
+    def to_dict(self) -> dict[str, Any]:
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+
+# Field annotations are the real types (not strings), so that _Table can check against them.
+
+@dataclass(frozen=True)
+class Box(_Table):
+    """Periodic width L and a reflecting top wall (or a periodic bulk box)."""
+    _table = "box"
+    width: float = 90.0
+    height: float = 80.0
+    periodic_y: bool = False
+
+
+@dataclass(frozen=True)
+class Grains(_Table):
+    """The initial grid: columns x layers grains, diameters uniform in [min, max]."""
+    _table = "grains"
+    columns: int = 90
+    layers: int = 4
+    diameter_min: float = 0.9
+    diameter_max: float = 1.0
+    initial_speed: float = 0.1
+    seed: int = 1
+
+
+@dataclass(frozen=True)
+class Base(_Table):
+    """The vibrating base: sawtooth | flat | none, covered by disks or exact segments."""
+    _table = "base"
+    kind: str = "sawtooth"
+    teeth: int = 10
+    height: float = 2.0
+    asymmetry: float = 0.99
+    surface: str = "disks"
+    disk_diameter: float = 0.33
+    disk_spacing: float = 0.165
+
+
+@dataclass(frozen=True)
+class Drive(_Table):
+    """Base motion y_b(t) = amplitude sin(2 pi frequency t)."""
+    _table = "drive"
+    amplitude: float = 1.0
+    frequency: float = 0.5
+
+
+@dataclass(frozen=True)
+class Contact(_Table):
+    """Contact law: wca | linear repulsion, normal/transverse damping, Coulomb mu, linear k."""
+    _table = "contact"
+    repulsion: str = "wca"
+    gamma_n: float = 5.0
+    gamma_s: float = 5.0
+    mu: float = 0.5
+    k: float = 1000.0
+
+
+@dataclass(frozen=True)
+class Soft(_Table):
+    """Soft-engine numerics: time step and Verlet-list skin."""
+    _table = "soft"
+    dt: float = 0.005
+    skin: float = 0.3
+
+
+@dataclass(frozen=True)
+class Hard(_Table):
+    """Event-driven engine: restitution, Walton's mu and beta0, TC-model time."""
+    _table = "hard"
+    restitution: float = 0.9
+    mu: float = 0.5
+    beta0: float = 0.3
+    tc: float = 1e-4
+
+
+@dataclass(frozen=True)
+class Measure(_Table):
+    """Measured cycles, blocks for the error estimate, stratum thickness, equilibration cycles."""
+    _table = "measure"
+    cycles: int = 1000
+    blocks: int = 10
+    stratum: float = 1.2
+    equilibration: int = 0
+
+
+_TABLES: dict[str, type] = {
+    "box": Box, "grains": Grains, "base": Base, "drive": Drive, "contact": Contact,
+    "soft": Soft, "hard": Hard, "measure": Measure,
+}
+_SCALARS: dict[str, type] = {"gravity": float}
+# The C++ struct attribute of each table (core/scene.hpp names soft/hard SoftParams/HardParams,
+# the Scene members are soft/hard).
+_CORE_CLASSES = {"box": "Box", "grains": "Grains", "base": "Base", "drive": "Drive",
+                 "contact": "Contact", "soft": "SoftParams", "hard": "HardParams",
+                 "measure": "Measure"}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A complete scene. Build it with defaults, ``Scene.from_toml(path)``,
+    ``Scene.from_dict(d)`` or ``scene.replace(**{"base.teeth": 20})``."""
+    gravity: float = 5.0
+    box: Box = field(default_factory=Box)
+    grains: Grains = field(default_factory=Grains)
+    base: Base = field(default_factory=Base)
+    drive: Drive = field(default_factory=Drive)
+    contact: Contact = field(default_factory=Contact)
+    soft: Soft = field(default_factory=Soft)
+    hard: Hard = field(default_factory=Hard)
+    measure: Measure = field(default_factory=Measure)
+
+    def __post_init__(self) -> None:
+        for name, kind in _SCALARS.items():
+            object.__setattr__(self, name, _check_value(name, kind, getattr(self, name)))
+        for name, cls in _TABLES.items():
+            value = getattr(self, name)
+            if isinstance(value, Mapping):
+                value = cls.from_dict(value)
+                object.__setattr__(self, name, value)
+            if not isinstance(value, cls):
+                raise ValueError(f"[{name}] = {_describe(value)}: expected a sawflow.scene."
+                                 f"{cls.__name__} or a table")
+
+    # ---- construction -------------------------------------------------------------------
+
+    @classmethod
+    def keys(cls) -> list[str]:
+        """Top-level names: the scalars and the tables."""
+        return list(_SCALARS) + list(_TABLES)
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "Scene":
+        """A scene from a nested mapping (as read from TOML); every table and key is optional."""
+        if not isinstance(d, Mapping):
+            raise ValueError(f"a scene must be a table, got {_describe(d)}")
+        unknown = [k for k in d if k not in cls.keys()]
+        if unknown:
+            k = unknown[0]
+            what = "table" if isinstance(d[k], Mapping) else "key"
+            raise ValueError(f"unknown {what} '{k}' in the scene; valid top-level keys: gravity; "
+                             f"valid tables: {', '.join(_TABLES)}")
+        kwargs: dict[str, Any] = {}
+        for name in _SCALARS:
+            if name in d:
+                kwargs[name] = d[name]
+        for name, table in _TABLES.items():
+            if name in d:
+                kwargs[name] = table.from_dict(d[name])
+        return cls(**kwargs)
+
+    @classmethod
+    def from_toml_string(cls, text: str) -> "Scene":
+        """A scene from TOML text (tomllib.TOMLDecodeError, a ValueError, for bad syntax)."""
+        return cls.from_dict(tomllib.loads(text))
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Scene":
+        """A scene from a TOML file."""
+        with open(path, "rb") as fh:
+            return cls.from_dict(tomllib.load(fh))
+
+    # ---- conversion ---------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """The full scene as a nested dict of plain Python values (every key present)."""
+        out: dict[str, Any] = {name: getattr(self, name) for name in _SCALARS}
+        for name in _TABLES:
+            out[name] = getattr(self, name).to_dict()
+        return out
+
+    def to_toml(self) -> str:
+        """The full scene as TOML text; ``Scene.from_toml_string(s.to_toml()) == s``."""
+        return tomli_w.dumps(self.to_dict())
+
+    def replace(self, **changes: Any) -> "Scene":
+        """A copy with some fields changed, by dotted key: ``replace(**{"base.teeth": 20,
+        "gravity": 4.0})``. A whole table may be replaced by its name with a table object or a
+        mapping. Unknown keys raise ValueError listing the valid keys of that table."""
+        tables: dict[str, dict[str, Any]] = {}
+        top: dict[str, Any] = {}
+        for key, value in changes.items():
+            table, dot, name = key.partition(".")
+            if not dot:
+                if key in _SCALARS:
+                    top[key] = value
+                elif key in _TABLES:
+                    top[key] = value
+                else:
+                    raise ValueError(f"unknown key '{key}' in the scene; valid top-level keys: "
+                                     f"gravity; valid tables: {', '.join(_TABLES)}")
+                continue
+            if table not in _TABLES:
+                raise ValueError(f"unknown table '{table}' in '{key}'; valid tables: "
+                                 f"{', '.join(_TABLES)}")
+            cls = _TABLES[table]
+            if name not in cls.keys():
+                raise ValueError(f"unknown key '{key}' in the scene; valid keys of [{table}]: "
+                                 f"{', '.join(cls.keys())}")
+            tables.setdefault(table, {})[name] = value
+        new = dataclasses.replace(self, **top)   # type-checked in __post_init__
+        updates = {t: dataclasses.replace(getattr(new, t), **kv) for t, kv in tables.items()}
+        return dataclasses.replace(new, **updates) if updates else new
+
+    def to_core(self):
+        """The C++ ``sawflow._core.Scene`` struct, field by field (not validated)."""
+        from sawflow import _core
+
+        core = _core.Scene()
+        for name in _SCALARS:
+            setattr(core, name, getattr(self, name))
+        for name in _TABLES:
+            struct = getattr(_core, _CORE_CLASSES[name])()
+            for key, value in getattr(self, name).to_dict().items():
+                setattr(struct, key, value)
+            setattr(core, name, struct)
+        return core
+
+    def validate(self) -> "Scene":
+        """Run the C++ range checks (ValueError naming the field, its value and the allowed
+        range); returns the scene, so ``Scene.from_toml(p).validate()`` chains."""
+        self.to_core().validate()
+        return self
+
+
+def field_type(key: str) -> type:
+    """The Python type (float, int, bool or str) of a dotted scene key; ValueError if unknown."""
+    table, dot, name = key.partition(".")
+    if not dot:
+        if key in _SCALARS:
+            return _SCALARS[key]
+        raise ValueError(f"unknown key '{key}' in the scene; valid top-level keys: gravity; "
+                         f"valid tables: {', '.join(_TABLES)}")
+    if table not in _TABLES:
+        raise ValueError(f"unknown table '{table}' in '{key}'; valid tables: {', '.join(_TABLES)}")
+    cls = _TABLES[table]
+    if name not in cls.keys():
+        raise ValueError(f"unknown key '{key}' in the scene; valid keys of [{table}]: "
+                         f"{', '.join(cls.keys())}")
+    return cls.field_type(name)
+
+
+def parse_assignment(text: str) -> tuple[str, Any]:
+    """Parse a command-line override ``"base.teeth=20"`` into ``("base.teeth", 20)``, reading
+    the value with the type of the target field: integers for counts, numbers for floats,
+    ``true``/``false`` for flags, and the bare text (optionally quoted) for strings."""
+    key, eq, raw = text.partition("=")
+    key, raw = key.strip(), raw.strip()
+    if not eq or not key:
+        raise ValueError(f"--set {text!r}: expected key=value, e.g. base.teeth=20")
+    kind = field_type(key)
+    if kind is bool:
+        low = raw.lower()
+        if low in ("true", "false"):
+            return key, low == "true"
+        raise ValueError(f"{key} = {raw!r}: expected true or false")
+    if kind is int:
+        try:
+            return key, int(raw.replace("_", ""), 10)
+        except ValueError:
+            raise ValueError(f"{key} = {raw!r}: expected an integer") from None
+    if kind is float:
+        try:
+            return key, float(raw.replace("_", ""))
+        except ValueError:
+            raise ValueError(f"{key} = {raw!r}: expected a number") from None
+    if len(raw) >= 2 and raw[0] == raw[-1] and raw[0] in "\"'":
+        raw = raw[1:-1]
+    return key, raw
