@@ -41,7 +41,9 @@ struct ForceContext {
     double base_y = 0.0, base_v = 0.0, base_sigma = 0.0;
     // Contact parameters.
     double gamma_n = 0.0, gamma_s = 0.0, mu = 0.0, k = 0.0;
-    // Outputs: contact force, its dissipative part, torque (Tangential only).
+    // Outputs, accumulated into arrays the caller has zeroed (the engine zeroes them in the
+    // integration loops that last read them): contact force, its dissipative part, torque
+    // (Tangential only).
     double *fx = nullptr, *fy = nullptr, *fdx = nullptr, *fdy = nullptr, *torque = nullptr;
     double potential_elastic = 0.0;
     double base_force_y = 0.0;        // total y force of the base on the grains
@@ -100,11 +102,6 @@ template <class Law, bool Damping, bool Tangential>
 void compute_contact_forces(ForceContext& c) {
     const Law law = make_law<Law>(c);
     const std::size_t n = c.n;
-    std::fill(c.fx, c.fx + n, 0.0);
-    std::fill(c.fy, c.fy + n, 0.0);
-    std::fill(c.fdx, c.fdx + n, 0.0);
-    std::fill(c.fdy, c.fdy + n, 0.0);
-    if constexpr (Tangential) std::fill(c.torque, c.torque + n, 0.0);
     double u = 0.0;
     const double half_w = 0.5 * c.width, half_h = 0.5 * c.height;
     const double range_factor = law.range(1.0), min_factor = law.min_distance(1.0);

@@ -83,7 +83,8 @@ public:
 
     void step_once();
     std::vector<core::CycleRecord> run_to_step(std::int64_t target);
-    void compute_forces();
+    void compute_forces();   // accumulates into zeroed force arrays (see pair_forces.hpp)
+    void zero_force_arrays();
     void second_kick_and_ledger(bool kick, bool accumulate);
     void begin_cycle();
     bool within_skin_of_mean() const;
@@ -174,6 +175,7 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
     vpy = vy;
     wp = w;
     rebuild_pending = true;
+    zero_force_arrays();
     compute_forces();
     second_kick_and_ledger(false, false);   // W_0, D_0 only
     begin_cycle();
@@ -183,6 +185,10 @@ void SoftEngineImpl::resize(std::size_t n) {
     for (auto* v : {&x, &y, &vx, &vy, &w, &sigma, &mass, &inv_mass, &inertia, &inv_inertia, &fx, &fy, &fdx, &fdy,
                     &torque, &xu, &vpx, &vpy, &wp})
         v->assign(n, 0.0);
+}
+
+void SoftEngineImpl::zero_force_arrays() {
+    for (auto* v : {&fx, &fy, &fdx, &fdy, &torque}) std::fill(v->begin(), v->end(), 0.0);
 }
 
 void SoftEngineImpl::set_masses() {
@@ -273,6 +279,7 @@ void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate) {
             if (tangential) w[i] += half * torque[i] * inv_inertia[i];
         }
         power_dissipative += fdx[i] * vx[i] + fdy[i] * vy[i];
+        fdx[i] = fdy[i] = 0.0;   // read only here: zeroed for the next force evaluation
         if (tangential) power_dissipative += torque[i] * w[i];
     }
     const double v_base = ctx.base_v;
@@ -336,9 +343,11 @@ void SoftEngineImpl::step_once() {
         vy[i] = vyi;
         vpx[i] = vxi + half * ax;
         vpy[i] = vyi + half * ay;
+        fx[i] = fy[i] = 0.0;   // the force kernel accumulates into zeroed arrays
         if (tangential) {
             w[i] += half * torque[i] * inv_inertia[i];
             wp[i] = w[i] + half * torque[i] * inv_inertia[i];
+            torque[i] = 0.0;
         }
     }
     if (bad >= 0) {
@@ -522,6 +531,7 @@ void SoftEngine::set_state(const std::vector<double>& x, const std::vector<doubl
     e.vpy = e.vy;
     e.wp = e.w;
     e.rebuild_pending = true;
+    e.zero_force_arrays();
     e.compute_forces();
     e.second_kick_and_ledger(false, false);
     const std::int64_t hits = e.top_hits_cycle;
@@ -599,10 +609,14 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
         e.vpy = e.vy;
         e.wp = e.w;
         e.rebuild_pending = true;
+        e.zero_force_arrays();
         e.compute_forces();
         e.fx.swap(fx_keep);
         e.fy.swap(fy_keep);
         e.torque.swap(t_keep);
+        // As after the boundary step of the original run: the dissipative parts were read there.
+        std::fill(e.fdx.begin(), e.fdx.end(), 0.0);
+        std::fill(e.fdy.begin(), e.fdy.end(), 0.0);
     }
     e.begin_cycle();
 }
