@@ -84,7 +84,7 @@ public:
     void step_once();
     std::vector<core::CycleRecord> run_to_step(std::int64_t target);
     void compute_forces();   // accumulates into zeroed force arrays (see pair_forces.hpp)
-    void zero_force_arrays();
+    void forces_of_given_state();
     void second_kick_and_ledger(bool kick, bool accumulate);
     void begin_cycle();
     bool within_skin_of_mean() const;
@@ -171,12 +171,7 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
     xu = x;
     set_masses();
     reset_runaway_limit();
-    vpx = vx;
-    vpy = vy;
-    wp = w;
-    rebuild_pending = true;
-    zero_force_arrays();
-    compute_forces();
+    forces_of_given_state();
     second_kick_and_ledger(false, false);   // W_0, D_0 only
     begin_cycle();
 }
@@ -187,8 +182,15 @@ void SoftEngineImpl::resize(std::size_t n) {
         v->assign(n, 0.0);
 }
 
-void SoftEngineImpl::zero_force_arrays() {
+// Forces of a state given from outside (construction, set_state, restore): the velocity-dependent
+// forces see the given velocities, and the neighbour list is built afresh.
+void SoftEngineImpl::forces_of_given_state() {
+    vpx = vx;
+    vpy = vy;
+    wp = w;
+    rebuild_pending = true;
     for (auto* v : {&fx, &fy, &fdx, &fdy, &torque}) std::fill(v->begin(), v->end(), 0.0);
+    compute_forces();
 }
 
 void SoftEngineImpl::set_masses() {
@@ -527,12 +529,7 @@ void SoftEngine::set_state(const std::vector<double>& x, const std::vector<doubl
     if (!vy.empty()) e.vy = vy;
     if (!omega.empty()) e.w = omega;
     e.reset_runaway_limit();
-    e.vpx = e.vx;
-    e.vpy = e.vy;
-    e.wp = e.w;
-    e.rebuild_pending = true;
-    e.zero_force_arrays();
-    e.compute_forces();
+    e.forces_of_given_state();
     e.second_kick_and_ledger(false, false);
     const std::int64_t hits = e.top_hits_cycle;
     const double cw = e.cycle_work, cd = e.cycle_diss;
@@ -605,12 +602,7 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
     // the restored forces (the forces of the original run saw predicted velocities).
     {
         std::vector<double> fx_keep = e.fx, fy_keep = e.fy, t_keep = e.torque;
-        e.vpx = e.vx;
-        e.vpy = e.vy;
-        e.wp = e.w;
-        e.rebuild_pending = true;
-        e.zero_force_arrays();
-        e.compute_forces();
+        e.forces_of_given_state();
         e.fx.swap(fx_keep);
         e.fy.swap(fy_keep);
         e.torque.swap(t_keep);
