@@ -161,18 +161,9 @@ def _cmd_demo(args) -> int:
     plots.save_figure(plots.plot_snapshot(result), os.path.join(out, "demo_snapshot.png"))
     print(f"flow = {result.flow:.5g} ± {result.flow_err:.2g}  "
           f"({result.blocks_used} blocks, {result.wall_seconds:.1f} s)")
-    print(_profile_table(result))
+    print(result.profile.table())
     print(f"wrote {h5}, demo_profile.png, demo_snapshot.png")
     return 0
-
-
-def _profile_table(result) -> str:
-    p = result.profile
-    lines = [f"{'z':>6} | {'v':>10} | {'err':>9} | {'count':>7}",
-             f"{'-' * 6}-+-{'-' * 10}-+-{'-' * 9}-+-{'-' * 7}"]
-    for z, v, e, c in zip(p.z, p.velocity, p.error, p.count):
-        lines.append(f"{z:6.2f} | {v:+10.5f} | {e:9.5f} | {c:7.2f}")
-    return "\n".join(lines)
 
 
 def main(argv=None) -> int:

@@ -16,10 +16,11 @@ from matplotlib.figure import Figure
 from sawflow.io import replace_atomically
 from sawflow.result import Result
 
-__all__ = ["plot_profile", "plot_snapshot", "plot_energy", "save_figure"]
+__all__ = ["plot_profile", "plot_snapshot", "plot_energy", "save_figure", "new_figure"]
 
 
-def _figure(**kw) -> Figure:
+def new_figure(**kw) -> Figure:
+    """A matplotlib Figure on an Agg canvas (no pyplot state)."""
     fig = Figure(**kw)
     FigureCanvasAgg(fig)
     return fig
@@ -35,7 +36,7 @@ def plot_profile(result: Result, ax=None):
     """Stratum flow velocity v against height z above the base, with standard errors, a zero
     line and the overall flow in the title. Returns the figure."""
     if ax is None:
-        fig = _figure(figsize=(6.0, 4.2), layout="constrained")
+        fig = new_figure(figsize=(6.0, 4.2), layout="constrained")
         ax = fig.add_subplot()
     else:
         fig = ax.figure
@@ -76,7 +77,7 @@ def plot_snapshot(result: Result, ax=None):
     margin = 0.16 * width   # room for the arrows on the right
     aspect = (top + 1.0 - bottom) / (width + margin)
     if ax is None:
-        fig = _figure(figsize=(12.0, max(2.5, 12.0 * aspect + 1.0)), layout="constrained")
+        fig = new_figure(figsize=(12.0, max(2.5, 12.0 * aspect + 1.0)), layout="constrained")
         ax = fig.add_subplot()
     else:
         fig = ax.figure
@@ -118,7 +119,7 @@ def plot_energy(result: Result):
     and energy dissipated over it, and the closure residual d(K + U) - (W_base - D)."""
     e = result.energy
     c = np.arange(len(e["kinetic"]))
-    fig = _figure(figsize=(7.0, 7.5), layout="constrained")
+    fig = new_figure(figsize=(7.0, 7.5), layout="constrained")
     ax_k, ax_u, ax_w, ax_r = fig.subplots(4, 1, sharex=True)
     ax_k.plot(c, e["kinetic"], label="kinetic")
     ax_k.plot(c, e["kinetic_rotational"], label="  rotational", lw=0.8)

@@ -55,6 +55,14 @@ class Profile(_ExactEq):
     error: np.ndarray
     count: np.ndarray
 
+    def table(self) -> str:
+        """The profile as a text table: z | v | err | count."""
+        lines = [f"{'z':>6} | {'v':>10} | {'err':>9} | {'count':>7}",
+                 f"{'-' * 6}-+-{'-' * 10}-+-{'-' * 9}-+-{'-' * 7}"]
+        for z, v, e, c in zip(self.z, self.velocity, self.error, self.count):
+            lines.append(f"{z:6.2f} | {v:+10.5f} | {e:9.5f} | {c:7.2f}")
+        return "\n".join(lines)
+
 
 @dataclass(eq=False)
 class Strata(_ExactEq):
