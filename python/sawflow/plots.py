@@ -116,27 +116,37 @@ def plot_snapshot(result: Result, ax=None):
 
 def plot_energy(result: Result):
     """Per cycle: kinetic and potential energy at the end of the cycle, work done by the base
-    and energy dissipated over it, and the closure residual d(K + U) - (W_base - D)."""
+    and energy dissipated over it, and the closure residual d(K + U) - (W_base - D) relative
+    to the cycle's base work. Points, not lines: vibrated beds often alternate between two
+    states from cycle to cycle (period doubling), which lines would turn into a solid band."""
     e = result.energy
     c = np.arange(len(e["kinetic"]))
     fig = new_figure(figsize=(7.0, 7.5), layout="constrained")
     ax_k, ax_u, ax_w, ax_r = fig.subplots(4, 1, sharex=True)
-    ax_k.plot(c, e["kinetic"], label="kinetic")
-    ax_k.plot(c, e["kinetic_rotational"], label="  rotational", lw=0.8)
+    dots = dict(ls="none", marker=".", ms=2.5)
+    ax_k.plot(c, e["kinetic"], label="kinetic", **dots)
+    ax_k.plot(c, e["kinetic_rotational"], label="  rotational", **dots)
     ax_k.set_ylabel("K (end of cycle)")
-    ax_k.legend(fontsize=8)
-    ax_u.plot(c, e["potential"], label="potential")
-    ax_u.plot(c, e["potential_gravity"], label="  gravity", lw=0.8, ls="--")
+    ax_k.legend(fontsize=8, markerscale=4)
+    ax_u.plot(c, e["potential"], label="potential", **dots)
+    ax_u.plot(c, e["potential_elastic"], label="  elastic", **dots)
     ax_u.set_ylabel("U (end of cycle)")
-    ax_u.legend(fontsize=8)
-    ax_w.plot(c, e["work_base"], label="work by base")
-    ax_w.plot(c, e["dissipated"], label="dissipated")
+    ax_u.legend(fontsize=8, markerscale=4)
+    ax_w.plot(c, e["work_base"], label="work by base", **dots)
+    ax_w.plot(c, e["dissipated"], label="dissipated", **dots)
     ax_w.set_ylabel("per cycle")
-    ax_w.legend(fontsize=8)
+    ax_w.legend(fontsize=8, markerscale=4)
+    residual = result.closure_residual()
+    work = np.asarray(e["work_base"], dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        relative = np.where(work != 0.0, residual / np.abs(work), 0.0)
+    total_work = float(np.abs(work).sum())
+    overall = float(residual.sum()) / total_work if total_work > 0 else 0.0
     ax_r.axhline(0.0, color="0.6", lw=0.8)
-    ax_r.plot(c, result.closure_residual(), color="k", marker=".", lw=0.8)
-    ax_r.set_ylabel("Δ(K+U) − (W − D)")
+    ax_r.plot(c, relative, color="k", **dots)
+    ax_r.set_ylabel("closure / W_base")
     ax_r.set_xlabel("measured cycle")
+    ax_r.set_title(f"Δ(K+U) − (W − D) over the run: {overall:.2e} of the base work", fontsize=9)
     ax_k.set_title(f"energy ledger: {_label(result)}")
     return fig
 
