@@ -352,6 +352,7 @@ void SoftEngineImpl::step_once() {
             torque[i] = 0.0;
         }
     }
+    ++step;   // the positions are now those of the new step, where any failure is reported
     if (bad >= 0) {
         const double v = std::hypot(vx[bad], vy[bad]);
         fail("grain " + std::to_string(bad) + (std::isfinite(v) ? " reached speed " + fmt(v) : std::string(" has a non-finite velocity")) +
@@ -365,7 +366,6 @@ void SoftEngineImpl::step_once() {
     // it is enough that max |d_i - c| <= skin / 2.  c = 0 is the usual test; c = the mean
     // displacement also discounts the layer's coherent flight, which is most of the motion here.
     if (4.0 * max_d2 > skin * skin && !within_skin_of_mean()) rebuild_pending = true;
-    ++step;
     compute_forces();
     second_kick_and_ledger(true, true);
 }
