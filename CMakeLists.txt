@@ -36,7 +36,9 @@ file(GLOB SAWFLOW_SOFT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/sof
 add_library(sawflow_soft STATIC ${SAWFLOW_SOFT_SOURCES})
 add_library(sawflow::soft ALIAS sawflow_soft)
 target_link_libraries(sawflow_soft PUBLIC sawflow::core)
-target_compile_options(sawflow_soft PRIVATE ${SAWFLOW_WARNINGS})
+# -fno-math-errno: sqrt need not set errno, so it compiles to one instruction and the pair loop
+# can be vectorised; results stay IEEE (a negative argument still gives NaN).
+target_compile_options(sawflow_soft PRIVATE ${SAWFLOW_WARNINGS} -fno-math-errno)
 
 if(SAWFLOW_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)

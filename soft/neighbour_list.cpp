@@ -43,8 +43,9 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
     }
     const int ncell = ncx * ncy;
 
-    // Counting sort of grains into cells.
+    // Counting sort of grains into cells; within a cell the grains stay in index order.
     grain_cell_.resize(n);
+    grain_slot_.resize(n);
     cell_start_.assign(ncell + 1, 0);
     for (std::size_t i = 0; i < n; ++i) {
         int cx = static_cast<int>(x[i] / cwx);
@@ -56,19 +57,39 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
     }
     for (int c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
     cell_grains_.resize(n);
+    cell_x_.resize(n);
+    cell_y_.resize(n);
     {
         std::vector<std::int32_t> fill(cell_start_.begin(), cell_start_.end() - 1);
-        for (std::size_t i = 0; i < n; ++i) cell_grains_[fill[grain_cell_[i]]++] = static_cast<std::int32_t>(i);
+        for (std::size_t i = 0; i < n; ++i) {
+            const std::int32_t slot = fill[grain_cell_[i]]++;
+            cell_grains_[slot] = static_cast<std::int32_t>(i);
+            grain_slot_[i] = slot;
+            cell_x_[slot] = x[i];
+            cell_y_[slot] = y[i];
+        }
     }
 
-    const double rr_max = range_ * range_;
-    const double half_w = 0.5 * width_, half_h = 0.5 * height_;
     // Half stencil: a grain meets the later grains of its own cell and every grain of the four
     // "forward" cells (+1,0), (-1,+1), (0,+1), (+1,+1), so each pair of cells is visited once.
     // That needs at least 3 cells along every periodic direction; smaller grids fold stencil
     // entries onto each other and use the full 3x3 stencil of distinct cells, keeping j > i.
     const bool half = ncx >= 3 && (!periodic_y_ || ncy >= 3);
+    if (ncx != stencil_ncx_ || ncy != stencil_ncy_) build_stencil(ncx, ncy, half);
+
+    if (periodic_y_) {
+        if (half) collect_pairs<true, true>(n);
+        else collect_pairs<true, false>(n);
+    } else {
+        if (half) collect_pairs<false, true>(n);
+        else collect_pairs<false, false>(n);
+    }
+}
+
+// The stencil depends only on the grid, which changes rarely (the layer's height in cells).
+void NeighbourList::build_stencil(int ncx, int ncy, bool half) {
     static const int kForward[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
+    const int ncell = ncx * ncy;
     stencil_start_.assign(ncell + 1, 0);
     stencil_.clear();
     for (int c = 0; c < ncell; ++c) {
@@ -89,32 +110,69 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
         }
         stencil_start_[c + 1] = static_cast<std::int32_t>(stencil_.size());
     }
+    stencil_ncx_ = ncx;
+    stencil_ncy_ = ncy;
+}
 
+// The pair search proper.  Partners of grain i come in the order: later grains of its own cell
+// (Half only), then the stencil cells in order, each in index order.  Every candidate is written
+// and the end pointer advances only for those within range (no unpredictable branch); the buffer
+// is sized beforehand to the number of candidates.
+template <bool PeriodicY, bool Half>
+void NeighbourList::collect_pairs(std::size_t n) {
+    const std::int32_t* cs = cell_start_.data();
+    const std::int32_t* cg = cell_grains_.data();
+    const std::int32_t* ss = stencil_start_.data();
+    const std::int32_t* st = stencil_.data();
+    const double* cx = cell_x_.data();
+    const double* cy = cell_y_.data();
+    const int ncell = static_cast<int>(cell_start_.size()) - 1;
+
+    std::size_t bound = 0;
+    for (int c = 0; c < ncell; ++c) {
+        std::size_t cand = Half ? static_cast<std::size_t>(cs[c + 1] - cs[c]) : 0;
+        for (int s = ss[c]; s < ss[c + 1]; ++s) cand += static_cast<std::size_t>(cs[st[s] + 1] - cs[st[s]]);
+        bound += cand * static_cast<std::size_t>(cs[c + 1] - cs[c]);
+    }
+    partners_.resize(bound);
     start_.resize(n + 1);
-    partners_.clear();
+    std::int32_t* out = partners_.data();
+    std::int32_t* start = start_.data();
+
+    const double rr_max = range_ * range_;
+    const double width = width_, height = height_, half_w = 0.5 * width_, half_h = 0.5 * height_;
+    std::int32_t m = 0;
     for (std::size_t i = 0; i < n; ++i) {
-        start_[i] = static_cast<std::int32_t>(partners_.size());
+        start[i] = m;
         const int c = grain_cell_[i];
-        const double xi = x[i], yi = y[i];
-        auto visit = [&](int cell, bool later_only) {
-            for (int k = cell_start_[cell]; k < cell_start_[cell + 1]; ++k) {
-                const std::int32_t j = cell_grains_[k];
-                if (later_only && j <= static_cast<std::int32_t>(i)) continue;
-                double dx = xi - x[j];
-                if (dx > half_w) dx -= width_;
-                else if (dx < -half_w) dx += width_;
-                double dy = yi - y[j];
-                if (periodic_y_) {
-                    if (dy > half_h) dy -= height_;
-                    else if (dy < -half_h) dy += height_;
+        const std::int32_t slot = grain_slot_[i];
+        const double xi = cx[slot], yi = cy[slot];
+        const std::int32_t self = static_cast<std::int32_t>(i);
+        auto visit = [&](std::int32_t k0, std::int32_t k1) {
+            for (std::int32_t k = k0; k < k1; ++k) {
+                double dx = xi - cx[k];
+                if (dx > half_w) dx -= width;
+                else if (dx < -half_w) dx += width;
+                double dy = yi - cy[k];
+                if constexpr (PeriodicY) {
+                    if (dy > half_h) dy -= height;
+                    else if (dy < -half_h) dy += height;
                 }
-                if (dx * dx + dy * dy < rr_max) partners_.push_back(j);
+                const std::int32_t j = cg[k];
+                out[m] = j;
+                bool keep = dx * dx + dy * dy < rr_max;
+                if constexpr (!Half) keep = keep & (j > self);
+                m += keep;
             }
         };
-        if (half) visit(c, true);
-        for (int s = stencil_start_[c]; s < stencil_start_[c + 1]; ++s) visit(stencil_[s], !half);
+        if constexpr (Half) visit(slot + 1, cs[c + 1]);   // the later grains of its own cell
+        for (int s = ss[c]; s < ss[c + 1]; ++s) visit(cs[st[s]], cs[st[s] + 1]);
     }
-    start_[n] = static_cast<std::int32_t>(partners_.size());
+    start[n] = m;
+    partners_.resize(static_cast<std::size_t>(m));
+    owners_.resize(static_cast<std::size_t>(m));
+    for (std::size_t i = 0; i < n; ++i)
+        std::fill(owners_.begin() + start[i], owners_.begin() + start[i + 1], static_cast<std::int32_t>(i));
 }
 
 }  // namespace sawflow::soft

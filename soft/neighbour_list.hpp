@@ -21,14 +21,22 @@ public:
     // Pairs of grain i are partners[start[i]] .. partners[start[i+1]-1].
     const std::vector<std::int32_t>& start() const { return start_; }
     const std::vector<std::int32_t>& partners() const { return partners_; }
+    // owners()[k] is the grain i whose pair partners()[k] is: the pair loop runs over k alone.
+    const std::vector<std::int32_t>& owners() const { return owners_; }
     std::int64_t builds() const { return builds_; }
     double list_range() const { return range_; }
 
 private:
+    void build_stencil(int ncx, int ncy, bool half);
+    template <bool PeriodicY, bool Half>
+    void collect_pairs(std::size_t n);
+
     double width_, height_, range_;
     bool periodic_y_;
-    std::vector<std::int32_t> start_, partners_;
-    std::vector<std::int32_t> cell_start_, cell_grains_, grain_cell_, stencil_start_, stencil_;
+    std::vector<std::int32_t> start_, partners_, owners_;
+    std::vector<std::int32_t> cell_start_, cell_grains_, grain_cell_, grain_slot_, stencil_start_, stencil_;
+    std::vector<double> cell_x_, cell_y_;   // positions in cell order (contiguous in the pair search)
+    int stencil_ncx_ = -1, stencil_ncy_ = -1;   // grid the stencil was built for (it depends on nothing else)
     std::int64_t builds_ = 0;
 };
 

@@ -33,7 +33,7 @@ struct ForceContext {
     std::size_t n = 0;
     const double *x = nullptr, *y = nullptr, *vx = nullptr, *vy = nullptr, *w = nullptr;
     const double* sigma = nullptr;
-    const std::int32_t *start = nullptr, *partners = nullptr;
+    const std::int32_t *start = nullptr, *partners = nullptr, *owners = nullptr;   // NeighbourList
     double width = 0.0, height = 0.0;
     bool periodic_y = false;
     // Base, in its own frame, displaced by base_y and moving with base_v.
@@ -98,64 +98,123 @@ inline void pair_force(const Law& law, const ForceContext& c, double dx, double 
     }
 }
 
+// Grain-grain contacts, in blocks of list entries and three passes per block, so that the
+// arithmetic runs without data-dependent branches and the compiler can vectorise it:
+//   1. every list entry (i, j) is written to the block, and the block's end index advances only
+//      if the pair is within range (about 60 % are: as a branch in a fused loop it is often
+//      mispredicted);
+//   2. the pair forces of the kept contacts, one independent evaluation each (vectorised; this
+//      needs -fno-math-errno, see CMakeLists.txt);
+//   3. the sums, in exactly the order of a loop over i and its partners: i's share accumulates
+//      in registers and is added to grain i after its last contact, j's share is subtracted at
+//      once; the overlap check and the energy sum go the same way.  The forces are therefore the
+//      same, bit for bit, as those of the plain double loop.
+template <class Law, bool Damping, bool Tangential, bool PeriodicY>
+void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
+    constexpr std::int32_t kBlock = 128;
+    // Contacts of one block, structure of arrays (about 14 KB: stays in L1).
+    std::int32_t ci[kBlock], cj[kBlock];
+    double bdx[kBlock], bdy[kBlock], brr[kBlock], bsi[kBlock], bsj[kBlock];
+    double pfx[kBlock], pfy[kBlock], pfdx[kBlock], pfdy[kBlock], pti[kBlock], ptj[kBlock], pen[kBlock], pr[kBlock];
+
+    const double width = c.width, height = c.height, half_w = 0.5 * c.width, half_h = 0.5 * c.height;
+    const double range_factor = law.range(1.0);
+    const std::int32_t total = c.start[c.n];
+    std::int32_t row = -1;   // grain whose share is being accumulated
+    double fxi = 0.0, fyi = 0.0, fdxi = 0.0, fdyi = 0.0, ti = 0.0;
+    auto flush_row = [&] {
+        if (row < 0) return;
+        c.fx[row] += fxi;
+        c.fy[row] += fyi;
+        c.fdx[row] += fdxi;
+        c.fdy[row] += fdyi;
+        if constexpr (Tangential) c.torque[row] += ti;
+    };
+
+    for (std::int32_t k0 = 0; k0 < total; k0 += kBlock) {
+        const std::int32_t k1 = std::min(total, k0 + kBlock);
+        std::int32_t m = 0;
+        for (std::int32_t k = k0; k < k1; ++k) {   // pass 1
+            const std::int32_t i = c.owners[k], j = c.partners[k];
+            double dx = c.x[i] - c.x[j];
+            if (dx > half_w) dx -= width;
+            else if (dx < -half_w) dx += width;
+            double dy = c.y[i] - c.y[j];
+            if constexpr (PeriodicY) {
+                if (dy > half_h) dy -= height;
+                else if (dy < -half_h) dy += height;
+            }
+            const double si = c.sigma[i], sj = c.sigma[j];
+            const double rr = dx * dx + dy * dy;
+            const double rc = range_factor * (0.5 * (si + sj));
+            ci[m] = i;
+            cj[m] = j;
+            bdx[m] = dx;
+            bdy[m] = dy;
+            brr[m] = rr;
+            bsi[m] = si;
+            bsj[m] = sj;
+            m += rr < rc * rc;
+        }
+        for (std::int32_t q = 0; q < m; ++q) {   // pass 2 (velocities gathered here: contacts only)
+            const std::int32_t i = ci[q], j = cj[q];
+            PairForce pf;
+            const double r = std::sqrt(brr[q]);
+            pair_force<Law, Damping, Tangential>(law, c, bdx[q], bdy[q], r, bsi[q], bsj[q], c.vx[i] - c.vx[j],
+                                                 c.vy[i] - c.vy[j], Tangential ? c.w[i] : 0.0,
+                                                 Tangential ? c.w[j] : 0.0, pf);
+            pr[q] = r;
+            pfx[q] = pf.fx;
+            pfy[q] = pf.fy;
+            pfdx[q] = pf.fdx;
+            pfdy[q] = pf.fdy;
+            pti[q] = pf.tau_i;
+            ptj[q] = pf.tau_j;
+            pen[q] = pf.energy;
+        }
+        for (std::int32_t q = 0; q < m; ++q) {   // pass 3
+            const std::int32_t i = ci[q], j = cj[q];
+            if (i != row) {
+                flush_row();
+                row = i;
+                fxi = fyi = fdxi = fdyi = ti = 0.0;
+            }
+            const double sij = 0.5 * (bsi[q] + bsj[q]);
+            if (pr[q] < worst * sij) {
+                worst = pr[q] / sij;
+                c.overlap_i = i;
+                c.overlap_j = j;
+            }
+            u += pen[q];
+            fxi += pfx[q];
+            fyi += pfy[q];
+            c.fx[j] -= pfx[q];
+            c.fy[j] -= pfy[q];
+            fdxi += pfdx[q];
+            fdyi += pfdy[q];
+            c.fdx[j] -= pfdx[q];
+            c.fdy[j] -= pfdy[q];
+            if constexpr (Tangential) {
+                ti += pti[q];
+                c.torque[j] += ptj[q];
+            }
+        }
+    }
+    flush_row();
+}
+
 template <class Law, bool Damping, bool Tangential>
 void compute_contact_forces(ForceContext& c) {
     const Law law = make_law<Law>(c);
     const std::size_t n = c.n;
     double u = 0.0;
-    const double half_w = 0.5 * c.width, half_h = 0.5 * c.height;
+    const double half_w = 0.5 * c.width;
     const double range_factor = law.range(1.0), min_factor = law.min_distance(1.0);
     double worst = min_factor;   // smallest r/sigma below the limit seen so far
     PairForce pf;
 
-    for (std::size_t i = 0; i < n; ++i) {
-        const double xi = c.x[i], yi = c.y[i], si = c.sigma[i];
-        const double vxi = c.vx[i], vyi = c.vy[i];
-        const double wi = Tangential ? c.w[i] : 0.0;
-        double fxi = 0.0, fyi = 0.0, fdxi = 0.0, fdyi = 0.0, ti = 0.0;
-        for (std::int32_t k = c.start[i]; k < c.start[i + 1]; ++k) {
-            const std::int32_t j = c.partners[k];
-            double dx = xi - c.x[j];
-            if (dx > half_w) dx -= c.width;
-            else if (dx < -half_w) dx += c.width;
-            double dy = yi - c.y[j];
-            if (c.periodic_y) {
-                if (dy > half_h) dy -= c.height;
-                else if (dy < -half_h) dy += c.height;
-            }
-            const double sj = c.sigma[j];
-            const double sij = 0.5 * (si + sj);
-            const double rr = dx * dx + dy * dy;
-            const double rc = range_factor * sij;
-            if (rr >= rc * rc) continue;
-            const double r = std::sqrt(rr);
-            if (r < worst * sij) {
-                worst = r / sij;
-                c.overlap_i = static_cast<std::int64_t>(i);
-                c.overlap_j = j;
-            }
-            pair_force<Law, Damping, Tangential>(law, c, dx, dy, r, si, sj, vxi - c.vx[j], vyi - c.vy[j], wi,
-                                                 Tangential ? c.w[j] : 0.0, pf);
-            u += pf.energy;
-            fxi += pf.fx;
-            fyi += pf.fy;
-            c.fx[j] -= pf.fx;
-            c.fy[j] -= pf.fy;
-            fdxi += pf.fdx;
-            fdyi += pf.fdy;
-            c.fdx[j] -= pf.fdx;
-            c.fdy[j] -= pf.fdy;
-            if constexpr (Tangential) {
-                ti += pf.tau_i;
-                c.torque[j] += pf.tau_j;
-            }
-        }
-        c.fx[i] += fxi;
-        c.fy[i] += fyi;
-        c.fdx[i] += fdxi;
-        c.fdy[i] += fdyi;
-        if constexpr (Tangential) c.torque[i] += ti;
-    }
+    if (c.periodic_y) grain_contacts<Law, Damping, Tangential, true>(law, c, u, worst);
+    else grain_contacts<Law, Damping, Tangential, false>(law, c, u, worst);
 
     double base_fy = 0.0, base_fdy = 0.0;
     if (c.base && !c.base->empty()) {

@@ -234,6 +234,7 @@ void SoftEngineImpl::compute_forces() {
     ctx.sigma = sigma.data();
     ctx.start = nlist.start().data();
     ctx.partners = nlist.partners().data();
+    ctx.owners = nlist.owners().data();
     ctx.width = scene.box.width;
     ctx.height = scene.box.height;
     ctx.periodic_y = periodic_y;
