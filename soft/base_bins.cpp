@@ -5,6 +5,11 @@
 
 namespace sawflow::soft {
 
+namespace {
+// Distance from v to the interval [lo, hi] (0 inside).
+double gap(double v, double lo, double hi) { return std::max({0.0, lo - v, v - hi}); }
+}  // namespace
+
 BaseBins::BaseBins(const core::BaseGeometry& g, double width_, double contact_range) : width(width_) {
     if (g.disk_x.empty()) return;
     n_bins = std::max(1, static_cast<int>(std::floor(width / contact_range)));
@@ -28,6 +33,56 @@ BaseBins::BaseBins(const core::BaseGeometry& g, double width_, double contact_ra
         bin_top[bin[k]] = std::max(bin_top[bin[k]], g.disk_y[k]);
     }
     top = *std::max_element(disk_y.begin(), disk_y.end());
+    const double bottom = *std::min_element(disk_y.begin(), disk_y.end());
+
+    // Cells about a quarter of the contact range on a side: small enough that a cell's list
+    // holds few disks beyond those a grain in it touches, large enough that the lists stay
+    // short in memory (a few thousand cells over the paper's base).
+    cells_per_bin = std::max(1, static_cast<int>(std::round(4.0 * bin_width / contact_range)));
+    cell_width = bin_width / cells_per_bin;
+    n_columns = n_bins * cells_per_bin;
+    // The band reaches a little past the contact range, so that a grain the engine's quick test
+    // (y against the band moved with the base) puts outside by rounding touches nothing.
+    grid_bottom = bottom - 1.000001 * contact_range;
+    grid_top = top + 1.000001 * contact_range;
+    cell_height = 0.25 * contact_range;
+    n_rows = std::max(1, static_cast<int>(std::ceil((grid_top - grid_bottom) / cell_height)));
+
+    // A cell's rectangle is widened by a hair so that a grain that rounding puts in the cell
+    // from just outside it is still covered.
+    const double eps = 1e-9 * std::max(width, grid_top - grid_bottom);
+    const double range2 = contact_range * contact_range;
+    cell_start.assign(static_cast<std::size_t>(n_columns) * n_rows + 1, 0);
+    cand_disk.clear();
+    cand_x.clear();
+    cand_y.clear();
+    for (int row = 0; row < n_rows; ++row) {
+        const double ylo = grid_bottom + row * cell_height - eps;
+        const double yhi = (row + 1 == n_rows ? grid_top : grid_bottom + (row + 1) * cell_height) + eps;
+        for (int col = 0; col < n_columns; ++col) {
+            const int b = col / cells_per_bin, sub = col % cells_per_bin;
+            const double xlo = b * bin_width + sub * cell_width - eps;
+            const double xhi = (sub + 1 == cells_per_bin ? (b + 1) * bin_width : b * bin_width + (sub + 1) * cell_width) + eps;
+            // The coarse bins this cell's grains scan, in scan order, each once.
+            int bins[3], nb = 0;
+            for (int o = -1; o <= 1; ++o) {
+                const int bb = (b + o + n_bins) % n_bins;
+                if (std::find(bins, bins + nb, bb) == bins + nb) bins[nb++] = bb;
+            }
+            for (int q = 0; q < nb; ++q)
+                for (std::int32_t d = start[bins[q]]; d < start[bins[q] + 1]; ++d) {
+                    // Nearest periodic image of the disk to the cell.
+                    double gx = gap(disk_x[d], xlo, xhi);
+                    gx = std::min({gx, gap(disk_x[d] - width, xlo, xhi), gap(disk_x[d] + width, xlo, xhi)});
+                    const double gy = gap(disk_y[d], ylo, yhi);
+                    if (gx * gx + gy * gy >= range2) continue;
+                    cand_disk.push_back(d);
+                    cand_x.push_back(disk_x[d]);
+                    cand_y.push_back(disk_y[d]);
+                }
+            cell_start[col + n_columns * row + 1] = static_cast<std::int32_t>(cand_disk.size());
+        }
+    }
 }
 
 }  // namespace sawflow::soft

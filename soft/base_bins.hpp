@@ -1,6 +1,16 @@
-// Base disks binned by x, in the base's own frame (the base moves rigidly, so this is built
-// once).  Bins are at least one grain-base contact range wide, so a grain meets only disks in
-// its own bin and the two beside it; a bin's highest disk lets grains well above it skip it.
+// Base disks binned in the base's own frame (the base moves rigidly, so this is built once).
+//
+// Coarse bins by x, at least one grain-base contact range wide, fix the order in which a grain
+// meets its disks: the disks of its own bin's left neighbour, its own bin, its right neighbour,
+// each in geometry order.  (The engine's sums follow that order, so it is kept exactly.)
+//
+// For the pair search a finer grid of cells covers the band [lowest disk - range, highest disk
+// + range) in y and the whole width in x; each coarse bin is split into cells_per_bin columns.
+// A cell lists, in the order above, only the disks within the contact range of some point of
+// the cell (a disk of a steep tooth face is then scanned only by grains beside it, not by every
+// grain above the whole bin).  A grain scans its cell's list and keeps the disks within its own
+// contact range, which are exactly those a scan of its three coarse bins finds; grains outside
+// the band touch no disk.
 #pragma once
 
 #include <cstdint>
@@ -19,9 +29,31 @@ struct BaseBins {
     std::vector<double> bin_top;         // highest disk centre in the bin
     double top = 0.0;                    // highest disk centre overall
 
+    // The cell grid: cell (column, row) has index column + n_columns * row; column =
+    // bin * cells_per_bin + sub-column.
+    int cells_per_bin = 0, n_columns = 0, n_rows = 0;
+    double cell_width = 0.0, cell_height = 0.0;
+    double grid_bottom = 0.0, grid_top = 0.0;   // y band covered by the rows
+    std::vector<std::int32_t> cell_start;       // candidates of cell c: [cell_start[c], cell_start[c+1])
+    std::vector<std::int32_t> cand_disk;        // candidate's disk (index into disk_x/y, for reports)
+    std::vector<double> cand_x, cand_y;         // and its centre (copied: the scan reads them in order)
+
     BaseBins() = default;
     BaseBins(const core::BaseGeometry& g, double width, double contact_range);
     bool empty() const { return disk_x.empty(); }
+
+    // The cell of a grain at (x, yrel) in the base frame, x in [0, width); -1 outside the band
+    // (no disk within the contact range there; also for a NaN coordinate).
+    int cell_of(double x, double yrel) const {
+        if (!(yrel >= grid_bottom && yrel < grid_top)) return -1;
+        int b = static_cast<int>(x / bin_width);
+        b = b < 0 ? 0 : (b >= n_bins ? n_bins - 1 : b);
+        int sub = static_cast<int>((x - b * bin_width) / cell_width);
+        sub = sub < 0 ? 0 : (sub >= cells_per_bin ? cells_per_bin - 1 : sub);
+        int row = static_cast<int>((yrel - grid_bottom) / cell_height);
+        row = row >= n_rows ? n_rows - 1 : row;
+        return b * cells_per_bin + sub + n_columns * row;
+    }
 };
 
 }  // namespace sawflow::soft

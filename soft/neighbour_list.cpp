@@ -87,20 +87,25 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
 }
 
 // The stencil depends only on the grid, which changes rarely (the layer's height in cells).
+// It is stored as runs of consecutive cell indices [first, end): the grains of consecutive cells
+// are consecutive in cell order, so a run is scanned as one range (the three cells of the row
+// above, say, away from the periodic seam).  That keeps the visiting order and makes the inner
+// loops a few times longer, which saves most of their mispredicted exits.
 void NeighbourList::build_stencil(int ncx, int ncy, bool half) {
     static const int kForward[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
     const int ncell = ncx * ncy;
     stencil_start_.assign(ncell + 1, 0);
     stencil_.clear();
+    std::vector<int> cells;
     for (int c = 0; c < ncell; ++c) {
         const int cx = c % ncx, cy = c / ncx;
-        const std::size_t first = stencil_.size();
+        cells.clear();
         auto add = [&](int ox, int oy) {
             int ny = cy + oy;
             if (periodic_y_) ny = (ny + ncy) % ncy;
             else if (ny < 0 || ny >= ncy) return;
             const int cell = (cx + ox + ncx) % ncx + ncx * ny;
-            if (std::find(stencil_.begin() + first, stencil_.end(), cell) == stencil_.end()) stencil_.push_back(cell);
+            if (std::find(cells.begin(), cells.end(), cell) == cells.end()) cells.push_back(cell);
         };
         if (half) {
             for (const auto& o : kForward) add(o[0], o[1]);
@@ -108,7 +113,15 @@ void NeighbourList::build_stencil(int ncx, int ncy, bool half) {
             for (int oy = -1; oy <= 1; ++oy)
                 for (int ox = -1; ox <= 1; ++ox) add(ox, oy);
         }
-        stencil_start_[c + 1] = static_cast<std::int32_t>(stencil_.size());
+        for (int cell : cells) {
+            if (stencil_.size() > static_cast<std::size_t>(2 * stencil_start_[c]) && stencil_.back() == cell)
+                ++stencil_.back();   // continues the run
+            else {
+                stencil_.push_back(cell);
+                stencil_.push_back(cell + 1);
+            }
+        }
+        stencil_start_[c + 1] = static_cast<std::int32_t>(stencil_.size() / 2);
     }
     stencil_ncx_ = ncx;
     stencil_ncy_ = ncy;
@@ -131,7 +144,7 @@ void NeighbourList::collect_pairs(std::size_t n) {
     std::size_t bound = 0;
     for (int c = 0; c < ncell; ++c) {
         std::size_t cand = Half ? static_cast<std::size_t>(cs[c + 1] - cs[c]) : 0;
-        for (int s = ss[c]; s < ss[c + 1]; ++s) cand += static_cast<std::size_t>(cs[st[s] + 1] - cs[st[s]]);
+        for (int s = ss[c]; s < ss[c + 1]; ++s) cand += static_cast<std::size_t>(cs[st[2 * s + 1]] - cs[st[2 * s]]);
         bound += cand * static_cast<std::size_t>(cs[c + 1] - cs[c]);
     }
     partners_.resize(bound);
@@ -165,8 +178,15 @@ void NeighbourList::collect_pairs(std::size_t n) {
                 m += keep;
             }
         };
-        if constexpr (Half) visit(slot + 1, cs[c + 1]);   // the later grains of its own cell
-        for (int s = ss[c]; s < ss[c + 1]; ++s) visit(cs[st[s]], cs[st[s] + 1]);
+        int s = ss[c];
+        if constexpr (Half) {
+            // The later grains of its own cell, and the first run with them when it starts at
+            // the next cell (the (+1, 0) neighbour away from the seam).
+            std::int32_t end = cs[c + 1];
+            if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
+            visit(slot + 1, end);
+        }
+        for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
     }
     start[n] = m;
     partners_.resize(static_cast<std::size_t>(m));

@@ -34,7 +34,10 @@ private:
     double width_, height_, range_;
     bool periodic_y_;
     std::vector<std::int32_t> start_, partners_, owners_;
-    std::vector<std::int32_t> cell_start_, cell_grains_, grain_cell_, grain_slot_, stencil_start_, stencil_;
+    std::vector<std::int32_t> cell_start_, cell_grains_, grain_cell_, grain_slot_;
+    // Stencil of cell c: runs stencil_[2 s], stencil_[2 s + 1] (cells [first, end)) for s in
+    // [stencil_start_[c], stencil_start_[c + 1]).
+    std::vector<std::int32_t> stencil_start_, stencil_;
     std::vector<double> cell_x_, cell_y_;   // positions in cell order (contiguous in the pair search)
     int stencil_ncx_ = -1, stencil_ncy_ = -1;   // grid the stencil was built for (it depends on nothing else)
     std::int64_t builds_ = 0;

@@ -203,69 +203,121 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
     flush_row();
 }
 
+// Grain-base contacts, blocked like the grain pairs: pass 1 (base_contacts) writes every
+// candidate disk of the grain's base cell (soft/base_bins.hpp) to the block and keeps those
+// within range without a branch; pass 2 evaluates the kept contacts independently (vectorised:
+// it reads only the block's arrays); pass 3 adds them up in exactly the order of a loop over the
+// grains and their disks, so the sums are those of the plain loop.
+template <class Law, bool Damping, bool Tangential>
+struct BaseBlock {
+    static constexpr std::int32_t kSize = 128;
+    std::int32_t m = 0;
+    std::int32_t grain[kSize], cand[kSize];
+    double dx[kSize], dy[kSize], rr[kSize], si[kSize], vx[kSize], vy[kSize], w[kSize];
+
+    // Out of line: inlined, it would crowd pass 1's loop out of registers.
+    [[gnu::noinline]] void flush(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy, double& base_fdy) {
+        double pfx[kSize], pfy[kSize], pfdx[kSize], pfdy[kSize], pti[kSize], pen[kSize], pr[kSize];
+        const double sb = c.base_sigma;
+        for (std::int32_t q = 0; q < m; ++q) {   // pass 2
+            PairForce pf;
+            const double r = std::sqrt(rr[q]);
+            pair_force<Law, Damping, Tangential>(law, c, dx[q], dy[q], r, si[q], sb, vx[q], vy[q], w[q], 0.0, pf);
+            pr[q] = r;
+            pfx[q] = pf.fx;
+            pfy[q] = pf.fy;
+            pfdx[q] = pf.fdx;
+            pfdy[q] = pf.fdy;
+            pti[q] = pf.tau_i;
+            pen[q] = pf.energy;
+        }
+        for (std::int32_t q = 0; q < m; ++q) {   // pass 3
+            const std::int32_t i = grain[q];
+            const double sij = 0.5 * (si[q] + sb);
+            if (pr[q] < worst * sij) {
+                worst = pr[q] / sij;
+                c.overlap_i = i;
+                c.overlap_j = -1 - static_cast<std::int64_t>(c.base->cand_disk[cand[q]]);
+            }
+            u += pen[q];
+            c.fx[i] += pfx[q];
+            c.fy[i] += pfy[q];
+            c.fdx[i] += pfdx[q];
+            c.fdy[i] += pfdy[q];
+            if constexpr (Tangential) c.torque[i] += pti[q];
+            base_fy += pfy[q];
+            base_fdy += pfdy[q];
+        }
+        m = 0;
+    }
+};
+
+template <class Law, bool Damping, bool Tangential>
+void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy, double& base_fdy) {
+    BaseBlock<Law, Damping, Tangential> blk;
+    const BaseBins& b = *c.base;
+    const double sb = c.base_sigma, width = c.width, half_w = 0.5 * c.width, base_v = c.base_v;
+    const double range_factor = law.range(1.0);
+    const std::int32_t* cell_start = b.cell_start.data();
+    const double *cand_x = b.cand_x.data(), *cand_y = b.cand_y.data();
+    // Only about one grain in eight is within the band of the base's reach, in no order the
+    // branch predictor could learn: those are picked out first without a branch, a chunk at a
+    // time, and only they take the cell lookup and the candidate scan.
+    constexpr std::int32_t kChunk = 256;
+    std::int32_t near[kChunk];
+    const double lo = b.grid_bottom + c.base_y, hi = b.grid_top + c.base_y;
+    const std::int32_t n = static_cast<std::int32_t>(c.n);
+    for (std::int32_t i0 = 0; i0 < n; i0 += kChunk) {
+        const std::int32_t i1 = std::min(n, i0 + kChunk);
+        std::int32_t nn = 0;
+        for (std::int32_t i = i0; i < i1; ++i) {
+            near[nn] = i;
+            nn += (c.y[i] >= lo) & (c.y[i] < hi);
+        }
+        for (std::int32_t q = 0; q < nn; ++q) {   // pass 1
+            const std::int32_t i = near[q];
+            const double xi = c.x[i], yrel = c.y[i] - c.base_y;
+            const int cell = b.cell_of(xi, yrel);
+            if (cell < 0) continue;   // a grain at the band's edge that rounding put just outside
+            const double si = c.sigma[i];
+            const double vxi = c.vx[i], vyi = c.vy[i] - base_v, wi = Tangential ? c.w[i] : 0.0;
+            const double rc = range_factor * 0.5 * (si + sb);
+            const double rc2 = rc * rc;
+            for (std::int32_t k = cell_start[cell]; k < cell_start[cell + 1]; ++k) {
+                double dx = xi - cand_x[k];
+                if (dx > half_w) dx -= width;
+                else if (dx < -half_w) dx += width;
+                const double dy = yrel - cand_y[k];
+                const double rr = dx * dx + dy * dy;
+                const std::int32_t m = blk.m;
+                blk.grain[m] = i;
+                blk.cand[m] = k;
+                blk.dx[m] = dx;
+                blk.dy[m] = dy;
+                blk.rr[m] = rr;
+                blk.si[m] = si;
+                blk.vx[m] = vxi;
+                blk.vy[m] = vyi;
+                blk.w[m] = wi;
+                blk.m = m + (rr < rc2);
+                if (blk.m == blk.kSize) blk.flush(law, c, u, worst, base_fy, base_fdy);
+            }
+        }
+    }
+    blk.flush(law, c, u, worst, base_fy, base_fdy);
+}
+
 template <class Law, bool Damping, bool Tangential>
 void compute_contact_forces(ForceContext& c) {
     const Law law = make_law<Law>(c);
-    const std::size_t n = c.n;
     double u = 0.0;
-    const double half_w = 0.5 * c.width;
-    const double range_factor = law.range(1.0), min_factor = law.min_distance(1.0);
-    double worst = min_factor;   // smallest r/sigma below the limit seen so far
-    PairForce pf;
+    double worst = law.min_distance(1.0);   // smallest r/sigma below the limit seen so far
 
     if (c.periodic_y) grain_contacts<Law, Damping, Tangential, true>(law, c, u, worst);
     else grain_contacts<Law, Damping, Tangential, false>(law, c, u, worst);
 
     double base_fy = 0.0, base_fdy = 0.0;
-    if (c.base && !c.base->empty()) {
-        const BaseBins& b = *c.base;
-        const double sb = c.base_sigma;
-        for (std::size_t i = 0; i < n; ++i) {
-            const double si = c.sigma[i];
-            const double rc = range_factor * 0.5 * (si + sb);
-            const double yrel = c.y[i] - c.base_y;
-            if (yrel - b.top >= rc) continue;   // most grains: far above every tooth
-            const double xi = c.x[i];
-            int bx = static_cast<int>(xi / b.bin_width);
-            bx = std::clamp(bx, 0, b.n_bins - 1);
-            int bins[3];
-            int nbins = 0;
-            for (int o = -1; o <= 1; ++o) {
-                const int bb = (bx + o + b.n_bins) % b.n_bins;
-                if (std::find(bins, bins + nbins, bb) == bins + nbins) bins[nbins++] = bb;
-            }
-            const double vxi = c.vx[i], vyi = c.vy[i] - c.base_v;
-            const double wi = Tangential ? c.w[i] : 0.0;
-            for (int q = 0; q < nbins; ++q) {
-                const int bb = bins[q];
-                if (yrel - b.bin_top[bb] >= rc) continue;
-                for (std::int32_t d = b.start[bb]; d < b.start[bb + 1]; ++d) {
-                    double dx = xi - b.disk_x[d];
-                    if (dx > half_w) dx -= c.width;
-                    else if (dx < -half_w) dx += c.width;
-                    const double dy = yrel - b.disk_y[d];
-                    const double rr = dx * dx + dy * dy;
-                    if (rr >= rc * rc) continue;
-                    const double r = std::sqrt(rr);
-                    const double sij = 0.5 * (si + sb);
-                    if (r < worst * sij) {
-                        worst = r / sij;
-                        c.overlap_i = static_cast<std::int64_t>(i);
-                        c.overlap_j = -1 - static_cast<std::int64_t>(d);
-                    }
-                    pair_force<Law, Damping, Tangential>(law, c, dx, dy, r, si, sb, vxi, vyi, wi, 0.0, pf);
-                    u += pf.energy;
-                    c.fx[i] += pf.fx;
-                    c.fy[i] += pf.fy;
-                    c.fdx[i] += pf.fdx;
-                    c.fdy[i] += pf.fdy;
-                    if constexpr (Tangential) c.torque[i] += pf.tau_i;
-                    base_fy += pf.fy;
-                    base_fdy += pf.fdy;
-                }
-            }
-        }
-    }
+    if (c.base && !c.base->empty()) base_contacts<Law, Damping, Tangential>(law, c, u, worst, base_fy, base_fdy);
     c.potential_elastic = u;
     c.base_force_y = base_fy;
     c.base_dissipative_y = base_fdy;
