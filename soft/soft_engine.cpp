@@ -491,10 +491,13 @@ void SoftEngine::set_state(const std::vector<double>& x, const std::vector<doubl
         if (x.empty() || y.empty() || vx.empty() || vy.empty())
             throw std::invalid_argument("set_state: new diameters need positions and velocities of the same length");
         n = diameter.size();
+        // The neighbour list and the base cells were sized for the scene's largest grain.
+        const double dmax = e.scene.grains.diameter_max;
         for (std::size_t i = 0; i < n; ++i)
-            if (!(diameter[i] > 0.0) || !std::isfinite(diameter[i]))
+            if (!(diameter[i] > 0.0) || !std::isfinite(diameter[i]) || diameter[i] > dmax)
                 throw std::invalid_argument("set_state: diameters[" + std::to_string(i) + "] = " + fmt(diameter[i]) +
-                                            " must be a positive finite number");
+                                            " must be a positive finite number no larger than grains.diameter_max = " +
+                                            fmt(dmax) + " (the contact search is sized for it)");
     }
     auto check = [n](const std::vector<double>& v, const char* name) {
         if (v.empty()) return;

@@ -66,8 +66,8 @@ public:
     double base_offset() const;    // y_b(t) now
 
     // Replace any subset of the state (empty vector = keep).  A new diameter vector may change
-    // the number of grains; then every other given vector must have that length and positions
-    // and velocities must be given.  Forces are recomputed; the cycle in progress restarts its
+    // the number of grains (diameters at most grains.diameter_max); then every other given vector
+    // must have that length and positions and velocities must be given.  Forces are recomputed; the cycle in progress restarts its
     // strata assignment from the new state.
     void set_state(const std::vector<double>& x, const std::vector<double>& y,
                    const std::vector<double>& vx, const std::vector<double>& vy,
