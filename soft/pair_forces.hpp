@@ -102,7 +102,8 @@ inline void pair_force(const Law& law, const ForceContext& c, double dx, double 
 // arithmetic runs without data-dependent branches and the compiler can vectorise it:
 //   1. every list entry (i, j) is written to the block, and the block's end index advances only
 //      if the pair is within range (about 60 % are: as a branch in a fused loop it is often
-//      mispredicted);
+//      mispredicted); only i, j and the separation are stored (the stores bound this pass: the
+//      diameters are gathered again in pass 2, for the kept entries only);
 //   2. the pair forces of the kept contacts, one independent evaluation each (vectorised; this
 //      needs -fno-math-errno, see CMakeLists.txt);
 //   3. the sums, in exactly the order of a loop over i and its partners: i's share accumulates
@@ -112,9 +113,9 @@ inline void pair_force(const Law& law, const ForceContext& c, double dx, double 
 template <class Law, bool Damping, bool Tangential, bool PeriodicY>
 void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
     constexpr std::int32_t kBlock = 128;
-    // Contacts of one block, structure of arrays (about 14 KB: stays in L1).
+    // Contacts of one block, structure of arrays (about 13 KB: stays in L1).
     std::int32_t ci[kBlock], cj[kBlock];
-    double bdx[kBlock], bdy[kBlock], brr[kBlock], bsi[kBlock], bsj[kBlock];
+    double bdx[kBlock], bdy[kBlock], bsi[kBlock], bsj[kBlock];
     double pfx[kBlock], pfy[kBlock], pfdx[kBlock], pfdy[kBlock], pti[kBlock], ptj[kBlock], pen[kBlock], pr[kBlock];
 
     const double width = c.width, height = c.height, half_w = 0.5 * c.width, half_h = 0.5 * c.height;
@@ -151,16 +152,16 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
             cj[m] = j;
             bdx[m] = dx;
             bdy[m] = dy;
-            brr[m] = rr;
-            bsi[m] = si;
-            bsj[m] = sj;
             m += rr < rc * rc;
         }
-        for (std::int32_t q = 0; q < m; ++q) {   // pass 2 (velocities gathered here: contacts only)
+        for (std::int32_t q = 0; q < m; ++q) {   // pass 2 (velocities and diameters gathered here: contacts only)
             const std::int32_t i = ci[q], j = cj[q];
             PairForce pf;
-            const double r = std::sqrt(brr[q]);
-            pair_force<Law, Damping, Tangential>(law, c, bdx[q], bdy[q], r, bsi[q], bsj[q], c.vx[i] - c.vx[j],
+            const double si = c.sigma[i], sj = c.sigma[j];
+            const double r = std::sqrt(bdx[q] * bdx[q] + bdy[q] * bdy[q]);   // the same rr as pass 1's
+            bsi[q] = si;
+            bsj[q] = sj;
+            pair_force<Law, Damping, Tangential>(law, c, bdx[q], bdy[q], r, si, sj, c.vx[i] - c.vx[j],
                                                  c.vy[i] - c.vy[j], Tangential ? c.w[i] : 0.0,
                                                  Tangential ? c.w[j] : 0.0, pf);
             pr[q] = r;
