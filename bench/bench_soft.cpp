@@ -1,6 +1,8 @@
 // Throughput of the soft engine: ns per grain-step on the paper's scenes (base included).
 //   bench_soft                 h = 4, s = 10 and h = 12, s = 20 at f = 0.5, 5 repeats, medians
 //   bench_soft --scaling       h = 1, 2, 4, 8, 16, 32 at s = 20: cost per grain-step vs N
+//                              (thicker layers also have more contacts per grain), then
+//                              h = 4 in boxes 1/2 to 8 times as wide (same layer, N alone grows)
 //   bench_soft --cycles C      cycles timed per repeat (after 5 untimed warm-up cycles)
 //   bench_soft --skin S        Verlet skin (soft.skin, default 0.3)
 // Each repeat times advance_cycles on a fresh engine; the median and the min-max spread are
@@ -27,9 +29,13 @@ struct Timing {
 
 double g_skin = 0.3;
 
-Timing time_scene(int layers, int teeth, int cycles, int repeats) {
+Timing time_scene(int layers, int teeth, int cycles, int repeats, double width_factor = 1.0) {
     Scene s;
     s.soft.skin = g_skin;
+    // Wider boxes keep the tooth width and the grain density: columns and teeth scale with width.
+    s.box.width *= width_factor;
+    s.grains.columns = static_cast<std::int64_t>(s.grains.columns * width_factor);
+    teeth = static_cast<int>(teeth * width_factor);
     s.grains.layers = layers;
     s.base.teeth = teeth;
     s.drive.frequency = 0.5;
@@ -75,6 +81,13 @@ int main(int argc, char** argv) {
             const Timing t = time_scene(h, 20, cycles, repeats);
             std::printf("%6d %6d %8zu %14.1f   [%7.1f, %7.1f] %10lld\n", h, 20, t.grains, t.median_ns, t.min_ns,
                         t.max_ns, static_cast<long long>(t.rebuilds));
+        }
+        std::printf("h = 4, box width 90 x factor (teeth and columns scale with it):\n");
+        std::printf("%6s %6s %8s %14s %22s %10s\n", "factor", "s", "N", "ns/grain-step", "spread", "rebuilds");
+        for (double f : {0.5, 1.0, 2.0, 4.0, 8.0}) {
+            const Timing t = time_scene(4, 20, cycles, repeats, f);
+            std::printf("%6.1f %6d %8zu %14.1f   [%7.1f, %7.1f] %10lld\n", f, static_cast<int>(20 * f), t.grains,
+                        t.median_ns, t.min_ns, t.max_ns, static_cast<long long>(t.rebuilds));
         }
         return 0;
     }
