@@ -11,8 +11,9 @@ endif()
 option(SAWFLOW_BUILD_PYTHON "Build the pybind11 module sawflow._core" ON)
 option(SAWFLOW_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(SAWFLOW_BUILD_BENCH "Build the C++ benchmarks" ON)
-# -march=native is about 15 % faster on the soft engine's h = 12 bench here, but the binary then
-# runs only on CPUs like the build machine and its trajectories differ in the last bits (FMA).
+# -march=native is about 4 % faster on the soft engine's h = 12 bench here (45.3 -> 43.7 ns per
+# grain-step), but the binary then runs only on CPUs like the build machine and its trajectories
+# differ in the last bits (FMA).
 option(SAWFLOW_NATIVE "Optimise for the build machine's CPU (-march=native)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
