@@ -57,6 +57,23 @@ struct PairForce {
     double fx, fy, fdx, fdy, tau_i, tau_j, energy;
 };
 
+// The pair forces of one block of contacts, structure of arrays (pass 2 of the blocked loops
+// below writes them, pass 3 reads them in order).
+template <std::int32_t N>
+struct PairForceBlock {
+    double r[N], fx[N], fy[N], fdx[N], fdy[N], tau_i[N], tau_j[N], energy[N];
+    void store(std::int32_t q, double distance, const PairForce& pf) {
+        r[q] = distance;
+        fx[q] = pf.fx;
+        fy[q] = pf.fy;
+        fdx[q] = pf.fdx;
+        fdy[q] = pf.fdy;
+        tau_i[q] = pf.tau_i;
+        tau_j[q] = pf.tau_j;
+        energy[q] = pf.energy;
+    }
+};
+
 template <class Law>
 inline Law make_law(const ForceContext& c);
 template <>
@@ -116,7 +133,7 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
     // Contacts of one block, structure of arrays (about 13 KB: stays in L1).
     std::int32_t ci[kBlock], cj[kBlock];
     double bdx[kBlock], bdy[kBlock], bsi[kBlock], bsj[kBlock];
-    double pfx[kBlock], pfy[kBlock], pfdx[kBlock], pfdy[kBlock], pti[kBlock], ptj[kBlock], pen[kBlock], pr[kBlock];
+    PairForceBlock<kBlock> pf_block;
 
     const double width = c.width, height = c.height, half_w = 0.5 * c.width, half_h = 0.5 * c.height;
     const double range_factor = law.range(1.0);
@@ -164,14 +181,7 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
             pair_force<Law, Damping, Tangential>(law, c, bdx[q], bdy[q], r, si, sj, c.vx[i] - c.vx[j],
                                                  c.vy[i] - c.vy[j], Tangential ? c.w[i] : 0.0,
                                                  Tangential ? c.w[j] : 0.0, pf);
-            pr[q] = r;
-            pfx[q] = pf.fx;
-            pfy[q] = pf.fy;
-            pfdx[q] = pf.fdx;
-            pfdy[q] = pf.fdy;
-            pti[q] = pf.tau_i;
-            ptj[q] = pf.tau_j;
-            pen[q] = pf.energy;
+            pf_block.store(q, r, pf);
         }
         for (std::int32_t q = 0; q < m; ++q) {   // pass 3
             const std::int32_t i = ci[q], j = cj[q];
@@ -180,24 +190,25 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
                 row = i;
                 fxi = fyi = fdxi = fdyi = ti = 0.0;
             }
+            const PairForceBlock<kBlock>& f = pf_block;
             const double sij = 0.5 * (bsi[q] + bsj[q]);
-            if (pr[q] < worst * sij) {
-                worst = pr[q] / sij;
+            if (f.r[q] < worst * sij) {
+                worst = f.r[q] / sij;
                 c.overlap_i = i;
                 c.overlap_j = j;
             }
-            u += pen[q];
-            fxi += pfx[q];
-            fyi += pfy[q];
-            c.fx[j] -= pfx[q];
-            c.fy[j] -= pfy[q];
-            fdxi += pfdx[q];
-            fdyi += pfdy[q];
-            c.fdx[j] -= pfdx[q];
-            c.fdy[j] -= pfdy[q];
+            u += f.energy[q];
+            fxi += f.fx[q];
+            fyi += f.fy[q];
+            c.fx[j] -= f.fx[q];
+            c.fy[j] -= f.fy[q];
+            fdxi += f.fdx[q];
+            fdyi += f.fdy[q];
+            c.fdx[j] -= f.fdx[q];
+            c.fdy[j] -= f.fdy[q];
             if constexpr (Tangential) {
-                ti += pti[q];
-                c.torque[j] += ptj[q];
+                ti += f.tau_i[q];
+                c.torque[j] += f.tau_j[q];
             }
         }
     }
@@ -218,36 +229,30 @@ struct BaseBlock {
 
     // Out of line: inlined, it would crowd pass 1's loop out of registers.
     [[gnu::noinline]] void flush(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy, double& base_fdy) {
-        double pfx[kSize], pfy[kSize], pfdx[kSize], pfdy[kSize], pti[kSize], pen[kSize], pr[kSize];
+        PairForceBlock<kSize> f;
         const double sb = c.base_sigma;
         for (std::int32_t q = 0; q < m; ++q) {   // pass 2
             PairForce pf;
             const double r = std::sqrt(rr[q]);
             pair_force<Law, Damping, Tangential>(law, c, dx[q], dy[q], r, si[q], sb, vx[q], vy[q], w[q], 0.0, pf);
-            pr[q] = r;
-            pfx[q] = pf.fx;
-            pfy[q] = pf.fy;
-            pfdx[q] = pf.fdx;
-            pfdy[q] = pf.fdy;
-            pti[q] = pf.tau_i;
-            pen[q] = pf.energy;
+            f.store(q, r, pf);
         }
         for (std::int32_t q = 0; q < m; ++q) {   // pass 3
             const std::int32_t i = grain[q];
             const double sij = 0.5 * (si[q] + sb);
-            if (pr[q] < worst * sij) {
-                worst = pr[q] / sij;
+            if (f.r[q] < worst * sij) {
+                worst = f.r[q] / sij;
                 c.overlap_i = i;
                 c.overlap_j = -1 - static_cast<std::int64_t>(c.base->cand_disk[cand[q]]);
             }
-            u += pen[q];
-            c.fx[i] += pfx[q];
-            c.fy[i] += pfy[q];
-            c.fdx[i] += pfdx[q];
-            c.fdy[i] += pfdy[q];
-            if constexpr (Tangential) c.torque[i] += pti[q];
-            base_fy += pfy[q];
-            base_fdy += pfdy[q];
+            u += f.energy[q];
+            c.fx[i] += f.fx[q];
+            c.fy[i] += f.fy[q];
+            c.fdx[i] += f.fdx[q];
+            c.fdy[i] += f.fdy[q];
+            if constexpr (Tangential) c.torque[i] += f.tau_i[q];
+            base_fy += f.fy[q];
+            base_fdy += f.fdy[q];
         }
         m = 0;
     }
