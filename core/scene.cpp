@@ -27,13 +27,13 @@ std::string fmt(std::int64_t v) { return std::to_string(v); }
 
 [[noreturn]] void fail(const std::string& sentence) { throw std::invalid_argument(sentence); }
 
-void require_finite(const char* field, double v) {
-    if (!std::isfinite(v)) fail(std::string(field) + " = " + fmt(v) + " is not a finite number");
+void require_finite(const std::string& field, double v) {
+    if (!std::isfinite(v)) fail(field + " = " + fmt(v) + " is not a finite number");
 }
 
-[[noreturn]] void out_of_range(const char* field, const std::string& value,
+[[noreturn]] void out_of_range(const std::string& field, const std::string& value,
                                const std::string& allowed) {
-    fail(std::string(field) + " = " + value + " is out of range: must be " + allowed);
+    fail(field + " = " + value + " is out of range: must be " + allowed);
 }
 
 void require_positive(const char* field, double v, const char* why = nullptr) {
@@ -128,15 +128,43 @@ void SoftParams::validate() const {
 }
 
 void HardParams::validate() const {
-    require_finite("hard.restitution", restitution);
-    if (!(restitution > 0.0 && restitution <= 1.0))
-        out_of_range("hard.restitution", fmt(restitution), "in (0, 1] (1 is an elastic collision)");
+    if (restitution_law == "constant") {
+        require_finite("hard.restitution", restitution);
+        if (!(restitution > 0.0 && restitution <= 1.0))
+            out_of_range("hard.restitution", fmt(restitution),
+                         "in (0, 1] (1 is an elastic collision), \"soft\" or a table [[v, e], ...]");
+    } else if (restitution_law == "table") {
+        if (restitution_speed.empty() || restitution_speed.size() != restitution_value.size())
+            fail("hard.restitution: a table needs at least one [v, e] point, got " +
+                 fmt(static_cast<std::int64_t>(restitution_speed.size())) + " speeds and " +
+                 fmt(static_cast<std::int64_t>(restitution_value.size())) + " values");
+        for (std::size_t k = 0; k < restitution_speed.size(); ++k) {
+            const std::string at = "hard.restitution[" + std::to_string(k) + "]";
+            require_finite(at + " speed", restitution_speed[k]);
+            if (!(restitution_speed[k] >= 0.0))
+                out_of_range(at + " speed", fmt(restitution_speed[k]), ">= 0");
+            if (k > 0 && !(restitution_speed[k] > restitution_speed[k - 1]))
+                out_of_range(at + " speed", fmt(restitution_speed[k]),
+                             "> the previous point's speed " + fmt(restitution_speed[k - 1]) +
+                                 " (speeds must increase)");
+            require_finite(at + " value", restitution_value[k]);
+            if (!(restitution_value[k] > 0.0 && restitution_value[k] <= 1.0))
+                out_of_range(at + " value", fmt(restitution_value[k]), "in (0, 1]");
+        }
+    } else if (restitution_law != "soft") {
+        fail("hard.restitution_law = \"" + restitution_law +
+             "\" is not one of \"constant\", \"table\", \"soft\"");
+    }
     require_non_negative("hard.mu", mu);
     require_finite("hard.beta0", beta0);
     if (!(beta0 >= -1.0 && beta0 <= 1.0))
         out_of_range("hard.beta0", fmt(beta0),
                      "in [-1, 1] (Walton's tangential restitution: -1 smooth, 1 perfectly rough)");
     require_non_negative("hard.tc", tc, "the TC-model time");
+    require_non_negative("hard.velocity_threshold", velocity_threshold,
+                         "collisions slower than this are elastic");
+    require_positive("hard.max_event_rate", max_event_rate,
+                     "events per grain per unit time before the run is stopped as an event storm");
 }
 
 void Measure::validate() const {

@@ -7,6 +7,7 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace sawflow::core {
 
@@ -61,11 +62,25 @@ struct SoftParams {
     void validate() const;
 };
 
+// The event-driven engine's collision model (shared/DESIGN.md, "Event-driven engine").
+// restitution_law: "constant" (e_n = restitution for every collision), "table" (e_n(v_n)
+// interpolated linearly in the normal approach speed v_n through the points
+// (restitution_speed[k], restitution_value[k]), constant beyond the ends) or "soft" (the table
+// tabulated at construction from binary collisions of the [contact] soft law, one for grain-grain
+// and one for grain-base pairs).  TOML: restitution = 0.9 | "soft" | [[v, e], ...].
+// Inelastic collapse is regularised twice: the TC model (Luding & McNamara, Granular Matter 1,
+// 113 (1998)): a collision is elastic and smooth if either partner collided less than tc
+// before; and a collision with v_n < velocity_threshold is elastic and smooth.  An event rate
+// above max_event_rate events per grain per unit time stops the run with a message.
 struct HardParams {
+    std::string restitution_law = "constant";   // constant | table | soft
     double restitution = 0.9;
+    std::vector<double> restitution_speed, restitution_value;
     double mu = 0.5;
     double beta0 = 0.3;
     double tc = 1e-4;
+    double velocity_threshold = 1e-3;
+    double max_event_rate = 1e6;
     void validate() const;
 };
 
