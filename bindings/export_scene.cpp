@@ -1,5 +1,7 @@
 // core/scene.hpp: the parameter structs, with read-write fields of the TOML names and validate()
-// (std::invalid_argument becomes ValueError).
+// (std::invalid_argument becomes ValueError).  HardParams spells hard.restitution out as
+// restitution_law and its parameters (python/sawflow/scene.py maps the TOML forms); its table
+// vectors read back as lists and are assigned whole, from any sequence of numbers.
 #include "bindings/convert.hpp"
 #include "core/scene.hpp"
 
@@ -61,10 +63,15 @@ void export_scene(py::module_& m) {
 
     py::class_<HardParams>(m, "HardParams")
         .def(py::init<>())
+        .def_readwrite("restitution_law", &HardParams::restitution_law)
         .def_readwrite("restitution", &HardParams::restitution)
+        .def_readwrite("restitution_speed", &HardParams::restitution_speed)
+        .def_readwrite("restitution_value", &HardParams::restitution_value)
         .def_readwrite("mu", &HardParams::mu)
         .def_readwrite("beta0", &HardParams::beta0)
         .def_readwrite("tc", &HardParams::tc)
+        .def_readwrite("velocity_threshold", &HardParams::velocity_threshold)
+        .def_readwrite("max_event_rate", &HardParams::max_event_rate)
         .def("validate", &HardParams::validate);
 
     py::class_<Measure>(m, "Measure")

@@ -13,12 +13,18 @@ scene TOML; a missing key takes the value of Levanon & Rapaport, PRE 64, 011304 
     [contact] repulsion = "wca"  gamma_n = 5.0  gamma_s = 5.0  mu = 0.5  k = 1000.0
     [soft]    dt = 0.005  skin = 0.3
     [hard]    restitution = 0.9  mu = 0.5  beta0 = 0.3  tc = 1e-4
+              velocity_threshold = 1e-3  max_event_rate = 1e6
     [measure] cycles = 1000  blocks = 10  stratum = 1.2  equilibration = 0
 
+``hard.restitution`` takes three forms: a constant coefficient (``0.9``), ``"soft"`` (tabulated
+from binary collisions of the [contact] law) or a table ``[[v, e], ...]`` of normal approach
+speeds and coefficients, interpolated linearly in v (stored as a tuple of (v, e) tuples, so that
+a scene stays hashable).
+
 Python checks only the shape of the input: unknown tables and keys, and types (a string where a
-number is expected, a float for an integer count, a number for a flag). Every range check lives
-in one place, the C++ ``validate()`` of ``core/scene.hpp``, which :meth:`Scene.validate` calls.
-Integers are accepted for float fields and stored as floats.
+number is expected, a float for an integer count, a number for a flag, a malformed restitution
+table). Every range check lives in one place, the C++ ``validate()`` of ``core/scene.hpp``,
+which :meth:`Scene.validate` calls. Integers are accepted for float fields and stored as floats.
 """
 
 
@@ -33,7 +39,7 @@ import numpy as np
 import tomli_w
 
 __all__ = [
-    "Box", "Grains", "Base", "Drive", "Contact", "Soft", "Hard", "Measure", "Scene",
+    "Box", "Grains", "Base", "Drive", "Contact", "Soft", "Hard", "Measure", "Scene", "Restitution",
     "parse_assignment",
 ]
 
@@ -42,8 +48,62 @@ def _describe(value: Any) -> str:
     return f"{value!r} ({type(value).__name__})"
 
 
+def _is_number(value: Any) -> bool:
+    """A real number, but not a flag (bool is an Integral in Python)."""
+    return isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_))
+
+
+class Restitution:
+    """The field type of ``hard.restitution``: its value is a float (a constant coefficient),
+    the string ``"soft"`` or a tuple of (v, e) float pairs (a table). The C++ struct spells the
+    three forms out as ``restitution_law`` and its parameters (core/scene.hpp, HardParams)."""
+
+    FORMS = ('a number in (0, 1], "soft" (tabulated from the [contact] soft law) or a table '
+             '[[v, e], ...] of normal approach speeds v and restitution coefficients e')
+
+    @classmethod
+    def check(cls, key: str, value: Any) -> float | str | tuple[tuple[float, float], ...]:
+        """The value in its stored form, or ValueError naming key, value and the forms."""
+        if isinstance(value, str) and value == "soft":
+            return value
+        if _is_number(value):
+            return float(value)
+        if isinstance(value, (list, tuple, np.ndarray)):
+            table = []
+            for k, point in enumerate(value):
+                if not (isinstance(point, (list, tuple, np.ndarray)) and len(point) == 2
+                        and all(_is_number(x) for x in point)):
+                    raise ValueError(f"{key} = {_describe(value)}: point {k} is {point!r}, not a "
+                                     f"pair [v, e] of numbers; expected {cls.FORMS}")
+                table.append((float(point[0]), float(point[1])))
+            return tuple(table)   # an empty table is a range error, reported by C++
+        raise ValueError(f"{key} = {_describe(value)}: expected {cls.FORMS}")
+
+    @classmethod
+    def parse(cls, key: str, text: str) -> float | str | tuple[tuple[float, float], ...]:
+        """A command-line value: TOML syntax (``0.5``, ``[[0, 0.9], [1, 0.6]]``, ``"soft"``) or
+        the bare word ``soft``."""
+        try:
+            value = tomllib.loads(f"value = {text}")["value"]
+        except tomllib.TOMLDecodeError:
+            value = text
+        return cls.check(key, value)
+
+    @staticmethod
+    def core_fields(value: float | str | tuple) -> dict[str, Any]:
+        """The C++ HardParams fields that spell out one value."""
+        if value == "soft":
+            return {"restitution_law": "soft"}
+        if isinstance(value, tuple):
+            return {"restitution_law": "table", "restitution_speed": [v for v, _ in value],
+                    "restitution_value": [e for _, e in value]}
+        return {"restitution_law": "constant", "restitution": value}
+
+
 def _check_value(key: str, kind: type, value: Any) -> Any:
     """The value converted to the field's type, or ValueError naming key, value and type."""
+    if kind is Restitution:
+        return Restitution.check(key, value)
     if kind is bool:
         if isinstance(value, (bool, np.bool_)):
             return bool(value)
@@ -53,7 +113,7 @@ def _check_value(key: str, kind: type, value: Any) -> Any:
             return int(value)
         raise ValueError(f"{key} = {_describe(value)}: expected an integer")
     if kind is float:
-        if isinstance(value, numbers.Real) and not isinstance(value, (bool, np.bool_)):
+        if _is_number(value):
             return float(value)
         raise ValueError(f"{key} = {_describe(value)}: expected a number")
     if kind is str:
@@ -94,6 +154,11 @@ class _Table:
 
     def to_dict(self) -> dict[str, Any]:
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)}
+
+    def core_fields(self) -> dict[str, Any]:
+        """The fields of the C++ struct, by name; the same as to_dict() unless a table says
+        otherwise."""
+        return self.to_dict()
 
 
 # Field annotations are the real types (not strings), so that _Table can check against them.
@@ -161,12 +226,21 @@ class Soft(_Table):
 
 @dataclass(frozen=True)
 class Hard(_Table):
-    """Event-driven engine: restitution, Walton's mu and beta0, TC-model time."""
+    """Event-driven engine: normal restitution (a constant, "soft" or a (v, e) table), Walton's
+    mu and beta0, and the two guards against inelastic collapse (the TC-model time and the
+    elastic velocity threshold) plus the event-storm bound (events per grain per unit time)."""
     _table = "hard"
-    restitution: float = 0.9
+    restitution: Restitution = 0.9
     mu: float = 0.5
     beta0: float = 0.3
     tc: float = 1e-4
+    velocity_threshold: float = 1e-3
+    max_event_rate: float = 1e6
+
+    def core_fields(self) -> dict[str, Any]:
+        fields = self.to_dict()
+        fields.update(Restitution.core_fields(fields.pop("restitution")))
+        return fields
 
 
 @dataclass(frozen=True)
@@ -306,7 +380,7 @@ class Scene:
             setattr(core, name, getattr(self, name))
         for name in _TABLES:
             struct = getattr(_core, _CORE_CLASSES[name])()
-            for key, value in getattr(self, name).to_dict().items():
+            for key, value in getattr(self, name).core_fields().items():
                 setattr(struct, key, value)
             setattr(core, name, struct)
         return core
@@ -319,7 +393,8 @@ class Scene:
 
 
 def field_type(key: str) -> type:
-    """The Python type (float, int, bool or str) of a dotted scene key; ValueError if unknown."""
+    """The type (float, int, bool, str or Restitution) of a dotted scene key; ValueError if
+    unknown."""
     table, dot, name = key.partition(".")
     if not dot:
         if key in _SCALARS:
@@ -338,12 +413,15 @@ def field_type(key: str) -> type:
 def parse_assignment(text: str) -> tuple[str, Any]:
     """Parse a command-line override ``"base.teeth=20"`` into ``("base.teeth", 20)``, reading
     the value with the type of the target field: integers for counts, numbers for floats,
-    ``true``/``false`` for flags, and the bare text (optionally quoted) for strings."""
+    ``true``/``false`` for flags, the bare text (optionally quoted) for strings, and for
+    ``hard.restitution`` a number, ``soft`` or a TOML table ``[[v, e], ...]``."""
     key, eq, raw = text.partition("=")
     key, raw = key.strip(), raw.strip()
     if not eq or not key:
         raise ValueError(f"--set {text!r}: expected key=value, e.g. base.teeth=20")
     kind = field_type(key)
+    if kind is Restitution:
+        return key, Restitution.parse(key, raw)
     if kind is bool:
         low = raw.lower()
         if low in ("true", "false"):

@@ -117,6 +117,12 @@ std::vector<InvalidCase> invalid_cases() {
     add_double(v, "hard.mu", [](Scene& s) -> double& { return s.hard.mu; }, {-0.5});
     add_double(v, "hard.beta0", [](Scene& s) -> double& { return s.hard.beta0; }, {-1.0000001, 1.5});
     add_double(v, "hard.tc", [](Scene& s) -> double& { return s.hard.tc; }, {-1e-4});
+    add_double(v, "hard.velocity_threshold",
+               [](Scene& s) -> double& { return s.hard.velocity_threshold; }, {-1e-3});
+    add_double(v, "hard.max_event_rate", [](Scene& s) -> double& { return s.hard.max_event_rate; },
+               {0.0, -1e6});
+    add_string(v, "hard.restitution_law", [](Scene& s) -> std::string& { return s.hard.restitution_law; },
+               {"", "Constant", "tabulated"});
 
     add_int(v, "measure.cycles", [](Scene& s) -> std::int64_t& { return s.measure.cycles; },
             {0, -1, 9 /* < blocks 10 */});
@@ -228,6 +234,56 @@ TEST(CoreScene, BoundaryValuesAccepted) {
     s.hard.beta0 = 1.0;
     s.grains.seed = 4294967295LL;
     EXPECT_NO_THROW(s.validate());
+}
+
+// hard.restitution as a table of (normal speed, coefficient) points: the messages name the point.
+TEST(CoreScene, RestitutionTable) {
+    Scene s;
+    s.hard.restitution_law = "table";
+    s.hard.restitution_speed = {0.0, 1.0, 4.0};
+    s.hard.restitution_value = {0.95, 0.8, 1.0};
+    EXPECT_NO_THROW(s.validate());
+    s.hard.restitution = kNan;   // the constant is not used by a table
+    EXPECT_NO_THROW(s.validate());
+
+    s.hard.restitution_speed = {0.0, 1.0, 1.0};   // not increasing
+    EXPECT_EQ(validation_message(s),
+              "hard.restitution[2] speed = 1 is out of range: must be > the previous point's speed 1 "
+              "(speeds must increase)");
+    s.hard.restitution_speed = {0.0, 2.0, 1.0};   // decreasing
+    EXPECT_NE(validation_message(s).find("hard.restitution[2] speed = 1"), std::string::npos);
+
+    s.hard.restitution_speed = {0.0, 1.0, 4.0};
+    s.hard.restitution_value = {0.95, 0.0, 1.0};   // e = 0 would stick: outside (0, 1]
+    EXPECT_EQ(validation_message(s), "hard.restitution[1] value = 0 is out of range: must be in (0, 1]");
+    s.hard.restitution_value = {0.95, 0.8, 1.0000001};
+    EXPECT_NE(validation_message(s).find("hard.restitution[2] value = 1.0000001"), std::string::npos);
+    s.hard.restitution_value = {0.95, kNan, 1.0};
+    EXPECT_EQ(validation_message(s), "hard.restitution[1] value = nan is not a finite number");
+
+    s.hard.restitution_speed = {-1.0};
+    s.hard.restitution_value = {0.9};
+    EXPECT_EQ(validation_message(s), "hard.restitution[0] speed = -1 is out of range: must be >= 0");
+
+    s.hard.restitution_speed.clear();
+    s.hard.restitution_value.clear();
+    EXPECT_EQ(validation_message(s),
+              "hard.restitution: a table needs at least one [v, e] point, got 0 speeds and 0 values");
+    s.hard.restitution_speed = {0.0, 1.0};
+    s.hard.restitution_value = {0.9};
+    EXPECT_NE(validation_message(s).find("got 2 speeds and 1 values"), std::string::npos);
+}
+
+TEST(CoreScene, RestitutionLaws) {
+    Scene s;
+    s.hard.restitution_law = "soft";
+    s.hard.restitution = 0.0;   // neither the constant nor the (empty) table is used
+    EXPECT_NO_THROW(s.validate());
+    s.hard.restitution_law = "constant";
+    EXPECT_NE(validation_message(s).find("hard.restitution = 0 is out of range"), std::string::npos);
+    s.hard.restitution_law = "elastic";
+    EXPECT_EQ(validation_message(s),
+              "hard.restitution_law = \"elastic\" is not one of \"constant\", \"table\", \"soft\"");
 }
 
 TEST(CoreScene, HeightOnlyMattersForSawtooth) {

@@ -1,6 +1,7 @@
 """Scene dataclasses, TOML, dotted replace, type checks and the C++ range checks."""
 
 import math
+import re
 
 import pytest
 
@@ -19,7 +20,8 @@ DESIGN_DEFAULTS = {
     "drive": {"amplitude": 1.0, "frequency": 0.5},
     "contact": {"repulsion": "wca", "gamma_n": 5.0, "gamma_s": 5.0, "mu": 0.5, "k": 1000.0},
     "soft": {"dt": 0.005, "skin": 0.3},
-    "hard": {"restitution": 0.9, "mu": 0.5, "beta0": 0.3, "tc": 1e-4},
+    "hard": {"restitution": 0.9, "mu": 0.5, "beta0": 0.3, "tc": 1e-4,
+             "velocity_threshold": 1e-3, "max_event_rate": 1e6},
     "measure": {"cycles": 1000, "blocks": 10, "stratum": 1.2, "equilibration": 0},
 }
 
@@ -40,7 +42,8 @@ INVALID = [
     ("contact.mu", -0.5), ("contact.k", 0.0),
     ("soft.dt", 0.0), ("soft.dt", math.nan), ("soft.skin", 0.0),
     ("hard.restitution", 0.0), ("hard.restitution", 1.5), ("hard.mu", -1.0),
-    ("hard.beta0", 2.0), ("hard.tc", -1.0),
+    ("hard.beta0", 2.0), ("hard.tc", -1.0), ("hard.velocity_threshold", -1e-3),
+    ("hard.max_event_rate", 0.0),
     ("measure.cycles", 0), ("measure.blocks", 0), ("measure.blocks", 2000),
     ("measure.stratum", 0.0), ("measure.equilibration", -1),
 ]
@@ -163,6 +166,67 @@ def test_invalid_values_rejected(key, value):
     assert key in str(exc.value)
 
 
+# Restitution tables that are well formed but out of range (C++ validate); kept out of INVALID,
+# which the CLI tests also run, one subprocess each.
+INVALID_TABLES = [
+    ((), r"at least one \[v, e\] point"),
+    (((1.0, 0.9), (0.5, 0.8)), r"hard\.restitution\[1\] speed = 0\.5 .*speeds must increase"),
+    (((0.0, 1.5),), r"hard\.restitution\[0\] value = 1\.5 .*\(0, 1\]"),
+    (((-1.0, 0.9),), r"hard\.restitution\[0\] speed = -1 "),
+]
+
+
+@pytest.mark.parametrize("table, message", INVALID_TABLES)
+def test_restitution_table_ranges_checked_in_cpp(table, message):
+    s = sawflow.Scene().replace(**{"hard.restitution": table})
+    with pytest.raises(ValueError, match=message):
+        s.validate()
+
+
+@pytest.mark.parametrize("value, stored, core", [
+    (0.5, 0.5, {"restitution_law": "constant", "restitution": 0.5}),
+    (1, 1.0, {"restitution_law": "constant", "restitution": 1.0}),
+    ("soft", "soft", {"restitution_law": "soft"}),
+    ([[0, 0.9], [2.5, 0.6]], ((0.0, 0.9), (2.5, 0.6)),
+     {"restitution_law": "table", "restitution_speed": [0.0, 2.5],
+      "restitution_value": [0.9, 0.6]}),
+])
+def test_restitution_forms(value, stored, core):
+    s = sawflow.Scene().replace(**{"hard.restitution": value})
+    assert s.hard.restitution == stored and type(s.hard.restitution) is type(stored)
+    assert hash(s) == hash(sawflow.Scene().replace(**{"hard.restitution": stored}))
+    hard = s.validate().to_core().hard
+    for name, expected in core.items():
+        assert getattr(hard, name) == expected, name
+    assert (hard.velocity_threshold, hard.max_event_rate) == (1e-3, 1e6)
+    assert sawflow.Scene.from_toml_string(s.to_toml()) == s
+
+
+def test_restitution_from_toml():
+    s = sawflow.Scene.from_toml_string('[hard]\nrestitution = [[0, 0.9], [1, 0.7]]\n'
+                                       'velocity_threshold = 1e-4\nmax_event_rate = 5e5\n')
+    assert s.hard.restitution == ((0.0, 0.9), (1.0, 0.7))
+    assert (s.hard.velocity_threshold, s.hard.max_event_rate) == (1e-4, 5e5)
+    assert sawflow.Scene.from_toml_string('[hard]\nrestitution = "soft"\n').hard.restitution == "soft"
+
+
+@pytest.mark.parametrize("text, shown", [
+    ("restitution = true", "True"),
+    ('restitution = "hard"', "'hard'"),
+    ("restitution = [0.9, 0.5]", "point 0 is 0.9"),
+    ("restitution = [[0, 0.9], [1]]", "point 1 is [1]"),
+    ('restitution = [[0, "high"]]', "point 0 is [0, 'high']"),
+    ("restitution = [[0, 0.9, 1]]", "point 0 is [0, 0.9, 1]"),
+    ("restitution = {v = 1}", "{'v': 1}"),
+])
+def test_restitution_type_errors(text, shown):
+    with pytest.raises(ValueError) as exc:
+        sawflow.Scene.from_toml_string(f"[hard]\n{text}\n")
+    msg = str(exc.value)
+    assert msg.startswith("hard.restitution = ") and shown in msg
+    assert '"soft"' in msg and "[[v, e], ...]" in msg and "(0, 1]" in msg
+
+
 def test_invalid_scene_writes_nothing(tmp_path):
     out = tmp_path / "r.h5"
     with pytest.raises(ValueError, match="measure.cycles"):
@@ -185,6 +249,12 @@ def test_time_step_above_stability_limit():
     ("box.periodic_y=False", ("box.periodic_y", False)),
     ("gravity=4", ("gravity", 4.0)),
     ("soft.dt = 1e-3", ("soft.dt", 1e-3)),
+    ("hard.restitution=soft", ("hard.restitution", "soft")),
+    ("hard.restitution='soft'", ("hard.restitution", "soft")),
+    ("hard.restitution=0.5", ("hard.restitution", 0.5)),
+    ("hard.restitution=1", ("hard.restitution", 1.0)),
+    ("hard.restitution=[[0, 0.9], [2, 0.5]]", ("hard.restitution", ((0.0, 0.9), (2.0, 0.5)))),
+    ("hard.max_event_rate=2e6", ("hard.max_event_rate", 2e6)),
 ])
 def test_parse_assignment(text, expected):
     key, value = parse_assignment(text)
@@ -195,7 +265,10 @@ def test_parse_assignment(text, expected):
 @pytest.mark.parametrize("text, key", [
     ("base.teeth=2.5", "base.teeth"), ("box.periodic_y=yes", "box.periodic_y"),
     ("gravity=strong", "gravity"), ("base.tooth=3", "base.tooth"), ("teeth", "key=value"),
+    ("hard.restitution=true", "hard.restitution = True"),
+    ("hard.restitution=elastic", "hard.restitution = 'elastic'"),
+    ("hard.restitution=[[0, 0.9], [1]", "hard.restitution = '[[0, 0.9], [1]'"),
 ])
 def test_parse_assignment_errors(text, key):
-    with pytest.raises(ValueError, match=key.replace(".", r"\.")):
+    with pytest.raises(ValueError, match=re.escape(key)):
         parse_assignment(text)
