@@ -1,5 +1,6 @@
-// Conversions between std::vector and numpy arrays, and the export_* entry points that
-// module.cpp calls.  bindings/ holds no logic: only names, arguments and copies.
+// Conversions between std::vector and numpy arrays (single vectors, (N, 2) pairs, checkpoint
+// dict entries), shared by the export_*.cpp files, and the export_* entry points that module.cpp
+// calls.  bindings/ holds no logic: only names, arguments and copies.
 #pragma once
 
 #include <pybind11/numpy.h>
@@ -31,6 +32,51 @@ std::vector<T> to_vector(const input_array<T>& a, const char* name) {
         throw py::value_error(std::string(name) + " must be a 1-D array, got " +
                               std::to_string(a.ndim()) + " dimensions");
     return std::vector<T>(a.data(), a.data() + a.size());
+}
+
+// An (N, 2) numpy copy whose columns are a and b (positions from x and y, say).
+inline py::array_t<double> pairs(const std::vector<double>& a, const std::vector<double>& b) {
+    py::array_t<double> out({static_cast<py::ssize_t>(a.size()), py::ssize_t{2}});
+    auto o = out.mutable_unchecked<2>();
+    for (std::size_t i = 0; i < a.size(); ++i) {
+        o(i, 0) = a[i];
+        o(i, 1) = b[i];
+    }
+    return out;
+}
+
+// Splits an (N, 2) array into its columns; None gives two empty vectors ("keep" in set_state).
+inline void columns(const py::object& obj, const char* name, std::vector<double>& a,
+                    std::vector<double>& b) {
+    if (obj.is_none()) return;
+    const auto arr = py::cast<input_array<double>>(obj);
+    if (arr.ndim() != 2 || arr.shape(1) != 2)
+        throw py::value_error(std::string(name) + " must be an (N, 2) array");
+    const auto v = arr.unchecked<2>();
+    a.resize(static_cast<std::size_t>(arr.shape(0)));
+    b.resize(a.size());
+    for (py::ssize_t i = 0; i < arr.shape(0); ++i) {
+        a[i] = v(i, 0);
+        b[i] = v(i, 1);
+    }
+}
+
+// A 1-D array as a vector; None gives an empty vector ("keep" in set_state).
+inline std::vector<double> column(const py::object& obj, const char* name) {
+    if (obj.is_none()) return {};
+    return to_vector(py::cast<input_array<double>>(obj), name);
+}
+
+// Checkpoint dict entries: a required key converted to T, or to a vector of T.
+template <class T>
+T item(const py::dict& d, const char* key) {
+    if (!d.contains(key)) throw py::value_error(std::string("checkpoint has no '") + key + "'");
+    return py::cast<T>(d[key]);
+}
+
+template <class T>
+std::vector<T> vec(const py::dict& d, const char* key) {
+    return to_vector(item<input_array<T>>(d, key), key);
 }
 
 void export_scene(py::module_& m);
