@@ -1,5 +1,5 @@
 // Contact laws of the soft engine (soft/contact_laws.hpp) and the exact collision reference
-// (reference_collision.hpp), tested against independent references: finite differences of the
+// (hard/soft_collision.hpp), tested against independent references: finite differences of the
 // stated energies, the analytic spring-dashpot collision, and the restitution values quoted in
 // shared/DESIGN.md ("References to test against").
 #include <gtest/gtest.h>
@@ -8,15 +8,15 @@
 #include <cstdio>
 #include <vector>
 
-#include "reference_collision.hpp"
+#include "hard/soft_collision.hpp"
 #include "soft/contact_laws.hpp"
 
 namespace {
 
 using sawflow::soft::LinearLaw;
 using sawflow::soft::WcaLaw;
-using sawflow::test::linear_spring_dashpot;
-using sawflow::test::reference_collision;
+using sawflow::hard::linear_spring_dashpot;
+using sawflow::hard::reference_collision;
 
 template <class Law>
 double energy_at(const Law& law, double r, double sigma) {

@@ -1,14 +1,17 @@
-#include "reference_collision.hpp"
+#include "hard/soft_collision.hpp"
 
 #include <gsl/gsl_errno.h>
 #include <gsl/gsl_odeiv2.h>
 
+#include <algorithm>
 #include <cmath>
 #include <stdexcept>
 #include <string>
 
-namespace sawflow::test {
+namespace sawflow::hard {
 namespace {
+
+constexpr double kPi = 3.14159265358979323846;
 
 struct Params {
     const std::function<double(double)>* force;
@@ -84,7 +87,10 @@ CollisionResult reference_collision_force(const std::function<double(double)>& f
             r_min = ym[0];
         }
         if (turned && y[0] >= range) break;
-        if (t > t_max) throw std::runtime_error("reference_collision: no exit before t_max");
+        if (t > t_max)
+            throw std::runtime_error(
+                "reference_collision: the pair has not separated after t = 1e4 in contact "
+                "(an over-damped contact: gamma_n too large for the stiffness and reduced mass)");
         if (y[0] <= 0.0) throw std::runtime_error("reference_collision: grains passed through");
     }
     // Newton on g(t) = r(t) - range, g'(t) = r'(t) > 0 at the exit, re-integrating from the
@@ -112,8 +118,8 @@ CollisionResult linear_spring_dashpot(double k, double m_red, double gamma_n, do
     if (!(w2 > 0.0)) throw std::invalid_argument("linear_spring_dashpot: over-damped");
     const double omega = std::sqrt(w2);
     CollisionResult res;
-    res.restitution = std::exp(-M_PI * eta / omega);
-    res.contact_time = M_PI / omega;
+    res.restitution = std::exp(-kPi * eta / omega);
+    res.contact_time = kPi / omega;
     res.v_out = res.restitution * v_in;
     // x(t) = (v_in / omega) exp(-eta t) sin(omega t) is the overlap; its maximum is at
     // tan(omega t) = omega / eta.
@@ -122,4 +128,4 @@ CollisionResult linear_spring_dashpot(double k, double m_red, double gamma_n, do
     return res;
 }
 
-}  // namespace sawflow::test
+}  // namespace sawflow::hard
