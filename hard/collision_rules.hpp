@@ -11,7 +11,10 @@
 // (Coulomb sliding, or sticking with tangential restitution beta0), and
 //     v_i += J/m_i,  v_j -= J/m_j,  w_i -= R_i J_t / I_i,  w_j -= R_j J_t / I_j,
 // so that g_n' = -e_n g_n and g_t' = g_t + J_t / m_t.  Friction only removes energy:
-// |g_t'| <= |g_t| for beta0 <= 1 and mu >= 0.
+// |g_t'| <= |g_t| for beta0 <= 1 and mu >= 0.  Equivalently g_t' = -beta g_t with the effective
+// beta = min(beta0, -1 + mu (1 + e_n) (m*/m_t) |g_n| / |g_t|) (Luding et al. 1998): a sliding
+// collision may still reverse the slip when beta0 > 0, by less than beta0 |g_t|.  The energy
+// removed is (1/2) m* (1 - e_n^2) g_n^2 + (1/2) m_t (g_t^2 - g_t'^2).
 // The base is the partner j with infinite mass and no rotation, moving with velocity (0, u_b).
 #pragma once
 
@@ -27,7 +30,8 @@ struct CollisionOutcome {
     double dissipated = 0.0;   // kinetic energy removed (>= 0 up to rounding)
     double work_base = 0.0;    // work of the base's impulse on the grain, u_b J_y (base only)
     double normal_speed = 0.0; // -g_n before the collision (>= 0 when approaching)
-    bool sliding = false;      // the Coulomb limit was reached
+    bool sliding = false;      // the Coulomb limit was reached: mu J_n < (1 + beta0) m_t |g_t|
+                               // (with mu = 0 every collision with g_t != 0 slides)
 };
 
 // Walton's tangential parameters; mu = 0 or beta0 = -1 is a smooth collision.
@@ -38,7 +42,9 @@ struct WaltonParams {
 
 // Collide grains i and j touching with unit normal (nx, ny) from j to i.  e_n in [0, 1].
 // The dissipation is the two grains' kinetic energy (translation and rotation) before minus
-// after, evaluated directly, so an energy ledger built from it closes to rounding.
+// after, evaluated directly from the stored velocities (in the factored form
+// (m/2)(v' - v)(v' + v), free of cancellation), so an energy ledger built from it closes to
+// rounding.  A smooth collision (J_t = 0) leaves both spins bit for bit.
 // A pair that is not approaching (g_n >= 0) is left unchanged (outcome all zero).
 CollisionOutcome collide_grains(GrainKinematics& i, GrainKinematics& j, double nx, double ny,
                                 double e_n, const WaltonParams& walton);

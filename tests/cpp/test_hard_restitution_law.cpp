@@ -135,7 +135,7 @@ TEST(HardRestitution, SoftTableMatchesDirectReferenceCalls) {
     // WCA stiffens with speed (shared/DESIGN.md, "References"): e_n rises monotonically, and the
     // heavier base pair (eta halves) always rebounds better.
     for (std::size_t k = 0; k < v.size(); ++k) {
-        if (k > 0) EXPECT_GT(law.grain_grain_values()[k], law.grain_grain_values()[k - 1]);
+        if (k > 0) { EXPECT_GT(law.grain_grain_values()[k], law.grain_grain_values()[k - 1]); }
         EXPECT_GT(law.grain_base_values()[k], law.grain_grain_values()[k]);
     }
 }
