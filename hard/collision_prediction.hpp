@@ -11,6 +11,18 @@
 // lie closer than the first root of the quadratic lower bound), then polished with GSL's Brent
 // solver on the bracket, so the earliest root is never missed; the returned delay is the lower
 // end of the final bracket, where the pair is still apart (never inside an overlap).
+//
+// Details of the grain-base searches (hard/collision_prediction.cpp):
+// - The final bracket is narrower than 1e-15 + 1e-13 s in delay.
+// - A dip of the contact function below zero shallower than its rounding level (about 8 machine
+//   epsilons times sigma^2 plus sigma times the magnitudes of the terms of the relative
+//   position) is a graze, not a collision: that is what makes an exact graze no collision, and
+//   what keeps the stepping from converging on a double root forever.
+// - horizon must be finite and >= 0, and the state finite (std::invalid_argument otherwise).
+//   The searches take at most 10^4 safe steps and throw std::runtime_error beyond (only absurd
+//   horizons, thousands of times the motion's time scales, come near it); never a hang.
+// - The base phase at t0 + s is taken by angle addition from sin, cos of omega t0, so the
+//   delays resolve s far below ulp(t0).
 #pragma once
 
 #include <limits>
@@ -39,8 +51,11 @@ double disk_disk_time(double dx, double dy, double dvx, double dvy, double sigma
 // time of the state (it sets the base's phase), g >= 0 gravity, and only delays in
 // [0, horizon] are searched.  Returns the earliest delay at which the distance reaches sigma
 // while decreasing, or kNever.  A pair that starts within rounding of contact (|r| - sigma
-// between -1e-9 sigma and 0) counts as in contact: it collides at delay 0 if approaching and is
-// searched from there if separating.
+// between -1e-9 sigma and 0) counts as in contact: it collides at delay 0 if approaching
+// (d|r|^2/ds < 0) and is searched from there if separating, with the contact level taken as
+// the starting one less its rounding level (|r|^2 = |r(0)|^2 - about 1e-15 sigma^2: a resting
+// grain pushed in by gravity collides after about 1e-7, not at 0).  A deeper start is an
+// overlap, a bug upstream: std::logic_error.
 double disk_base_point_time(const Flight& grain, double t0, double g, const core::DriveMotion& drive,
                             double px, double py, double sigma, double horizon);
 
@@ -49,7 +64,13 @@ double disk_base_point_time(const Flight& grain, double t0, double g, const core
 // Returns the earliest delay in [0, horizon] at which the grain's centre is `radius` from the
 // segment's line, moving towards it, with the foot of the perpendicular inside the segment
 // (contacts at the end points are corners: disk_base_point_time).  Roots with the foot outside
-// are passed over and the search goes on.
+// are passed over and the search goes on.  With d = signed distance of the centre from the line
+// minus radius: a start with the foot inside and d in [-1e-9 radius, 0] is in contact (delay 0
+// if approaching, else searched from there with d(0) as the contact level, as for points); the
+// foot inside and d in (-2 radius, -1e-9 radius) is a disk cutting the segment, an overlap:
+// std::logic_error.  d <= -2 radius (the grain wholly behind the line) is legitimate: grains in a
+// valley are behind the next cliff's line; such a grain only collides after coming round to the
+// front.  The segment must have bx > ax (std::invalid_argument).
 double disk_base_segment_time(const Flight& grain, double t0, double g, const core::DriveMotion& drive,
                               double ax, double ay, double bx, double by, double radius,
                               double horizon);
@@ -58,6 +79,11 @@ double disk_base_segment_time(const Flight& grain, double t0, double g, const co
 // s > 0 at which x + vx s reaches xlo or xhi, or y + vy s - g s^2/2 reaches ylo or yhi, moving
 // outwards.  face: 0 = -x, 1 = +x, 2 = -y, 3 = +y; kNever (face -1) if it never leaves (g = 0 and
 // no velocity along an unbounded direction: pass -inf/+inf for a direction without walls).
+// A grain on a face (or outside it by rounding) and moving outwards leaves at delay 0 (the
+// infimum of the delays at which it is outside); on a face moving inwards it leaves at the later
+// crossing (e.g. on the floor of the cell moving up: 2 vy / g).  Under gravity, vy = 0 on the
+// lower face is moving outwards.  An apex that only touches the upper face does not leave.
+// Faces reached at the same delay: the lowest face number.
 struct CellExit {
     double time = kNever;
     int face = -1;
@@ -66,7 +92,10 @@ CellExit cell_exit_time(const Flight& grain, double g, double xlo, double xhi, d
 
 // Flat walls at fixed lab heights: the top wall (the grain's top, y + radius, reaches y_wall
 // moving up) and the floor of a box without a base (y - radius reaches y_wall moving down).
-// Returns the delay or kNever.  A grain already at or past the wall and moving into it: 0.
+// Returns the delay or kNever.  A grain already at or past the wall (rounding) counts as at it:
+// moving into it, 0 (for the floor, under gravity, vy = 0 is moving into it); moving away from
+// the top wall, kNever; moving up from the floor, it comes back at 2 vy / g.  An apex that only
+// touches the top wall is no collision.
 double top_wall_time(const Flight& grain, double g, double radius, double y_wall);
 double floor_time(const Flight& grain, double g, double radius, double y_wall);
 
