@@ -20,7 +20,8 @@ constexpr double kEps = std::numeric_limits<double>::epsilon();
 constexpr double kContactBand = 1e-9;
 
 // Safe steps allowed in one grain-base search before it is declared stuck (a hang is never an
-// option, shared/DESIGN.md convention 10).  The brute-force tests use well under 100.
+// option, shared/DESIGN.md convention 10).  The brute-force tests (horizons up to 20) need at
+// most a few hundred, typical engine searches about ten.
 constexpr int kMaxSafeSteps = 10000;
 
 // Brent polish: a bracket is final once its width is below kRootAbsTol + kRootRelTol * s.
@@ -127,12 +128,12 @@ struct BasePhase {
     }
 };
 
-// Bounds over a remaining search window [s, horizon] that hold for any grain-base relative
-// motion, from the header's parabola and y_b: the relative vertical velocity is
-// vy - g s - y_b'(t), whose linear part is extreme at the ends of the window and |y_b'| <= |A w|;
-// the relative vertical acceleration is -g - y_b''(t) with |y_b''| <= |A| w^2.
-double vertical_speed_bound(double vy, double g, double s, double horizon, double base_speed) {
-    return std::max(std::abs(vy - g * s), std::abs(vy - g * horizon)) + base_speed;
+// Bounds over a window [s, end] that hold for any grain-base relative motion, from the
+// header's parabola and y_b: the relative vertical velocity is vy - g s - y_b'(t), whose linear
+// part is extreme at the ends of the window and |y_b'| <= |A w|; the relative vertical
+// acceleration is -g - y_b''(t) with |y_b''| <= |A| w^2.
+double vertical_speed_bound(double vy, double g, double s, double end, double base_speed) {
+    return std::max(std::abs(vy - g * s), std::abs(vy - g * end)) + base_speed;
 }
 
 // Relative position r(s) of the grain from the base point and f(s) = |r|^2 - sigma^2 - shift
@@ -260,15 +261,22 @@ double disk_base_point_time(const Flight& grain, double t0, double g, const core
     }
     const double sigma_eff = std::sqrt(m.sigma2 + m.shift);
     double s_a = 0.0;
+    // The second-derivative bound is taken over a window [s_a, s_a + span] of a few times the
+    // last step rather than over the whole rest of the horizon: it grows with the window (|r_y|
+    // does), so long horizons would otherwise force steps far shorter than the motion needs.
+    double span = horizon;
     for (int step = 0; step < kMaxSafeSteps; ++step) {
         const double rest = horizon - s_a;
-        const double Vy = vertical_speed_bound(grain.vy, g, s_a, horizon, base_speed);
-        // The same rejection, from the present point and for the rest of the window.
-        if (std::sqrt(a.f + sq(sigma_eff)) - sigma_eff > std::sqrt(sq(grain.vx) + sq(Vy)) * rest) return kNever;
+        // The same rejection, from the present point and for the rest of the horizon.
+        const double Vy_rest = vertical_speed_bound(grain.vy, g, s_a, horizon, base_speed);
+        if (std::sqrt(a.f + sq(sigma_eff)) - sigma_eff > std::sqrt(sq(grain.vx) + sq(Vy_rest)) * rest) return kNever;
         // f'' = 2 (|r'|^2 + r.r'') >= 2 r_y r_y'' >= -2 |r_y| (g + |A| w^2) (r_x'' = 0), and
-        // |r_y| <= |r_y(s_a)| + Vy (s - s_a) over the window.
-        const double M2 = 2.0 * (g + base_accel) * (std::abs(a.Y) + Vy * rest);
-        const double h = std::max(safe_step(a.f + f_noise, a.df, M2), time_tolerance(s_a));
+        // |r_y| <= |r_y(s_a)| + Vy (s - s_a) over the window; the step stays inside the window.
+        span = std::min(span, rest);
+        const double Vy = vertical_speed_bound(grain.vy, g, s_a, s_a + span, base_speed);
+        const double M2 = 2.0 * (g + base_accel) * (std::abs(a.Y) + Vy * span);
+        const double h = std::max(std::min(safe_step(a.f + f_noise, a.df, M2), span), time_tolerance(s_a));
+        span = 4.0 * h;
         const double s_b = s_a + h;
         if (s_b > horizon) return kNever;
         const PointMotion::Sample b = m.at(s_b);

@@ -7,10 +7,11 @@
 // (x + vx s, y + vy s - g s^2 / 2).  The base moves rigidly as y_b(t) = A sin(omega t)
 // (core::DriveMotion); a base point fixed at (px, py) in the base frame is at (px, py + y_b(t))
 // in the lab frame.  Grain-base times are roots of transcendental functions; they are found
-// by safe stepping from a bound on the second derivative over the search horizon (no root can
-// lie closer than the first root of the quadratic lower bound), then polished with GSL's Brent
-// solver on the bracket, so the earliest root is never missed; the returned delay is the lower
-// end of the final bracket, where the pair is still apart (never inside an overlap).
+// by safe stepping from a lower bound on the second derivative over a window ahead within the
+// search horizon (no root can lie closer than the first root of the quadratic lower bound, and
+// the step never leaves the window), then polished with GSL's Brent solver on the bracket, so
+// the earliest root is never missed; the returned delay is the lower end of the final bracket,
+// where the pair is still apart (never inside an overlap).
 //
 // Details of the grain-base searches (hard/collision_prediction.cpp):
 // - The final bracket is narrower than 1e-15 + 1e-13 s in delay.

@@ -233,10 +233,13 @@ TEST(HardPredictionPoint, RejectsBadInput) {
                  std::invalid_argument);
 }
 
-// A horizon of 10^9 under gravity makes every bound useless: the search gives up with an
-// exception after its step cap instead of hanging.
+// A grain hovering without gravity 0.1 above the base's highest reach: the search has to pass
+// the close approach once per period, and over a horizon of 10^5 periods it gives up with an
+// exception after its step cap instead of hanging (the brute-force cases, horizons up to 20,
+// need at most a few hundred steps).
 TEST(HardPredictionPoint, AbsurdHorizonThrowsInsteadOfHanging) {
-    EXPECT_THROW(disk_base_point_time({0.3, 1.2, 0.0, 0.0}, 0.0, 5.0, kPaper, 0.0, 0.0, 0.6, 1e9),
+    EXPECT_EQ(disk_base_point_time({0.0, 2.1, 0.0, 0.0}, 0.0, 0.0, kPaper, 0.0, 0.0, 1.0, 20.0), kNever);
+    EXPECT_THROW(disk_base_point_time({0.0, 2.1, 0.0, 0.0}, 0.0, 0.0, kPaper, 0.0, 0.0, 1.0, 2e5),
                  std::runtime_error);
 }
 
@@ -253,60 +256,68 @@ struct PointCase {
     double px, py, sigma, horizon;
 };
 
-struct PointReference {
-    Real X0, Y0, vx, vy, g, A, w, t0, sigma;
+// The model in long double (T = Real, for refinement and checks) or in double (T = double, for
+// the grid scan: about 5 times cheaper, and sign decisions within rounding are refined anyway).
+template <class T>
+struct PointModel {
+    T X0, Y0, vx, vy, g, A, w, t0, sigma;
 
-    explicit PointReference(const PointCase& c)
-        : X0(static_cast<Real>(c.grain.x) - c.px), Y0(static_cast<Real>(c.grain.y) - c.py), vx(c.grain.vx),
+    explicit PointModel(const PointCase& c)
+        : X0(static_cast<T>(c.grain.x) - c.px), Y0(static_cast<T>(c.grain.y) - c.py), vx(c.grain.vx),
           vy(c.grain.vy), g(c.g), A(c.drive.amplitude), w(c.drive.omega), t0(c.t0), sigma(c.sigma) {}
-    void eval(Real s, Real& f, Real& df) const {
-        const Real phase = w * (t0 + s);
-        const Real X = X0 + vx * s;
-        const Real Y = Y0 + vy * s - g * s * s / 2 - A * std::sin(phase);
-        const Real dY = vy - g * s - A * w * std::cos(phase);
+    void eval(T s, T& f, T& df) const {
+        const T phase = w * (t0 + s);
+        const T X = X0 + vx * s;
+        const T Y = Y0 + vy * s - g * s * s / 2 - A * std::sin(phase);
+        const T dY = vy - g * s - A * w * std::cos(phase);
         f = X * X + Y * Y - sigma * sigma;
         df = 2 * (X * vx + Y * dY);
     }
-    Real f(Real s) const {
-        Real v, d;
+    T f(T s) const {
+        T v, d;
         eval(s, v, d);
         return v;
     }
-    Real df(Real s) const {
-        Real v, d;
+    T df(T s) const {
+        T v, d;
         eval(s, v, d);
         return d;
     }
     // Scale of the rounding of f in double near contact (sigma times the terms of r).
-    Real scale(Real horizon) const {
+    T scale(T horizon) const {
         return sigma * (sigma + std::abs(X0) + std::abs(vx) * horizon + std::abs(Y0) + std::abs(vy) * horizon +
                         g * horizon * horizon / 2 + std::abs(A));
     }
 };
+using PointReference = PointModel<Real>;
 
 struct ReferenceHit {
     bool hit = false;
     Real s = 0;
 };
 
-ReferenceHit reference_point_time(const PointReference& r, Real horizon) {
-    const Real speed = std::sqrt(r.vx * r.vx + r.vy * r.vy) + r.g * horizon + std::abs(r.A * r.w);
-    Real fine = horizon / 20000;
-    if (r.w > 0) fine = std::min(fine, 0.01L / std::abs(r.w));
-    if (speed > 0) fine = std::min(fine, 0.01L * r.sigma / speed);
-    Real s = 0, f, df;
+ReferenceHit reference_point_time(const PointCase& c) {
+    const PointModel<double> r(c);
+    const PointReference exact(c);
+    const double horizon = c.horizon;
+    const double speed = std::sqrt(r.vx * r.vx + r.vy * r.vy) + r.g * horizon + std::abs(r.A * r.w);
+    double fine = horizon / 20000;
+    if (r.w > 0) fine = std::min(fine, 0.01 / std::abs(r.w));
+    if (speed > 0) fine = std::min(fine, 0.01 * r.sigma / speed);
+    const auto f_of = [&](Real t) { return exact.f(t); };
+    double s = 0, f, df;
     r.eval(s, f, df);
     while (s < horizon) {
-        const Real gap = std::sqrt(f + r.sigma * r.sigma) - r.sigma;
+        const double gap = std::sqrt(f + r.sigma * r.sigma) - r.sigma;
         const bool far = gap > speed * fine;
-        const Real next = std::min(horizon, s + (far ? gap / speed : fine));
-        Real f1, df1;
+        const double next = std::min(horizon, s + (far ? gap / speed : fine));
+        double f1, df1;
         r.eval(next, f1, df1);
         if (!far) {
-            if (f1 < 0) return {true, bisect([&](Real t) { return r.f(t); }, s, next)};
+            if (f1 < 0) return {true, bisect(f_of, s, next)};
             if (df < 0 && df1 > 0) {
-                const Real m = bisect([&](Real t) { return -r.df(t); }, s, next);
-                if (r.f(m) < 0) return {true, bisect([&](Real t) { return r.f(t); }, s, m)};
+                const Real m = bisect([&](Real t) { return -exact.df(t); }, s, next);
+                if (exact.f(m) < 0) return {true, bisect(f_of, s, m)};
             }
         }
         s = next;
@@ -399,7 +410,7 @@ TEST(HardPredictionPoint, BruteForce) {
         double s = 0.0;
         ASSERT_NO_THROW(s = disk_base_point_time(c.grain, c.t0, c.g, c.drive, c.px, c.py, c.sigma, c.horizon))
             << "case " << i;
-        const ReferenceHit ref = reference_point_time(r, H);
+        const ReferenceHit ref = reference_point_time(c);
         const Real noise = 1e-11L * r.scale(H);   // rounding of f in double, with margin
         // The base's phase omega t0 is a double, known to within an ulp: the base's position to
         // |A| ulp(omega t0), f to twice sigma times that (the engine's own base has the same).
@@ -509,64 +520,67 @@ struct SegmentCase {
     double ax, ay, bx, by, radius, horizon;
 };
 
-struct SegmentReference {
-    Real X0, Y0, vx, vy, g, A, w, t0, ex, ey, nx, ny, length, radius;
+template <class T>
+struct SegmentModel {
+    T X0, Y0, vx, vy, g, A, w, t0, ex, ey, nx, ny, length, radius;
 
-    explicit SegmentReference(const SegmentCase& c)
-        : X0(static_cast<Real>(c.grain.x) - c.ax), Y0(static_cast<Real>(c.grain.y) - c.ay), vx(c.grain.vx),
+    explicit SegmentModel(const SegmentCase& c)
+        : X0(static_cast<T>(c.grain.x) - c.ax), Y0(static_cast<T>(c.grain.y) - c.ay), vx(c.grain.vx),
           vy(c.grain.vy), g(c.g), A(c.drive.amplitude), w(c.drive.omega), t0(c.t0),
-          ex(static_cast<Real>(c.bx) - c.ax), ey(static_cast<Real>(c.by) - c.ay), radius(c.radius) {
+          ex(static_cast<T>(c.bx) - c.ax), ey(static_cast<T>(c.by) - c.ay), radius(c.radius) {
         length = std::sqrt(ex * ex + ey * ey);
         nx = -ey / length;
         ny = ex / length;
     }
     // Centre relative to the segment's start in the lab, and its velocity.
-    void relative(Real s, Real& X, Real& Y, Real& dY) const {
-        const Real phase = w * (t0 + s);
+    void relative(T s, T& X, T& Y, T& dY) const {
+        const T phase = w * (t0 + s);
         X = X0 + vx * s;
         Y = Y0 + vy * s - g * s * s / 2 - A * std::sin(phase);
         dY = vy - g * s - A * w * std::cos(phase);
     }
-    void eval(Real s, Real& d, Real& dd) const {
-        Real X, Y, dY;
+    void eval(T s, T& d, T& dd) const {
+        T X, Y, dY;
         relative(s, X, Y, dY);
         d = nx * X + ny * Y - radius;
         dd = nx * vx + ny * dY;
     }
-    Real d(Real s) const {
-        Real v, dv;
+    T d(T s) const {
+        T v, dv;
         eval(s, v, dv);
         return v;
     }
-    Real dd(Real s) const {
-        Real v, dv;
+    T dd(T s) const {
+        T v, dv;
         eval(s, v, dv);
         return dv;
     }
     // Distance of the centre from the segment (a set of points), by ternary search on the
     // convex |c - q(lambda)|^2, lambda in [0, 1].
-    Real distance_to_segment(Real s) const {
-        Real X, Y, dY;
+    T distance_to_segment(T s) const {
+        T X, Y, dY;
         relative(s, X, Y, dY);
-        const auto dist2 = [&](Real l) { return (X - l * ex) * (X - l * ex) + (Y - l * ey) * (Y - l * ey); };
-        Real lo = 0, hi = 1;
+        const auto dist2 = [&](T l) { return (X - l * ex) * (X - l * ex) + (Y - l * ey) * (Y - l * ey); };
+        T lo = 0, hi = 1;
         for (int i = 0; i < 200; ++i) {
-            const Real m1 = lo + (hi - lo) / 3, m2 = hi - (hi - lo) / 3;
+            const T m1 = lo + (hi - lo) / 3, m2 = hi - (hi - lo) / 3;
             (dist2(m1) < dist2(m2) ? hi : lo) = (dist2(m1) < dist2(m2) ? m2 : m1);
         }
         return std::sqrt(std::min({dist2(0), dist2(1), dist2((lo + hi) / 2)}));
     }
     // Foot parameter (only to recognise the ambiguous contacts right at an end).
-    Real foot(Real s) const {
-        Real X, Y, dY;
+    T foot(T s) const {
+        T X, Y, dY;
         relative(s, X, Y, dY);
         return (X * ex + Y * ey) / (length * length);
     }
-    Real scale(Real horizon) const {
+    T scale(T horizon) const {
         return radius + std::abs(X0) + std::abs(vx) * horizon + std::abs(Y0) + std::abs(vy) * horizon +
                g * horizon * horizon / 2 + std::abs(A);
     }
 };
+
+using SegmentReference = SegmentModel<Real>;
 
 struct SegmentHit {
     bool hit = false;
@@ -574,39 +588,42 @@ struct SegmentHit {
     bool at_end = false;   // the foot within 1e-7 of an end: inside/outside is a coin toss
 };
 
-SegmentHit reference_segment_time(const SegmentReference& r, Real horizon, int& end_contacts) {
-    const Real speed = std::abs(r.nx * r.vx + r.ny * r.vy) + r.ny * (r.g * horizon + std::abs(r.A * r.w));
-    Real fine = horizon / 20000;
-    if (r.w > 0) fine = std::min(fine, 0.01L / std::abs(r.w));
-    if (speed > 0) fine = std::min(fine, 0.01L * r.radius / speed);
-    const auto d_of = [&](Real t) { return r.d(t); };
+SegmentHit reference_segment_time(const SegmentCase& c, int& end_contacts) {
+    const SegmentModel<double> r(c);
+    const SegmentReference exact(c);
+    const double horizon = c.horizon;
+    const double speed = std::abs(r.nx * r.vx + r.ny * r.vy) + r.ny * (r.g * horizon + std::abs(r.A * r.w));
+    double fine = horizon / 20000;
+    if (r.w > 0) fine = std::min(fine, 0.01 / std::abs(r.w));
+    if (speed > 0) fine = std::min(fine, 0.01 * r.radius / speed);
+    const auto d_of = [&](Real t) { return exact.d(t); };
     // A descending root at t: a line contact if the centre is then radius from the segment.
     const auto accept = [&](Real t, SegmentHit& out) {
-        const Real u = r.foot(t);
+        const Real u = exact.foot(t);
         const bool at_end = std::abs(u) < 1e-7L || std::abs(u - 1) < 1e-7L;
-        const bool inside = r.distance_to_segment(t) < r.radius * (1 + 1e-12L);
+        const bool inside = exact.distance_to_segment(t) < exact.radius * (1 + 1e-12L);
         if (!at_end && inside != (u >= 0 && u <= 1)) ADD_FAILURE() << "foot logic disagrees at " << static_cast<double>(t);
         if (at_end) ++end_contacts;
         if (inside || at_end) out = {true, t, at_end};
         return inside || at_end;
     };
     SegmentHit out;
-    Real s = 0, d, dd;
+    double s = 0, d, dd;
     r.eval(s, d, dd);
     while (s < horizon) {
         const bool far = std::abs(d) > speed * fine;
-        const Real next = std::min(horizon, s + (far ? std::abs(d) / speed : fine));
-        Real d1, dd1;
+        const double next = std::min(horizon, s + (far ? std::abs(d) / speed : fine));
+        double d1, dd1;
         r.eval(next, d1, dd1);
         if (!far) {
             if (d >= 0 && d1 < 0) {
                 if (accept(bisect(d_of, s, next), out)) return out;
             } else if (d >= 0 && dd < 0 && dd1 > 0) {
-                const Real m = bisect([&](Real t) { return -r.dd(t); }, s, next);
-                if (r.d(m) < 0 && accept(bisect(d_of, s, m), out)) return out;
+                const Real m = bisect([&](Real t) { return -exact.dd(t); }, s, next);
+                if (exact.d(m) < 0 && accept(bisect(d_of, s, m), out)) return out;
             } else if (d < 0 && d1 < 0 && dd > 0 && dd1 < 0) {
-                const Real m = bisect([&](Real t) { return r.dd(t); }, s, next);
-                if (r.d(m) >= 0 && accept(bisect(d_of, m, next), out)) return out;
+                const Real m = bisect([&](Real t) { return exact.dd(t); }, s, next);
+                if (exact.d(m) >= 0 && accept(bisect(d_of, m, next), out)) return out;
             }
         }
         s = next;
@@ -649,7 +666,7 @@ SegmentCase random_segment_case(Uniform& u, Kind kind) {
 
 TEST(HardPredictionSegment, BruteForce) {
     Uniform u(0x5eed0003);
-    const int n = 50000;
+    const int n = 100000;
     int hits = 0, ambiguous = 0, redrawn = 0, end_contacts = 0;
     for (int i = 0; i < n; ++i) {
         const Kind kind = static_cast<Kind>(i % static_cast<int>(Kind::Count));
@@ -669,13 +686,16 @@ TEST(HardPredictionSegment, BruteForce) {
         ASSERT_NO_THROW(s = disk_base_segment_time(c.grain, c.t0, c.g, c.drive, c.ax, c.ay, c.bx, c.by, c.radius,
                                                    c.horizon))
             << "case " << i;
-        const SegmentHit ref = reference_segment_time(r, H, end_contacts);
+        const SegmentHit ref = reference_segment_time(c, end_contacts);
         const Real noise = 1e-11L * r.scale(H);
         if (s != kNever) {
             ASSERT_GE(s, 0.0) << "case " << i;
             ASSERT_LE(s, c.horizon) << "case " << i;
             ASSERT_GE(r.d(s), -1e-2L * noise - 2 * kEpsilon * std::abs(r.w * r.t0 * r.A))
                 << "case " << i << ": returned inside an overlap";
+            // A line contact: the centre is radius from the segment as a set (the foot is not
+            // outside by more than ~ sqrt(2 radius 1e-9)).
+            ASSERT_LT(r.distance_to_segment(s) - r.radius, 1e-9L) << "case " << i << ": contact beside the segment";
         }
         if (ref.hit && s != kNever) {
             const Real tol = 1e-9L * (1 + ref.s) + noise / std::max(std::abs(r.dd(ref.s)), 1e-300L);
@@ -818,8 +838,9 @@ TEST(HardPredictionCell, BruteForce) {
         }
         ASSERT_NEAR(e.time, static_cast<double>(*first), 1e-12 * (1.0 + static_cast<double>(*first))) << "case " << i;
         // The face, unless another is reached within rounding of the same delay.
-        if (e.face != static_cast<int>(first - times))
+        if (e.face != static_cast<int>(first - times)) {
             ASSERT_NEAR(static_cast<double>(times[e.face]), static_cast<double>(*first), 1e-12) << "case " << i;
+        }
     }
 }
 
@@ -833,12 +854,17 @@ TEST(HardPredictionWalls, BruteForce) {
         const Real t_top = reference_crossing(f.y + static_cast<Real>(radius), f.vy, g, top, true);
         const Real t_floor = reference_crossing(f.y - static_cast<Real>(radius), f.vy, g, floor, false);
         const double s_top = top_wall_time(f, g, radius, top), s_floor = floor_time(f, g, radius, floor);
-        if (t_top == kNever) ASSERT_EQ(s_top, kNever) << "case " << i;
-        else ASSERT_NEAR(s_top, static_cast<double>(t_top), 1e-12 * (1.0 + static_cast<double>(t_top))) << "case " << i;
-        if (t_floor == kNever) ASSERT_EQ(s_floor, kNever) << "case " << i;
-        else
+        if (t_top == kNever) {
+            ASSERT_EQ(s_top, kNever) << "case " << i;
+        } else {
+            ASSERT_NEAR(s_top, static_cast<double>(t_top), 1e-12 * (1.0 + static_cast<double>(t_top))) << "case " << i;
+        }
+        if (t_floor == kNever) {
+            ASSERT_EQ(s_floor, kNever) << "case " << i;
+        } else {
             ASSERT_NEAR(s_floor, static_cast<double>(t_floor), 1e-12 * (1.0 + static_cast<double>(t_floor)))
                 << "case " << i;
+        }
     }
 }
 
