@@ -1,0 +1,1025 @@
+// The event-driven hard-disk engine; see hard_engine.hpp for the model and the ledger.
+//
+// Calendar: one slot per grain holds that grain's earliest predicted event (a collision with a
+// grain, the base or a wall, a cell crossing, or the end of a base-search horizon) in an
+// EventCalendar.  A grain-grain prediction stores the partner's collision counter; when the
+// event comes up with a changed counter it is stale and the grain is simply predicted again.
+// That lazy invalidation is enough with one event per grain: if grain k's earliest event was
+// with i and i collided first, k's other events are all later than the stale one, and i's new
+// trajectory was checked against k when i was predicted again (D. C. Rapaport, The Art of
+// Molecular Dynamics Simulation, 2nd ed. (2004), ch. 14; B. D. Lubachevsky, J. Comput. Phys.
+// 94, 255 (1991)).
+//
+// Cells: a grid of cells at least diameter_max wide, periodic in x (and in y for a bulk box);
+// the bottom row is open downwards and the top row upwards.  A grain is predicted against the
+// grains of its 3 x 3 block of cells up to the time it leaves its cell, and against the base
+// only from the rows the base can reach, with the base elements near its column, over a
+// horizon that ends at the earlier of its other events and period / 8 (then a horizon event
+// predicts it again), so the transcendental searches stay short.
+#include "hard/hard_engine.hpp"
+
+#include <algorithm>
+#include <charconv>
+#include <cmath>
+#include <limits>
+#include <stdexcept>
+#include <string>
+
+#include "core/base_geometry.hpp"
+#include "core/drive.hpp"
+#include "core/grain_set.hpp"
+#include "core/strata_flow.hpp"
+#include "hard/collision_prediction.hpp"
+#include "hard/collision_rules.hpp"
+#include "hard/event_calendar.hpp"
+#include "hard/restitution_law.hpp"
+
+namespace sawflow::hard {
+
+namespace {
+
+std::string fmt(double v) {
+    char buf[64];
+    const auto res = std::to_chars(buf, buf + sizeof buf, v);
+    return std::string(buf, res.ptr);
+}
+
+enum class EventKind : std::uint8_t { None, Grain, BasePoint, BaseSegment, TopWall, Floor, Cell, Horizon };
+
+// A base element in the base frame, seen from one column of cells through one periodic image.
+struct BaseItem {
+    std::uint32_t index;
+    double shift;   // x offset of the image (-L, 0 or +L)
+};
+
+struct BaseSegment {
+    double ax, ay, bx, by, nx, ny;   // end points (ax < bx) and the unit normal on the grains' side
+};
+
+// Events processed between two checks of the event rate: 64 per grain, within [2^10, 2^16], so
+// that a small system is checked often and a large one does not pay for it.
+std::int64_t storm_window(std::size_t n) {
+    return std::clamp<std::int64_t>(64 * static_cast<std::int64_t>(n), 1 << 10, 1 << 16);
+}
+
+core::Scene validated(const core::Scene& s) {
+    s.validate();
+    const double dmax = s.grains.diameter_max;
+    if (s.box.width < 3.0 * dmax)
+        throw std::invalid_argument("box.width = " + fmt(s.box.width) + " is out of range for the hard engine: must be >= " +
+                                    fmt(3.0 * dmax) + " (3 grains.diameter_max, so that its cell list has 3 columns)");
+    if (s.box.periodic_y && s.box.height < 3.0 * dmax)
+        throw std::invalid_argument("box.height = " + fmt(s.box.height) +
+                                    " is out of range for the hard engine with box.periodic_y: must be >= " +
+                                    fmt(3.0 * dmax) + " (3 grains.diameter_max)");
+    return s;
+}
+
+}  // namespace
+
+class HardEngineImpl {
+public:
+    explicit HardEngineImpl(const core::Scene& s);
+
+    void resize(std::size_t n);
+    void set_masses();
+    void build_cells();
+    void build_base_lists();
+    void rebuild();                      // cells from positions, then every grain predicted
+    void sync(double t);                 // every grain advanced to t, positions wrapped
+    void advance(std::size_t i, double t);
+    void predict(std::size_t i);
+    void handle(std::size_t i, double te);
+    void collide_pair(std::size_t i, std::size_t j, double te);
+    void collide_base(std::size_t i, double te);
+    void move_cell(std::size_t i, int face);
+    void run_until(double t_target);
+    void check_rate(double te);
+    void begin_cycle();
+    core::CycleRecord end_cycle();
+    std::vector<core::CycleRecord> advance_to_time(double t);
+    core::EnergyLedger ledger_now() const;
+    std::size_t cell_index(double xi, double yi) const;
+    void cell_insert(std::size_t i, std::size_t c);
+    void cell_remove(std::size_t i);
+    // Largest overlap over all pairs and the base at each grain's own local time (callers
+    // synchronise first, or evaluate at an event where every grain is consistent); `where`
+    // names the worst pair.
+    double overlap_now(double t, std::string* where) const;
+    [[noreturn]] void fail(const std::string& what) const;
+
+    core::Scene scene;
+    core::DriveMotion drive;
+    core::BaseGeometry geometry;
+    RestitutionLaw restitution;
+    WaltonParams walton;
+    bool has_base, periodic_y, top_wall, floor_wall, segments;
+    double g, width, height, period, t0, tc, v_threshold, max_rate, horizon_cap;
+    double point_radius = 0.0;   // base disks: d_b / 2; polyline corners: 0
+    double r_max = 0.0;          // largest grain radius
+
+    // Grains: state at their local time tl.
+    std::vector<double> x, y, vx, vy, w, xu, tl, radius, mass, inertia, last_collision;
+    std::vector<std::uint64_t> counter;
+    std::vector<std::uint32_t> cell, cell_next, cell_prev;
+    // Each grain's next event.
+    std::vector<EventKind> ev_kind;
+    std::vector<std::uint32_t> ev_partner;
+    std::vector<std::uint64_t> ev_counter;
+    std::vector<double> ev_shift;
+    std::vector<std::int8_t> ev_face;
+    EventCalendar calendar;
+
+    // Cells.
+    int nx = 0, ny = 0, base_rows = 0;
+    double cw = 0.0, ch = 0.0, grid_y0 = 0.0;
+    std::vector<std::uint32_t> head;   // first grain of each cell, kNone if empty
+    static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+
+    // Base elements and, per column of cells, the ones a grain in it can touch.
+    std::vector<double> point_x, point_y;
+    std::vector<BaseSegment> base_segments;
+    std::vector<std::vector<BaseItem>> column_points, column_segments;
+
+    double time = 0.0;
+    std::int64_t cycle = 0;
+    HardStatistics stats;
+    double work_total = 0.0, diss_total = 0.0, cycle_work = 0.0, cycle_diss = 0.0;
+    std::int64_t top_hits_total = 0, top_hits_cycle = 0;
+    std::int64_t window_events = 0;
+    double window_start = 0.0;
+    bool check_overlaps = false;
+    core::StrataFlow strata;
+    std::vector<unsigned char> rng_state;
+};
+
+HardEngineImpl::HardEngineImpl(const core::Scene& s)
+    : scene(validated(s)),
+      drive(scene.drive),
+      geometry(core::build_base_geometry(scene.base, scene.box.width)),
+      restitution(scene),
+      walton{scene.hard.mu, scene.hard.beta0},
+      has_base(scene.base.kind != "none"),
+      periodic_y(scene.box.periodic_y),
+      top_wall(!scene.box.periodic_y),
+      floor_wall(scene.base.kind == "none" && !scene.box.periodic_y),
+      segments(scene.base.surface == "segments"),
+      g(scene.gravity),
+      width(scene.box.width),
+      height(scene.box.height),
+      period(drive.period),
+      t0(drive.lowest_time(0)),
+      tc(scene.hard.tc),
+      v_threshold(scene.hard.velocity_threshold),
+      max_rate(scene.hard.max_event_rate),
+      horizon_cap(drive.period / 8.0),
+      strata(scene.measure.stratum,
+             static_cast<std::int64_t>(std::ceil((scene.box.height + scene.drive.amplitude) / scene.measure.stratum)) + 1) {
+    if (walton.mu == 0.0) walton.beta0 = -1.0;   // smooth: no tangential impulse at all
+    const core::GrainSet grains = core::generate_grains(scene);
+    resize(grains.size());
+    x = grains.x;
+    y = grains.y;
+    vx = grains.vx;
+    vy = grains.vy;
+    w = grains.omega;
+    xu = x;
+    for (std::size_t i = 0; i < x.size(); ++i) radius[i] = 0.5 * grains.diameter[i];
+    rng_state = grains.rng_state;
+    set_masses();
+    time = t0;
+    std::fill(tl.begin(), tl.end(), time);
+    window_start = time;
+    build_cells();
+    build_base_lists();
+    std::string where;
+    if (overlap_now(time, &where) > 1e-9 * scene.grains.diameter_max)
+        throw std::invalid_argument("the initial grains overlap: " + where);
+    rebuild();
+    begin_cycle();
+}
+
+void HardEngineImpl::resize(std::size_t n) {
+    for (auto* v : {&x, &y, &vx, &vy, &w, &xu, &tl, &radius, &mass, &inertia})
+        v->assign(n, 0.0);
+    last_collision.assign(n, -std::numeric_limits<double>::infinity());
+    counter.assign(n, 0);
+    cell.assign(n, 0);
+    cell_next.assign(n, kNone);
+    cell_prev.assign(n, kNone);
+    ev_kind.assign(n, EventKind::None);
+    ev_partner.assign(n, 0);
+    ev_counter.assign(n, 0);
+    ev_shift.assign(n, 0.0);
+    ev_face.assign(n, -1);
+    calendar.resize(n);
+}
+
+void HardEngineImpl::set_masses() {
+    r_max = 0.0;
+    for (std::size_t i = 0; i < radius.size(); ++i) {
+        const double d = 2.0 * radius[i];
+        mass[i] = d * d;                 // 2D: mass scales with area, unit diameter = unit mass
+        inertia[i] = mass[i] * d * d / 8.0;   // uniform disk, I = m R^2 / 2
+        r_max = std::max(r_max, radius[i]);
+    }
+}
+
+void HardEngineImpl::fail(const std::string& what) const {
+    throw std::runtime_error("hard engine stopped in cycle " + std::to_string(cycle) + " (t = " + fmt(time) +
+                             "): " + what);
+}
+
+// ---- cells and base lists ----------------------------------------------------------------------
+
+void HardEngineImpl::build_cells() {
+    // Cells no narrower than the largest contact distance (diameter_max), so contacts lie within
+    // the 3 x 3 block.
+    const double dmax = scene.grains.diameter_max;
+    nx = std::max(3, static_cast<int>(std::floor(width / dmax)));
+    cw = width / nx;
+    if (periodic_y) {
+        grid_y0 = 0.0;
+        ny = std::max(3, static_cast<int>(std::floor(height / dmax)));
+        ch = height / ny;
+    } else {
+        // Below the lowest reach of the base (or the floor at y = 0); the bottom row is open
+        // downwards anyway.
+        grid_y0 = has_base ? -scene.drive.amplitude - 1.0 : 0.0;
+        ny = std::max(1, static_cast<int>(std::floor((height - grid_y0) / dmax)));
+        ch = (height - grid_y0) / ny;
+    }
+    head.assign(static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny), kNone);
+    // Rows whose bottom lies below the highest point a grain touching the base can have.
+    base_rows = 0;
+    if (has_base) {
+        const double reach = scene.drive.amplitude + geometry.max_height + 0.5 * geometry.disk_diameter + dmax / 2.0;
+        while (base_rows < ny && (base_rows == 0 || grid_y0 + base_rows * ch < reach + 1e-9)) ++base_rows;
+    }
+}
+
+void HardEngineImpl::build_base_lists() {
+    column_points.assign(static_cast<std::size_t>(nx), {});
+    column_segments.assign(static_cast<std::size_t>(nx), {});
+    if (!has_base) return;
+    const std::size_t nv = geometry.vertex_x.size();
+    if (segments) {
+        point_radius = 0.0;
+        for (std::size_t k = 0; k + 1 < nv; ++k) {
+            BaseSegment sg{geometry.vertex_x[k], geometry.vertex_y[k], geometry.vertex_x[k + 1], geometry.vertex_y[k + 1],
+                           0.0, 0.0};
+            const double dx = sg.bx - sg.ax, dy = sg.by - sg.ay, len = std::hypot(dx, dy);
+            sg.nx = -dy / len;   // z x (d / len): the left normal, which points up for ax < bx
+            sg.ny = dx / len;
+            base_segments.push_back(sg);
+        }
+        // Convex corners (tooth tips) only: a grain reaches a concave corner or a straight joint
+        // through the segments beside it first.  The polyline is periodic: the first and the
+        // last vertex are the same point.
+        const std::size_t ns = base_segments.size();
+        for (std::size_t k = 0; k < ns; ++k) {
+            const BaseSegment& in = base_segments[(k + ns - 1) % ns];
+            const BaseSegment& out = base_segments[k];
+            const double cross = (in.bx - in.ax) * (out.by - out.ay) - (in.by - in.ay) * (out.bx - out.ax);
+            if (cross < 0.0) {
+                point_x.push_back(geometry.vertex_x[k]);
+                point_y.push_back(geometry.vertex_y[k]);
+            }
+        }
+    } else {
+        point_radius = 0.5 * geometry.disk_diameter;
+        point_x = geometry.disk_x;
+        point_y = geometry.disk_y;
+    }
+    // A grain stays inside its cell over a base search, so its column sees the elements within
+    // a contact distance of the column's x range, through the periodic images.
+    const double reach = 0.5 * scene.grains.diameter_max + point_radius + 1e-9;
+    const double shifts[3] = {-width, 0.0, width};
+    for (int c = 0; c < nx; ++c) {
+        const double lo = c * cw - reach, hi = (c + 1) * cw + reach;
+        auto& pts = column_points[static_cast<std::size_t>(c)];
+        auto& segs = column_segments[static_cast<std::size_t>(c)];
+        for (double shift : shifts) {
+            for (std::size_t k = 0; k < point_x.size(); ++k) {
+                const double px = point_x[k] + shift;
+                if (px >= lo && px <= hi) pts.push_back({static_cast<std::uint32_t>(k), shift});
+            }
+            for (std::size_t k = 0; k < base_segments.size(); ++k) {
+                const double a = base_segments[k].ax + shift, b = base_segments[k].bx + shift;
+                if (b >= lo && a <= hi) segs.push_back({static_cast<std::uint32_t>(k), shift});
+            }
+        }
+    }
+}
+
+std::size_t HardEngineImpl::cell_index(double xi, double yi) const {
+    const int cx = std::clamp(static_cast<int>(std::floor(xi / cw)), 0, nx - 1);
+    const int cy = std::clamp(static_cast<int>(std::floor((yi - grid_y0) / ch)), 0, ny - 1);
+    return static_cast<std::size_t>(cy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(cx);
+}
+
+void HardEngineImpl::cell_insert(std::size_t i, std::size_t c) {
+    cell[i] = static_cast<std::uint32_t>(c);
+    cell_prev[i] = kNone;
+    cell_next[i] = head[c];
+    if (head[c] != kNone) cell_prev[head[c]] = static_cast<std::uint32_t>(i);
+    head[c] = static_cast<std::uint32_t>(i);
+}
+
+void HardEngineImpl::cell_remove(std::size_t i) {
+    const std::uint32_t p = cell_prev[i], n = cell_next[i];
+    if (p != kNone) cell_next[p] = n;
+    else head[cell[i]] = n;
+    if (n != kNone) cell_prev[n] = p;
+}
+
+// ---- motion ------------------------------------------------------------------------------------
+
+void HardEngineImpl::advance(std::size_t i, double t) {
+    const double s = t - tl[i];
+    if (s == 0.0) return;
+    x[i] += vx[i] * s;
+    xu[i] += vx[i] * s;
+    y[i] += (vy[i] - 0.5 * g * s) * s;
+    vy[i] -= g * s;
+    tl[i] = t;
+}
+
+void HardEngineImpl::sync(double t) {
+    for (std::size_t i = 0; i < x.size(); ++i) {
+        advance(i, t);
+        if (x[i] >= width) x[i] -= width;
+        else if (x[i] < 0.0) x[i] += width;
+        if (periodic_y) {
+            if (y[i] >= height) y[i] -= height;
+            else if (y[i] < 0.0) y[i] += height;
+        }
+    }
+    time = t;
+}
+
+// The calendar is rebuilt from the state alone: cells from positions, every grain predicted in
+// index order.  Called at every cycle boundary, so a restart from a checkpoint there follows the
+// same events bit for bit.
+void HardEngineImpl::rebuild() {
+    std::fill(head.begin(), head.end(), kNone);
+    for (std::size_t i = x.size(); i-- > 0;) cell_insert(i, cell_index(x[i], y[i]));
+    for (std::size_t i = 0; i < x.size(); ++i) predict(i);
+}
+
+// ---- prediction --------------------------------------------------------------------------------
+
+void HardEngineImpl::predict(std::size_t i) {
+    const double t = tl[i];
+    const Flight fi{x[i], y[i], vx[i], vy[i]};
+    const int cx = static_cast<int>(cell[i] % static_cast<std::uint32_t>(nx));
+    const int cy = static_cast<int>(cell[i] / static_cast<std::uint32_t>(nx));
+    constexpr double inf = std::numeric_limits<double>::infinity();
+    const double xlo = cx * cw, xhi = (cx + 1 == nx) ? width : (cx + 1) * cw;
+    // The last column and row end exactly at the box (no rounding gap before the wrap); in a
+    // box open in y the bottom row is open downwards and the top row upwards.
+    double ylo = grid_y0 + cy * ch, yhi = (cy + 1 == ny) ? grid_y0 + ny * ch : grid_y0 + (cy + 1) * ch;
+    if (periodic_y) {
+        if (cy + 1 == ny) yhi = height;
+    } else {
+        if (cy == 0) ylo = -inf;
+        if (cy + 1 == ny) yhi = inf;
+    }
+    const CellExit exit = cell_exit_time(fi, g, xlo, xhi, ylo, yhi);
+    double best = exit.time;
+    EventKind kind = std::isfinite(best) ? EventKind::Cell : EventKind::None;
+    std::uint32_t partner = 0;
+    std::uint64_t partner_counter = 0;
+    double shift = 0.0;
+
+    // Grains of the 3 x 3 block, at time t.
+    for (int oy = -1; oy <= 1; ++oy) {
+        int ry = cy + oy;
+        if (periodic_y) ry = (ry + ny) % ny;
+        else if (ry < 0 || ry >= ny) continue;
+        for (int ox = -1; ox <= 1; ++ox) {
+            const int rx = (cx + ox + nx) % nx;
+            for (std::uint32_t j = head[static_cast<std::size_t>(ry) * nx + rx]; j != kNone; j = cell_next[j]) {
+                if (j == i) continue;
+                const double sj = t - tl[j];
+                const double xj = x[j] + vx[j] * sj;
+                const double yj = y[j] + (vy[j] - 0.5 * g * sj) * sj;
+                double dx = x[i] - xj, dy = y[i] - yj;
+                if (dx > 0.5 * width) dx -= width;
+                else if (dx < -0.5 * width) dx += width;
+                if (periodic_y) {
+                    if (dy > 0.5 * height) dy -= height;
+                    else if (dy < -0.5 * height) dy += height;
+                }
+                const double s = disk_disk_time(dx, dy, vx[i] - vx[j], vy[i] - (vy[j] - g * sj), radius[i] + radius[j]);
+                if (s < best) {
+                    best = s;
+                    kind = EventKind::Grain;
+                    partner = j;
+                    partner_counter = counter[j];
+                }
+            }
+        }
+    }
+    if (top_wall) {
+        const double s = top_wall_time(fi, g, radius[i], height);
+        if (s < best) {
+            best = s;
+            kind = EventKind::TopWall;
+        }
+    }
+    if (floor_wall) {
+        const double s = floor_time(fi, g, radius[i], 0.0);
+        if (s < best) {
+            best = s;
+            kind = EventKind::Floor;
+        }
+    }
+    if (has_base && cy < base_rows) {
+        const double horizon = std::min(best, horizon_cap);
+        double found = horizon;
+        // A flight that starts inside the base means successive base collisions have come
+        // closer than the rounding of time: an inelastic collapse the regularisation let through.
+        try {
+            for (const BaseItem& it : column_points[static_cast<std::size_t>(cx)]) {
+                const double s = disk_base_point_time(fi, t, g, drive, point_x[it.index] + it.shift, point_y[it.index],
+                                                      radius[i] + point_radius, found);
+                if (s < found) {
+                    found = s;
+                    best = s;
+                    kind = EventKind::BasePoint;
+                    partner = it.index;
+                    shift = it.shift;
+                }
+            }
+            for (const BaseItem& it : column_segments[static_cast<std::size_t>(cx)]) {
+                const BaseSegment& sg = base_segments[it.index];
+                const double s = disk_base_segment_time(fi, t, g, drive, sg.ax + it.shift, sg.ay, sg.bx + it.shift, sg.by,
+                                                        radius[i], found);
+                if (s < found) {
+                    found = s;
+                    best = s;
+                    kind = EventKind::BaseSegment;
+                    partner = it.index;
+                    shift = it.shift;
+                }
+            }
+        } catch (const std::invalid_argument&) {
+            throw;   // a bad state or horizon: an engine defect, not a collapse
+        } catch (const std::logic_error& err) {
+            fail("grain " + std::to_string(i) + " would start a flight inside the base (" + err.what() +
+                 "): its collisions have come closer together than the rounding of time, an inelastic collapse. "
+                 "Raise hard.tc (now " + fmt(tc) + ") or hard.velocity_threshold (now " + fmt(v_threshold) + ")");
+        }
+        if (horizon < best) {   // nothing before the horizon: look again from there
+            best = horizon;
+            kind = EventKind::Horizon;
+        }
+    }
+    ev_kind[i] = kind;
+    ev_partner[i] = partner;
+    ev_counter[i] = partner_counter;
+    ev_shift[i] = shift;
+    ev_face[i] = static_cast<std::int8_t>(exit.face);
+    calendar.set(i, kind == EventKind::None ? inf : t + best);
+}
+
+// ---- events ------------------------------------------------------------------------------------
+
+void HardEngineImpl::handle(std::size_t i, double te) {
+    switch (ev_kind[i]) {
+    case EventKind::Grain: {
+        const std::size_t j = ev_partner[i];
+        if (counter[j] != ev_counter[i]) {   // the partner has collided since: predict again
+            ++stats.stale_events;
+            advance(i, te);
+            predict(i);
+            return;
+        }
+        advance(i, te);
+        advance(j, te);
+        collide_pair(i, j, te);
+        predict(i);
+        predict(j);
+        return;
+    }
+    case EventKind::BasePoint:
+    case EventKind::BaseSegment:
+        advance(i, te);
+        collide_base(i, te);
+        predict(i);
+        return;
+    case EventKind::TopWall:
+    case EventKind::Floor:
+        // Specular and elastic: a reflecting wall, counted (a grain at the top wall means the box
+        // is too low for the drive, as in the soft engine).
+        advance(i, te);
+        vy[i] = -vy[i];
+        ++counter[i];
+        ++stats.wall_reflections;
+        if (ev_kind[i] == EventKind::TopWall) {
+            ++top_hits_total;
+            ++top_hits_cycle;
+        }
+        predict(i);
+        return;
+    case EventKind::Cell:
+        advance(i, te);
+        move_cell(i, ev_face[i]);
+        ++stats.cell_crossings;
+        predict(i);
+        return;
+    case EventKind::Horizon:
+        advance(i, te);
+        ++stats.horizon_events;
+        predict(i);
+        return;
+    case EventKind::None:
+        break;
+    }
+    fail("internal error: grain " + std::to_string(i) + " came up with no event");
+}
+
+void HardEngineImpl::move_cell(std::size_t i, int face) {
+    int cx = static_cast<int>(cell[i] % static_cast<std::uint32_t>(nx));
+    int cy = static_cast<int>(cell[i] / static_cast<std::uint32_t>(nx));
+    switch (face) {
+    case 0:
+        if (--cx < 0) {
+            cx = nx - 1;
+            x[i] += width;
+        }
+        break;
+    case 1:
+        if (++cx == nx) {
+            cx = 0;
+            x[i] -= width;
+        }
+        break;
+    case 2:
+        if (--cy < 0) {
+            cy = ny - 1;   // only periodic boxes have a face below the bottom row
+            y[i] += height;
+        }
+        break;
+    case 3:
+        if (++cy == ny) {
+            cy = 0;
+            y[i] -= height;
+        }
+        break;
+    default:
+        fail("internal error: cell crossing of grain " + std::to_string(i) + " through face " + std::to_string(face));
+    }
+    cell_remove(i);
+    cell_insert(i, static_cast<std::size_t>(cy) * nx + cx);
+}
+
+void HardEngineImpl::collide_pair(std::size_t i, std::size_t j, double te) {
+    double dx = x[i] - x[j], dy = y[i] - y[j];
+    if (dx > 0.5 * width) dx -= width;
+    else if (dx < -0.5 * width) dx += width;
+    if (periodic_y) {
+        if (dy > 0.5 * height) dy -= height;
+        else if (dy < -0.5 * height) dy += height;
+    }
+    const double r = std::hypot(dx, dy);
+    const double nxv = dx / r, nyv = dy / r;
+    GrainKinematics a{vx[i], vy[i], w[i], mass[i], inertia[i], radius[i]};
+    GrainKinematics b{vx[j], vy[j], w[j], mass[j], inertia[j], radius[j]};
+    const double vn = approach_speed(a, b, nxv, nyv);
+    double e = 1.0;
+    WaltonParams rule{0.0, -1.0};
+    if (te - last_collision[i] < tc || te - last_collision[j] < tc) {
+        ++stats.tc_elastic;
+    } else if (vn < v_threshold) {
+        ++stats.threshold_elastic;
+    } else {
+        e = restitution.grain_grain(vn);
+        rule = walton;
+    }
+    const CollisionOutcome out = collide_grains(a, b, nxv, nyv, e, rule);
+    vx[i] = a.vx;
+    vy[i] = a.vy;
+    w[i] = a.omega;
+    vx[j] = b.vx;
+    vy[j] = b.vy;
+    w[j] = b.omega;
+    diss_total += out.dissipated;
+    cycle_diss += out.dissipated;
+    ++counter[i];
+    ++counter[j];
+    last_collision[i] = last_collision[j] = te;
+    ++stats.grain_collisions;
+}
+
+void HardEngineImpl::collide_base(std::size_t i, double te) {
+    const double yb = drive.position(te), ub = drive.velocity(te);
+    double nxv, nyv;
+    if (ev_kind[i] == EventKind::BasePoint) {
+        const std::size_t k = ev_partner[i];
+        const double dx = x[i] - (point_x[k] + ev_shift[i]), dy = y[i] - (point_y[k] + yb);
+        const double r = std::hypot(dx, dy);
+        nxv = dx / r;
+        nyv = dy / r;
+    } else {
+        nxv = base_segments[ev_partner[i]].nx;
+        nyv = base_segments[ev_partner[i]].ny;
+    }
+    GrainKinematics a{vx[i], vy[i], w[i], mass[i], inertia[i], radius[i]};
+    const double vn = approach_speed_base(a, nxv, nyv, ub);
+    double e = 1.0;
+    WaltonParams rule{0.0, -1.0};
+    if (te - last_collision[i] < tc) {
+        ++stats.tc_elastic;
+    } else if (vn < v_threshold) {
+        ++stats.threshold_elastic;
+    } else {
+        e = restitution.grain_base(vn);
+        rule = walton;
+    }
+    const CollisionOutcome out = collide_with_base(a, nxv, nyv, ub, e, rule);
+    vx[i] = a.vx;
+    vy[i] = a.vy;
+    w[i] = a.omega;
+    work_total += out.work_base;
+    cycle_work += out.work_base;
+    diss_total += out.dissipated;
+    cycle_diss += out.dissipated;
+    ++counter[i];
+    last_collision[i] = te;
+    ++stats.base_collisions;
+}
+
+// Processes every event before t_target.  The event rate is checked every storm_window events:
+// an inelastic collapse that the TC model and the threshold do not absorb shows as a rate that
+// grows without bound, and must stop the run rather than hang it.
+void HardEngineImpl::run_until(double t_target) {
+    while (true) {
+        const std::size_t i = calendar.earliest();
+        const double te = calendar.earliest_time();
+        if (!(te < t_target)) break;
+        handle(i, te);
+        time = te;
+        if (check_overlaps) {
+            std::string where;
+            const double ov = overlap_now(te, &where);
+            if (ov > 1e-9 * scene.grains.diameter_max)
+                throw std::logic_error("hard engine: overlap " + fmt(ov) + " after an event of grain " +
+                                       std::to_string(i) + " at t = " + fmt(te) + ": " + where);
+        }
+        if (++window_events >= storm_window(x.size())) check_rate(te);
+    }
+}
+
+void HardEngineImpl::check_rate(double te) {
+    const double span = te - window_start;
+    const double rate = static_cast<double>(window_events) / (static_cast<double>(x.size()) * span);
+    if (!(span > 0.0) || !(rate <= max_rate))
+        fail("event storm: " + std::to_string(window_events) + " events in a time " + fmt(span) + " (" +
+             (span > 0.0 ? fmt(rate) : std::string("infinitely many")) +
+             " events per grain per unit time), above hard.max_event_rate = " + fmt(max_rate) +
+             ". The layer is collapsing (inelastic collapse): raise hard.tc (now " + fmt(tc) +
+             ") or hard.velocity_threshold (now " + fmt(v_threshold) +
+             "), or raise hard.max_event_rate if such a rate is expected");
+    window_events = 0;
+    window_start = te;
+}
+
+// ---- cycles ------------------------------------------------------------------------------------
+
+void HardEngineImpl::begin_cycle() {
+    const std::size_t n = x.size();
+    std::vector<double> z(n);
+    const double offset = has_base ? drive.position(time) : 0.0;
+    for (std::size_t i = 0; i < n; ++i) z[i] = y[i] - offset;
+    strata.begin(z.data(), xu.data(), n);
+    cycle_work = cycle_diss = 0.0;
+    top_hits_cycle = 0;
+}
+
+core::CycleRecord HardEngineImpl::end_cycle() {
+    core::CycleRecord r;
+    r.cycle = cycle;
+    r.time_end = time;
+    core::CycleFlow f = strata.end(xu.data(), x.size(), period);
+    r.flow = f.flow;
+    r.stratum_displacement = std::move(f.stratum_displacement);
+    r.stratum_count = std::move(f.stratum_count);
+    r.energy = ledger_now();
+    r.energy.work_base = cycle_work;
+    r.energy.dissipated = cycle_diss;
+    r.top_wall_hits = top_hits_cycle;
+    return r;
+}
+
+// Runs to t, ending every cycle whose lowest point is passed on the way: at each boundary the
+// grains are synchronised, the cycle recorded and the calendar rebuilt.  Unless t is itself a
+// boundary, the grains are synchronised at t at the end (the calendar stays valid).
+std::vector<core::CycleRecord> HardEngineImpl::advance_to_time(double t) {
+    std::vector<core::CycleRecord> out;
+    while (true) {
+        const double boundary = drive.lowest_time(cycle + 1);
+        if (boundary > t) break;
+        run_until(boundary);
+        sync(boundary);
+        out.push_back(end_cycle());
+        ++cycle;
+        rebuild();
+        begin_cycle();
+    }
+    if (t > time) {
+        run_until(t);
+        sync(t);
+        rebuild();
+    }
+    return out;
+}
+
+core::EnergyLedger HardEngineImpl::ledger_now() const {
+    core::EnergyLedger e;
+    for (std::size_t i = 0; i < x.size(); ++i) {
+        e.kinetic_translational += 0.5 * mass[i] * (vx[i] * vx[i] + vy[i] * vy[i]);
+        e.kinetic_rotational += 0.5 * inertia[i] * w[i] * w[i];
+        e.potential_gravity += mass[i] * g * y[i];
+    }
+    e.work_base = work_total;
+    e.dissipated = diss_total;
+    return e;
+}
+
+// ---- the no-overlap invariant --------------------------------------------------------------------
+
+double HardEngineImpl::overlap_now(double t, std::string* where) const {
+    const std::size_t n = x.size();
+    std::vector<double> px(n), py(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const double s = t - tl[i];
+        px[i] = x[i] + vx[i] * s;
+        py[i] = y[i] + (vy[i] - 0.5 * g * s) * s;
+    }
+    // The worst contact, named only at the end (building names per pair would dominate).
+    double worst = 0.0;
+    int worst_kind = -1;
+    std::size_t worst_a = 0, worst_b = 0;
+    auto note = [&](double ov, int kind, std::size_t a, std::size_t b) {
+        if (ov > worst) {
+            worst = ov;
+            worst_kind = kind;
+            worst_a = a;
+            worst_b = b;
+        }
+    };
+    // Grain pairs through a fresh cell assignment (the engine's own may lag at cell faces),
+    // sorted into one flat array by counting.
+    const std::size_t ncell = head.size();
+    std::vector<std::uint32_t> start(ncell + 1, 0), order(n), cell_of(n);
+    for (std::size_t i = 0; i < n; ++i) {
+        const double xi = px[i] - width * std::floor(px[i] / width);
+        const double yi = periodic_y ? py[i] - height * std::floor(py[i] / height) : py[i];
+        cell_of[i] = static_cast<std::uint32_t>(cell_index(xi, yi));
+        ++start[cell_of[i] + 1];
+    }
+    for (std::size_t c = 0; c < ncell; ++c) start[c + 1] += start[c];
+    {
+        std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
+        for (std::size_t i = 0; i < n; ++i) order[fill[cell_of[i]]++] = static_cast<std::uint32_t>(i);
+    }
+    for (std::size_t i = 0; i < n; ++i) {
+        const int cx = static_cast<int>(cell_of[i] % static_cast<std::uint32_t>(nx));
+        const int cy = static_cast<int>(cell_of[i] / static_cast<std::uint32_t>(nx));
+        for (int oy = -1; oy <= 1; ++oy) {
+            int ry = cy + oy;
+            if (periodic_y) ry = (ry + ny) % ny;
+            else if (ry < 0 || ry >= ny) continue;
+            for (int ox = -1; ox <= 1; ++ox) {
+                const std::size_t c = static_cast<std::size_t>(ry) * nx + (cx + ox + nx) % nx;
+                for (std::uint32_t k = start[c]; k < start[c + 1]; ++k) {
+                    const std::size_t j = order[k];
+                    if (j <= i) continue;
+                    double dx = px[i] - px[j], dy = py[i] - py[j];
+                    dx -= width * std::round(dx / width);
+                    if (periodic_y) dy -= height * std::round(dy / height);
+                    note(radius[i] + radius[j] - std::hypot(dx, dy), 0, i, j);
+                }
+            }
+        }
+    }
+    if (has_base) {
+        // Through the column lists: they hold every base element within a contact distance of
+        // a column, for grains up to diameter_max.
+        const double yb = drive.position(t);
+        for (std::size_t i = 0; i < n; ++i) {
+            const double xi = px[i] - width * std::floor(px[i] / width);
+            const auto c = static_cast<std::size_t>(std::clamp(static_cast<int>(std::floor(xi / cw)), 0, nx - 1));
+            for (const BaseItem& it : column_points[c]) {
+                const double dx = xi - (point_x[it.index] + it.shift);
+                note(radius[i] + point_radius - std::hypot(dx, py[i] - point_y[it.index] - yb), 1, i, it.index);
+            }
+            for (const BaseItem& it : column_segments[c]) {
+                const BaseSegment& sg = base_segments[it.index];
+                const double dx = xi - (sg.ax + it.shift);
+                const double ex = sg.bx - sg.ax, ey = sg.by - sg.ay;
+                const double qy = py[i] - yb - sg.ay;
+                const double u = std::clamp((dx * ex + qy * ey) / (ex * ex + ey * ey), 0.0, 1.0);
+                note(radius[i] - std::hypot(dx - u * ex, qy - u * ey), 2, i, it.index);
+            }
+        }
+    }
+    if (top_wall)
+        for (std::size_t i = 0; i < n; ++i)
+            note(py[i] + radius[i] - height, 3, i, 0);
+    if (floor_wall)
+        for (std::size_t i = 0; i < n; ++i)
+            note(radius[i] - py[i], 4, i, 0);
+    if (where && worst_kind >= 0) {
+        const std::string a = "grain " + std::to_string(worst_a), b = std::to_string(worst_b);
+        switch (worst_kind) {
+        case 0: *where = "grains " + std::to_string(worst_a) + " and " + b; break;
+        case 1: *where = a + " and base " + (segments ? "corner " : "disk ") + b; break;
+        case 2: *where = a + " and base segment " + b; break;
+        case 3: *where = a + " and the top wall"; break;
+        default: *where = a + " and the floor"; break;
+        }
+    }
+    return worst;
+}
+
+// ---------------------------------------------------------------------------------------------
+
+HardEngine::HardEngine(const core::Scene& scene) : impl_(std::make_unique<HardEngineImpl>(scene)) {}
+HardEngine::~HardEngine() = default;
+HardEngine::HardEngine(HardEngine&&) noexcept = default;
+HardEngine& HardEngine::operator=(HardEngine&&) noexcept = default;
+
+std::vector<core::CycleRecord> HardEngine::advance_cycles(std::int64_t n) {
+    if (n < 0) throw std::invalid_argument("advance_cycles: n = " + std::to_string(n) + " must be >= 0");
+    return impl_->advance_to_time(impl_->drive.lowest_time(impl_->cycle + n));
+}
+
+std::vector<core::CycleRecord> HardEngine::advance_to(double t) {
+    if (!std::isfinite(t)) throw std::invalid_argument("advance_to: t = " + fmt(t) + " is not finite");
+    if (t < impl_->time)
+        throw std::invalid_argument("advance_to: t = " + fmt(t) + " is before the current time " + fmt(impl_->time));
+    return impl_->advance_to_time(t);
+}
+
+double HardEngine::time() const { return impl_->time; }
+double HardEngine::period() const { return impl_->period; }
+std::int64_t HardEngine::cycle() const { return impl_->cycle; }
+std::size_t HardEngine::size() const { return impl_->x.size(); }
+std::vector<double> HardEngine::x() const { return impl_->x; }
+std::vector<double> HardEngine::y() const { return impl_->y; }
+std::vector<double> HardEngine::vx() const { return impl_->vx; }
+std::vector<double> HardEngine::vy() const { return impl_->vy; }
+std::vector<double> HardEngine::omega() const { return impl_->w; }
+std::vector<double> HardEngine::diameter() const {
+    std::vector<double> d(impl_->radius.size());
+    for (std::size_t i = 0; i < d.size(); ++i) d[i] = 2.0 * impl_->radius[i];
+    return d;
+}
+std::vector<double> HardEngine::mass() const { return impl_->mass; }
+std::vector<double> HardEngine::x_unwrapped() const { return impl_->xu; }
+double HardEngine::base_offset() const { return impl_->has_base ? impl_->drive.position(impl_->time) : 0.0; }
+core::EnergyLedger HardEngine::energy() const { return impl_->ledger_now(); }
+std::int64_t HardEngine::top_wall_hits() const { return impl_->top_hits_total; }
+const HardStatistics& HardEngine::statistics() const { return impl_->stats; }
+double HardEngine::max_overlap() const { return impl_->overlap_now(impl_->time, nullptr); }
+void HardEngine::set_check_overlaps(bool on) { impl_->check_overlaps = on; }
+
+void HardEngine::set_state(const std::vector<double>& x, const std::vector<double>& y, const std::vector<double>& vx,
+                           const std::vector<double>& vy, const std::vector<double>& omega,
+                           const std::vector<double>& diameter) {
+    HardEngineImpl& e = *impl_;
+    std::size_t n = e.x.size();
+    if (!diameter.empty()) {
+        if (x.empty() || y.empty() || vx.empty() || vy.empty())
+            throw std::invalid_argument("set_state: new diameters need positions and velocities of the same length");
+        n = diameter.size();
+        // The cells and the base lists were sized for the scene's largest grain.
+        const double dmax = e.scene.grains.diameter_max;
+        for (std::size_t i = 0; i < n; ++i)
+            if (!(diameter[i] > 0.0) || !std::isfinite(diameter[i]) || diameter[i] > dmax)
+                throw std::invalid_argument("set_state: diameters[" + std::to_string(i) + "] = " + fmt(diameter[i]) +
+                                            " must be a positive finite number no larger than grains.diameter_max = " +
+                                            fmt(dmax) + " (the contact search is sized for it)");
+    }
+    auto check = [n](const std::vector<double>& v, const char* name) {
+        if (v.empty()) return;
+        if (v.size() != n)
+            throw std::invalid_argument(std::string("set_state: ") + name + " has " + std::to_string(v.size()) +
+                                        " entries, expected " + std::to_string(n));
+        for (std::size_t i = 0; i < n; ++i)
+            if (!std::isfinite(v[i]))
+                throw std::invalid_argument(std::string("set_state: ") + name + "[" + std::to_string(i) + "] = " +
+                                            fmt(v[i]) + " is not finite");
+    };
+    check(x, "x");
+    check(y, "y");
+    check(vx, "vx");
+    check(vy, "vy");
+    check(omega, "omega");
+    // Work on a copy, so that a refused state leaves the engine as it was.
+    HardEngineImpl trial = e;
+    if (!diameter.empty()) {
+        // A new grain count starts afresh (unwrapped x from the new positions, no spin, no
+        // collision history); the same count keeps each grain's history.
+        if (n != trial.x.size()) trial.resize(n);
+        for (std::size_t i = 0; i < n; ++i) trial.radius[i] = 0.5 * diameter[i];
+        trial.set_masses();
+    }
+    if (!x.empty()) {
+        // Keep the unwrapped coordinate continuous across the jump to the new position.
+        for (std::size_t i = 0; i < n; ++i) {
+            double xi = std::fmod(x[i], trial.width);
+            if (xi < 0.0) xi += trial.width;
+            if (xi >= trial.width) xi = 0.0;
+            trial.xu[i] += xi - trial.x[i];
+            trial.x[i] = xi;
+        }
+    }
+    if (!y.empty()) trial.y = y;
+    if (!vx.empty()) trial.vx = vx;
+    if (!vy.empty()) trial.vy = vy;
+    if (!omega.empty()) trial.w = omega;
+    if (trial.periodic_y)
+        for (double& yi : trial.y) yi -= trial.height * std::floor(yi / trial.height);
+    std::fill(trial.tl.begin(), trial.tl.end(), trial.time);
+    std::string where;
+    const double ov = trial.overlap_now(trial.time, &where);
+    if (ov > 1e-9 * trial.scene.grains.diameter_max)
+        throw std::invalid_argument("set_state: the new state has an overlap of " + fmt(ov) + " between " + where +
+                                    "; hard disks must not overlap");
+    if (!trial.periodic_y)
+        for (std::size_t i = 0; i < n; ++i)
+            if (!(trial.y[i] < trial.height))
+                throw std::invalid_argument("set_state: y[" + std::to_string(i) + "] = " + fmt(trial.y[i]) +
+                                            " is above the top wall box.height = " + fmt(trial.height));
+    trial.rebuild();
+    trial.begin_cycle();
+    trial.cycle_work = e.cycle_work;
+    trial.cycle_diss = e.cycle_diss;
+    trial.top_hits_cycle = e.top_hits_cycle;
+    e = std::move(trial);
+}
+
+HardCheckpoint HardEngine::checkpoint() const {
+    const HardEngineImpl& e = *impl_;
+    if (e.time != e.drive.lowest_time(e.cycle))
+        throw std::runtime_error("checkpoint: the engine is at t = " + fmt(e.time) +
+                                 ", inside a cycle; checkpoints are taken only at cycle boundaries");
+    HardCheckpoint c;
+    c.cycle = e.cycle;
+    c.time = e.time;
+    c.x = e.x;
+    c.y = e.y;
+    c.vx = e.vx;
+    c.vy = e.vy;
+    c.omega = e.w;
+    c.x_unwrapped = e.xu;
+    c.diameter = diameter();
+    c.last_collision = e.last_collision;
+    c.work_base_total = e.work_total;
+    c.dissipated_total = e.diss_total;
+    c.top_wall_hits_total = e.top_hits_total;
+    c.statistics = e.stats;
+    c.rng_state = e.rng_state;
+    return c;
+}
+
+void HardEngine::restore(const HardCheckpoint& c) {
+    HardEngineImpl& e = *impl_;
+    const std::size_t n = c.diameter.size();
+    if (n == 0) throw std::invalid_argument("restore: the checkpoint has no grains");
+    for (const auto* v : {&c.x, &c.y, &c.vx, &c.vy, &c.omega, &c.x_unwrapped, &c.last_collision})
+        if (v->size() != n)
+            throw std::invalid_argument("restore: checkpoint arrays disagree in length (" + std::to_string(v->size()) +
+                                        " vs " + std::to_string(n) + " diameters)");
+    if (c.time != e.drive.lowest_time(c.cycle))
+        throw std::invalid_argument("restore: t = " + fmt(c.time) + " is not the start of cycle " +
+                                    std::to_string(c.cycle) + " of this scene (" + fmt(e.drive.lowest_time(c.cycle)) + ")");
+    e.resize(n);
+    for (std::size_t i = 0; i < n; ++i) e.radius[i] = 0.5 * c.diameter[i];
+    e.set_masses();
+    e.x = c.x;
+    e.y = c.y;
+    e.vx = c.vx;
+    e.vy = c.vy;
+    e.w = c.omega;
+    e.xu = c.x_unwrapped;
+    e.last_collision = c.last_collision;
+    e.time = c.time;
+    e.cycle = c.cycle;
+    std::fill(e.tl.begin(), e.tl.end(), e.time);
+    e.work_total = c.work_base_total;
+    e.diss_total = c.dissipated_total;
+    e.top_hits_total = c.top_wall_hits_total;
+    e.stats = c.statistics;
+    e.rng_state = c.rng_state;
+    e.window_events = 0;
+    e.window_start = e.time;
+    e.rebuild();
+    e.begin_cycle();
+}
+
+}  // namespace sawflow::hard
