@@ -599,6 +599,7 @@ void HardEngineImpl::collide_pair(std::size_t i, std::size_t j, double te) {
         rule = walton;
     }
     const CollisionOutcome out = collide_grains(a, b, nxv, nyv, e, rule);
+    stats.collision_virial += mass[i] * (dx * (a.vx - vx[i]) + dy * (a.vy - vy[i]));
     vx[i] = a.vx;
     vy[i] = a.vy;
     w[i] = a.omega;

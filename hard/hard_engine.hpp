@@ -37,6 +37,11 @@ struct HardStatistics {
     std::int64_t tc_elastic = 0;           // collisions made elastic by the TC model
     std::int64_t threshold_elastic = 0;    // collisions made elastic by hard.velocity_threshold
     std::int64_t stale_events = 0;         // calendar entries found invalid when they came up
+    // Sum over grain-grain collisions of r_ij . J_i (centre separation times the impulse on i):
+    // the collisional virial, from which a hard-disk gas's pressure follows,
+    // P A = N k T + virial / (2 t) in 2D (Allen & Tildesley, Computer Simulation of Liquids,
+    // 2nd ed., sec. 2.4; Alder & Wainwright, J. Chem. Phys. 33, 1439 (1960)).
+    double collision_virial = 0.0;
     std::int64_t events() const {
         return grain_collisions + base_collisions + wall_reflections + cell_crossings + horizon_events;
     }
