@@ -82,5 +82,6 @@ std::vector<T> vec(const py::dict& d, const char* key) {
 void export_scene(py::module_& m);
 void export_observers(py::module_& m);
 void export_soft_engine(py::module_& m);
+void export_hard_engine(py::module_& m);
 
 }  // namespace sawflow::bindings

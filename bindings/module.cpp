@@ -2,8 +2,9 @@
 #include "bindings/convert.hpp"
 
 PYBIND11_MODULE(_core, m) {
-    m.doc() = "sawflow C++ core: scene structs, observers and the soft-disk engine";
+    m.doc() = "sawflow C++ core: scene structs, observers, the soft-disk and the event-driven engines";
     sawflow::bindings::export_scene(m);
     sawflow::bindings::export_observers(m);
     sawflow::bindings::export_soft_engine(m);
+    sawflow::bindings::export_hard_engine(m);
 }
