@@ -90,7 +90,8 @@ def _cmd_run(args) -> int:
                           progress=not args.no_progress, checkpoint_every=args.checkpoint_every,
                           resume=args.resume, frames_every=args.frames_every)
     print(f"flow = {result.flow:.6g} ± {result.flow_err:.2g} over "
-          f"{len(result.cycles['flow'])} cycles ({result.wall_seconds:.1f} s); wrote {args.output}")
+          f"{len(result.cycles['flow'])} cycles ({args.engine} engine, "
+          f"{result.wall_seconds:.1f} s); wrote {args.output}")
     return 0
 
 

@@ -1,8 +1,11 @@
 """Low-level engines for scripted experiments (shared/DESIGN.md, "Interfaces").
 
-``SoftEngine(scene)`` wraps the C++ soft-disk engine (``soft/soft_engine.hpp``): advance it with
-``advance_cycles(n)`` / ``advance_to(t)`` (the GIL is released while it runs), read the state as
-numpy copies, change it with ``set_state``. The event-driven ``HardEngine`` is not built yet.
+``SoftEngine(scene)`` wraps the C++ soft-disk engine (``soft/soft_engine.hpp``) and
+``HardEngine(scene)`` the event-driven hard-disk engine (``hard/hard_engine.hpp``). Both have the
+same API (DESIGN.md, convention 5): advance them with ``advance_cycles(n)`` / ``advance_to(t)``
+(the GIL is released while they run), read the state as numpy copies, change it with
+``set_state``, read the ledger with ``energy()``, the engine's counters with ``statistics``, and
+continue bit for bit from ``checkpoint()`` with ``restore()``.
 """
 
 from typing import Any
@@ -29,20 +32,24 @@ def ledger_dict(ledger) -> dict[str, float]:
     }
 
 
-class SoftEngine:
-    """The soft-disk engine of Levanon & Rapaport (2001) for one scene.
+class _Engine:
+    """The API both engines share, over the ``sawflow._core`` class named ``_core_class``; each
+    engine adds its ``statistics`` (a dict of its counters) and what is its own.
 
     Time starts at the first lowest point of the base, t0 = 3T/4; ``advance_cycles(n)`` runs to
     the n-th next lowest point and returns one ``CycleRecord`` per completed cycle.
     """
 
+    _core_class = ""
+
     def __init__(self, scene: Scene):
         from sawflow import _core
 
         if not isinstance(scene, Scene):
-            raise TypeError(f"SoftEngine needs a sawflow.Scene, got {type(scene).__name__}")
+            raise TypeError(f"{type(self).__name__} needs a sawflow.Scene, got "
+                            f"{type(scene).__name__}")
         self.scene = scene
-        self._engine = _core.SoftEngine(scene.validate().to_core())
+        self._engine = getattr(_core, self._core_class)(scene.validate().to_core())
 
     # ---- advancing ----------------------------------------------------------------------
 
@@ -51,7 +58,8 @@ class SoftEngine:
         return self._engine.advance_cycles(int(n))
 
     def advance_to(self, t: float) -> list:
-        """Advance to the last time step at or before t; returns the cycles completed."""
+        """Advance to time t (the soft engine stops at the last time step at or before t, the
+        hard engine at t itself); returns the cycles completed on the way."""
         return self._engine.advance_to(float(t))
 
     # ---- state --------------------------------------------------------------------------
@@ -61,17 +69,8 @@ class SoftEngine:
         return self._engine.time
 
     @property
-    def dt(self) -> float:
-        """The step in use: soft.dt adjusted down to a whole number of steps per period."""
-        return self._engine.dt
-
-    @property
     def period(self) -> float:
         return self._engine.period
-
-    @property
-    def step(self) -> int:
-        return self._engine.step
 
     @property
     def cycle(self) -> int:
@@ -119,10 +118,6 @@ class SoftEngine:
     def top_wall_hits(self) -> int:
         return self._engine.top_wall_hits
 
-    @property
-    def neighbour_rebuilds(self) -> int:
-        return self._engine.neighbour_rebuilds
-
     def set_state(self, positions=None, velocities=None, omegas=None, diameters=None) -> None:
         """Replace any subset of the state. New ``diameters`` may change the number of grains;
         then positions and velocities must be given too (masses follow the diameters)."""
@@ -143,6 +138,60 @@ class SoftEngine:
     def restore(self, checkpoint: dict[str, Any]) -> None:
         self._engine.restore(dict(checkpoint))
 
+    def _repr_details(self) -> str:
+        return ""
+
+    def __repr__(self) -> str:
+        return (f"<sawflow.{type(self).__name__} N={self.size} t={self.time:.6g} "
+                f"cycle={self.cycle}{self._repr_details()}>")
+
+
+class SoftEngine(_Engine):
+    """The soft-disk engine of Levanon & Rapaport (2001) for one scene, integrated with a fixed
+    time step ``dt``."""
+
+    _core_class = "SoftEngine"
+
+    def __init__(self, scene: Scene):
+        super().__init__(scene)
+        # Neighbour-list builds before the checkpoint this engine was restored from, less the
+        # builds of the restored engine itself: the C++ checkpoint does not hold the count, so
+        # the wrapper carries it, and a resumed run reports what an uninterrupted one does.
+        self._builds_offset = 0
+
+    @property
+    def dt(self) -> float:
+        """The step in use: soft.dt adjusted down to a whole number of steps per period."""
+        return self._engine.dt
+
+    @property
+    def step(self) -> int:
+        return self._engine.step
+
+    @property
+    def neighbour_rebuilds(self) -> int:
+        """Neighbour-list builds since the engine was created (continued across restore)."""
+        return self._builds_offset + self._engine.neighbour_rebuilds
+
+    @property
+    def statistics(self) -> dict[str, int]:
+        """Time steps, neighbour-list builds and top-wall reflections so far."""
+        return {"steps": self.step, "neighbour_rebuilds": self.neighbour_rebuilds,
+                "top_wall_hits": self.top_wall_hits}
+
+    def checkpoint(self) -> dict[str, Any]:
+        """Everything needed to continue bit for bit (only at a cycle boundary), plus the
+        neighbour-list build count."""
+        return {**self._engine.checkpoint(), "neighbour_rebuilds": self.neighbour_rebuilds}
+
+    def restore(self, checkpoint: dict[str, Any]) -> None:
+        state = dict(checkpoint)
+        if "neighbour_rebuilds" not in state:
+            raise ValueError("checkpoint has no 'neighbour_rebuilds'")
+        builds = state.pop("neighbour_rebuilds")
+        self._engine.restore(state)
+        self._builds_offset = builds - self._engine.neighbour_rebuilds
+
     @staticmethod
     def max_stable_dt(scene: Scene) -> float:
         """The largest soft.dt the engine accepts for this scene."""
@@ -150,13 +199,37 @@ class SoftEngine:
 
         return _core.SoftEngine.max_stable_dt(scene.to_core())
 
-    def __repr__(self) -> str:
-        return (f"<sawflow.SoftEngine N={self.size} t={self.time:.6g} cycle={self.cycle} "
-                f"dt={self.dt:.6g}>")
+    def _repr_details(self) -> str:
+        return f" dt={self.dt:.6g}"
 
 
-class HardEngine:
-    """The event-driven hard-disk engine (shared/DESIGN.md, "Event-driven engine")."""
+class HardEngine(_Engine):
+    """The event-driven hard-disk engine (shared/DESIGN.md, "Event-driven engine") for one
+    scene: grains fly on exact parabolas between instantaneous collisions, so there is no time
+    step; grains are synchronised at every cycle boundary and at the end of ``advance_to``."""
 
-    def __init__(self, scene: Scene):
-        raise NotImplementedError("the event-driven engine is not built yet (issue 3)")
+    _core_class = "HardEngine"
+
+    @property
+    def statistics(self) -> dict[str, int]:
+        """Counters since the engine was created: the processed events by kind
+        (grain_collisions, base_collisions, wall_reflections, cell_crossings, horizon_events)
+        and their sum ``events``; the collisions made elastic by the TC model (tc_elastic) and
+        by hard.velocity_threshold (threshold_elastic); the calendar entries found invalid when
+        they came up (stale_events); and the collisional virial, the sum over grain-grain
+        collisions of r_ij . J_i (collision_virial, a float), for the pressure of a gas."""
+        return self._engine.statistics
+
+    @property
+    def max_overlap(self) -> float:
+        """The largest overlap of two grains or of a grain and the base now (0 if none): the
+        engine's no-overlap invariant."""
+        return self._engine.max_overlap
+
+    def set_check_overlaps(self, on: bool) -> None:
+        """Check the no-overlap invariant after every event (slow: O(N) per event), raising
+        RuntimeError naming the event where it fails."""
+        self._engine.set_check_overlaps(bool(on))
+
+    def _repr_details(self) -> str:
+        return f" events={self.statistics['events']}"

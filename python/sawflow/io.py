@@ -17,13 +17,20 @@ Layout of a run file::
     /summary/{flow, flow_err}                      scalars (mean of block means ± std. error)
     /summary/{profile_z, profile_velocity, profile_error, profile_count}   attrs blocks_used
     /frames/{positions (frames x N x 2), time, base_offset (frames,), diameters (N,)}
+    /statistics/<name>     scalars: the engine's statistics over the whole run, equilibration
+                           included; int64 counters (soft: steps, neighbour_rebuilds,
+                           top_wall_hits; hard: grain_collisions, base_collisions,
+                           wall_reflections, cell_crossings, horizon_events, events (their sum),
+                           tc_elastic, threshold_elastic, stale_events) and the hard engine's
+                           float64 collision_virial
     /checkpoint            (only for checkpointed runs) the engine checkpoint of the final state,
-                           attrs measured_cycles
+                           one dataset per key (a dict-valued key, the hard engine's statistics,
+                           is a subgroup of its own), attrs measured_cycles
 
 A checkpoint file ``RUN.h5.part`` (format = "sawflow checkpoint") holds the same /cycles,
 /frames so far, the raw /strata/displacement and /strata/count (all strata, so that the final
 summary is computed from exactly the same numbers) and /checkpoint with attrs measured_cycles
-and wall_seconds.
+and wall_seconds (the engine's statistics continue from its checkpoint).
 
 Every file is written to ``path + ".tmp-<pid>"`` and renamed over ``path`` with os.replace, so a
 crash never leaves a half-written file under the final name; no dataset holds NaN or inf.
@@ -104,8 +111,23 @@ def _frames_datasets(frames: Frames) -> dict:
             "frames/diameters": frames.diameters, "frames/base_offset": frames.base_offset}
 
 
-def _checkpoint_datasets(checkpoint: Mapping[str, Any]) -> dict:
-    return {f"checkpoint/{k}": np.asarray(v) for k, v in checkpoint.items()}
+def _checkpoint_datasets(checkpoint: Mapping[str, Any], group: str = "checkpoint") -> dict:
+    d: dict[str, Any] = {}
+    for k, v in checkpoint.items():
+        if isinstance(v, Mapping):
+            d.update(_checkpoint_datasets(v, f"{group}/{k}"))
+        else:
+            d[f"{group}/{k}"] = np.asarray(v)
+    return d
+
+
+def _statistics_datasets(statistics: Mapping[str, int | float]) -> dict:
+    return {f"statistics/{k}": np.int64(v) if isinstance(v, int) else np.float64(v)
+            for k, v in statistics.items()}
+
+
+def _read_statistics(group: h5py.Group) -> dict[str, int | float]:
+    return {k: ds[()].item() for k, ds in group.items()}
 
 
 def write_result(result: Result, path: str | os.PathLike, *,
@@ -123,6 +145,7 @@ def write_result(result: Result, path: str | os.PathLike, *,
         "summary/profile_count": result.profile.count,
     })
     datasets.update(_frames_datasets(result.frames))
+    datasets.update(_statistics_datasets(result.statistics))
     group_attrs: dict[str, dict[str, Any]] = {
         "cycles/energy": {f"initial_{k}": float(result.energy_initial[k])
                           for k in ENERGY_STATE_KEYS},
@@ -137,8 +160,11 @@ def write_result(result: Result, path: str | os.PathLike, *,
 
 def _read_checkpoint(group: h5py.Group) -> dict[str, Any]:
     out: dict[str, Any] = {}
-    for k, ds in group.items():
-        v = ds[()]
+    for k, obj in group.items():
+        if isinstance(obj, h5py.Group):
+            out[k] = _read_checkpoint(obj)
+            continue
+        v = obj[()]
         if np.ndim(v) == 0:
             v = int(v) if np.asarray(v).dtype.kind in "iu" else float(v)
         out[k] = v
@@ -192,6 +218,8 @@ def load(path: str | os.PathLike) -> Result:
                 wall_seconds=float(f.attrs["wall_seconds"]),
                 blocks_used=int(f["summary"].attrs["blocks_used"]),
                 checkpoint=_read_checkpoint(f["checkpoint"]) if "checkpoint" in f else None,
+                # Files written before /statistics existed load with none.
+                statistics=_read_statistics(f["statistics"]) if "statistics" in f else {},
                 sawflow_version=str(f.attrs["sawflow_version"]),
                 path=os.fspath(path),
             )

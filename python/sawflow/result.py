@@ -95,6 +95,8 @@ class Result(_ExactEq):
     cycles: per-cycle ``time`` (end of cycle), ``flow`` and ``top_wall_hits``.
     strata: per-cycle stratum velocities and counts (:class:`Strata`).
     frames: stored configurations (:class:`Frames`), the final state last.
+    statistics: the engine's statistics over the whole run (``SoftEngine.statistics`` /
+        ``HardEngine.statistics``: steps and neighbour-list builds, or events by kind).
     checkpoint: the engine checkpoint of the final state when the run was checkpointed.
     """
     scene: Scene
@@ -109,6 +111,7 @@ class Result(_ExactEq):
     frames: Frames
     wall_seconds: float
     blocks_used: int = 0
+    statistics: dict[str, int | float] = field(default_factory=dict)
     checkpoint: dict[str, Any] | None = None
     sawflow_version: str = ""
     path: str | None = field(default=None, compare=False)
@@ -132,7 +135,7 @@ class Result(_ExactEq):
 
     def closure_residual(self) -> np.ndarray:
         """Per cycle: change of kinetic + potential minus (work_base - dissipated); O(dt^2) for
-        the soft engine."""
+        the soft engine, rounding for the hard one."""
         e_end = self.energy["kinetic"] + self.energy["potential"]
         e_start = np.concatenate(
             [[self.energy_initial["kinetic"] + self.energy_initial["potential"]], e_end[:-1]])

@@ -1,9 +1,10 @@
 """The run driver: scene in, Result (and optionally a run file) out.
 
 A run is a pure function of its scene: ``measure.equilibration`` cycles are run and discarded,
-then ``measure.cycles`` cycles are measured one at a time. Checkpoints (``RUN.h5.part``) are
-taken only between cycles, where the engine can take them; a resumed run continues from the
-last one and ends with the same bits as a run that was never interrupted.
+then ``measure.cycles`` cycles are measured one at a time, by either engine (``engine="soft"``
+or ``"hard"``). Checkpoints (``RUN.h5.part``) are taken only between cycles, where the engine
+can take them; a resumed run continues from the last one and ends with the same bits as a run
+that was never interrupted.
 """
 
 import os
@@ -20,21 +21,13 @@ from sawflow.scene import Scene
 
 __all__ = ["run", "summarize"]
 
-ENGINES = ("soft", "hard")
+ENGINES = {"soft": SoftEngine, "hard": HardEngine}
 
 
 def _check_count(name: str, value: Any) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 0:
         raise ValueError(f"{name} = {value!r}: expected an integer >= 0")
     return int(value)
-
-
-def _make_engine(scene: Scene, engine: str):
-    if engine == "soft":
-        return SoftEngine(scene)
-    if engine == "hard":
-        return HardEngine(scene)
-    raise ValueError(f"engine = {engine!r}: expected one of {', '.join(map(repr, ENGINES))}")
 
 
 class _Records:
@@ -128,7 +121,8 @@ class _Records:
 
 
 def summarize(scene: Scene, engine: str, records: _Records, n_grains: int, period: float,
-              wall_seconds: float, checkpoint: dict[str, Any] | None = None) -> Result:
+              wall_seconds: float, checkpoint: dict[str, Any] | None = None,
+              statistics: dict[str, int | float] | None = None) -> Result:
     """Block statistics of the raw records (module docstring of sawflow.run for the rules)."""
     from sawflow import __version__, _core
 
@@ -171,7 +165,8 @@ def summarize(scene: Scene, engine: str, records: _Records, n_grains: int, perio
         energy=records.energies(), energy_initial=dict(records.energy_initial), cycles=cycles,
         strata=Strata(z=z, velocity=velocity, count=count),
         frames=records.frames(n_grains), wall_seconds=float(wall_seconds),
-        blocks_used=int(blocks_used), checkpoint=checkpoint, sawflow_version=__version__)
+        blocks_used=int(blocks_used), checkpoint=checkpoint, statistics=dict(statistics or {}),
+        sawflow_version=__version__)
 
 
 def run(scene: Scene | str | os.PathLike, engine: str = "soft", output: str | os.PathLike | None = None,
@@ -195,6 +190,10 @@ def run(scene: Scene | str | os.PathLike, engine: str = "soft", output: str | os
       visited for an error bar); ``profile.count`` is the mean number of members per cycle.
     - ``strata``: per-cycle stratum velocities (0 for an empty stratum) and counts for every
       stratum up to the highest ever populated.
+    - ``statistics``: the engine's ``statistics`` at the end, so over the whole run,
+      equilibration included (soft: steps, neighbour_rebuilds, top_wall_hits; hard: events by
+      kind, their sum ``events``, the collisions made elastic by the TC model and the velocity
+      threshold, stale_events, collision_virial).
 
     ``output``: write the run file there (sawflow.io). ``checkpoint_every = n`` writes
     ``output + ".part"`` every n measured cycles; ``resume=True`` continues from that file
@@ -246,7 +245,7 @@ def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_e
             raise ValueError(f"cannot resume from {part}: it was written by the "
                              f"{saved['engine']} engine, not {engine}")
 
-    eng = _make_engine(scene, engine)
+    eng = ENGINES[engine](scene)
     if saved is not None:
         eng.restore(saved["checkpoint"])
         plan.records = _Records.from_state(saved)
@@ -300,7 +299,8 @@ def _execute(plan: _Plan) -> Result:
         records.add_frame(eng)   # the final state is always the last frame
     final_checkpoint = eng.checkpoint() if checkpoint_every else None
     result = summarize(scene, engine, records, n_grains, eng.period,
-                       wall_before + _time.perf_counter() - started, final_checkpoint)
+                       wall_before + _time.perf_counter() - started, final_checkpoint,
+                       eng.statistics)
     hits = int(result.cycles["top_wall_hits"].sum())
     if hits:
         warnings.warn(f"grains hit the top wall at box.height = {scene.box.height} {hits} times; "

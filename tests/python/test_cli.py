@@ -36,6 +36,7 @@ def test_invalid_value_exit_2_and_nothing_written(tmp_path, key, value):
 @pytest.mark.parametrize("setting, key", [
     ("base.teeth=2.5", "base.teeth"), ("box.periodic_y=maybe", "box.periodic_y"),
     ("base.tooth=3", "base.tooth"), ("nosuch.key=1", "nosuch"), ("soft.dt=0.05", "soft.dt"),
+    ("hard.restitution=[[0, 0.9], [1]]", "hard.restitution"),
 ])
 def test_bad_set_exit_2(tmp_path, scene_file, setting, key):
     out = tmp_path / "out.h5"
@@ -64,11 +65,6 @@ def test_blow_up_exit_1(tmp_path, scene_file):
     assert p.returncode == 1, p.stderr
     assert "soft engine stopped" in p.stderr and "Traceback" not in p.stderr
     assert not out.exists()
-
-
-def test_hard_engine_exit_1(tmp_path, scene_file):
-    p = cli("run", scene_file, "-o", tmp_path / "out.h5", "--engine", "hard")
-    assert p.returncode == 1 and "not built yet" in p.stderr
 
 
 def test_run_and_plot(tmp_path, scene_file):

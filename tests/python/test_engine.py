@@ -99,6 +99,11 @@ def test_checkpoint_restore_bit_for_bit():
     assert [r.flow for r in b.advance_cycles(2)] == later
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.velocities, b.velocities)
+    # the wrapper carries the neighbour-list build count, which the C++ checkpoint lacks
+    assert b.statistics == a.statistics
+    del ck["neighbour_rebuilds"]
+    with pytest.raises(ValueError, match="neighbour_rebuilds"):
+        b.restore(ck)
 
 
 def test_same_scene_same_bits():
@@ -109,11 +114,14 @@ def test_same_scene_same_bits():
     np.testing.assert_array_equal(a.omegas, b.omegas)
 
 
-def test_hard_engine_not_faked():
-    with pytest.raises(NotImplementedError, match="issue 3"):
-        sawflow.HardEngine(small_scene())
-    with pytest.raises(NotImplementedError):
-        sawflow.run(small_scene(), engine="hard", progress=False)
+def test_statistics(engine):
+    assert engine.statistics == {"steps": 0, "neighbour_rebuilds": engine.neighbour_rebuilds,
+                                 "top_wall_hits": 0}
+    engine.advance_cycles(1)
+    stats = engine.statistics
+    assert stats["steps"] == engine.step == round(engine.period / engine.dt)
+    assert stats["neighbour_rebuilds"] == engine.neighbour_rebuilds >= 1
+    assert stats["top_wall_hits"] == engine.top_wall_hits
 
 
 def test_invalid_scene_rejected_by_engine():

@@ -37,6 +37,10 @@ def test_layout_has_every_design_name(run_file, scene):
         assert f["strata/velocity"].shape == f["strata/count"].shape == (c, s)
         assert f["frames/positions"].shape == (2, 180, 2)
         assert f["summary/flow"][()] == r.flow
+        # the soft engine's counters over the whole run: 400 steps a cycle at dt = 0.005, T = 2
+        assert {k: f[f"statistics/{k}"][()] for k in f["statistics"]} == r.statistics
+        assert all(f[f"statistics/{k}"].dtype == np.int64 for k in f["statistics"])
+        assert r.statistics["steps"] == 20 * 400 and r.statistics["neighbour_rebuilds"] >= 20
 
 
 def test_load_round_trip(run_file):
@@ -47,6 +51,16 @@ def test_load_round_trip(run_file):
     for f in dataclasses.fields(r):
         if f.compare:
             assert sawflow.result.same_values(getattr(loaded, f.name), getattr(r, f.name)), f.name
+
+
+def test_file_without_statistics_loads(tmp_path, run_file):
+    """Run files written before /statistics existed still load, with no statistics."""
+    _, r = run_file
+    out = tmp_path / "old.h5"
+    write_result(r, out)
+    with h5py.File(out, "a") as f:
+        del f["statistics"]
+    assert sawflow.load(out).statistics == {}
 
 
 def test_checkpoint_in_run_file_continues_the_run(run_file, scene):
