@@ -9,10 +9,23 @@ import pytest
 import sawflow
 
 SMALL = {"grains.layers": 2, "base.teeth": 10, "measure.cycles": 20, "measure.blocks": 4}
+# For the event-driven engine: 20 grains over two teeth, a few cycles.
+TINY_HARD = {"box.width": 10.0, "grains.columns": 10, "grains.layers": 2, "base.teeth": 2,
+             "measure.cycles": 4, "measure.blocks": 2}
 
 
 def small_scene(**changes) -> sawflow.Scene:
     return sawflow.Scene().replace(**{**SMALL, **changes})
+
+
+def tiny_hard_scene(**changes) -> sawflow.Scene:
+    return sawflow.Scene().replace(**{**TINY_HARD, **changes})
+
+
+def processed_events(statistics) -> int:
+    """The five kinds of event that HardStatistics::events() adds up."""
+    return sum(statistics[k] for k in ("grain_collisions", "base_collisions", "wall_reflections",
+                                       "cell_crossings", "horizon_events"))
 
 
 @pytest.fixture(scope="session")

@@ -4,7 +4,7 @@ import h5py
 import pytest
 
 import sawflow
-from conftest import SMALL, cli
+from conftest import SMALL, TINY_HARD, cli, processed_events
 from test_scene import INVALID
 
 
@@ -65,6 +65,29 @@ def test_blow_up_exit_1(tmp_path, scene_file):
     assert p.returncode == 1, p.stderr
     assert "soft engine stopped" in p.stderr and "Traceback" not in p.stderr
     assert not out.exists()
+
+
+def test_hard_engine_run_and_plots(tmp_path):
+    """`--engine hard` writes a run file with the engine's statistics; every plot works on it."""
+    from sawflow import plots
+
+    scene = tmp_path / "scene.toml"
+    scene.write_text(sawflow.Scene().replace(**TINY_HARD).to_toml())
+    out = tmp_path / "hard.h5"
+    p = cli("run", scene, "-o", out, "--engine", "hard", "--no-progress", "--set",
+            "hard.restitution=[[0, 0.95], [2, 0.8]]")
+    assert p.returncode == 0, p.stderr
+    assert "hard engine" in p.stdout
+    with h5py.File(out) as f:
+        assert f.attrs["engine"] == "hard"
+        assert f["statistics/events"][()] > 0 and f["statistics/events"].dtype == "int64"
+    r = sawflow.load(out)
+    assert r.engine == "hard" and r.scene.hard.restitution == ((0.0, 0.95), (2.0, 0.8))
+    assert r.statistics["events"] == processed_events(r.statistics)
+    for plot in (plots.plot_profile, plots.plot_snapshot, plots.plot_energy):
+        png = tmp_path / f"{plot.__name__}.png"
+        plots.save_figure(plot(r), png)
+        assert png.stat().st_size > 1000, plot.__name__
 
 
 def test_run_and_plot(tmp_path, scene_file):
