@@ -144,13 +144,13 @@ TEST(HardPhysics, ElasticGasConservesEnergyToRounding) {
                 e.size(), static_cast<long long>(st.grain_collisions), e.time(), drift, worst, seconds_since(wall));
     EXPECT_GE(st.grain_collisions, target);
     EXPECT_EQ(e.energy().kinetic_rotational, 0.0) << "smooth collisions must leave spins untouched";
-    // Each collision changes the pair's kinetic energy by a few roundings of its terms, of order
-    // eps = 2^-53 = 1.1e-16 of the pair's energy (2 kT); if these errors are independent they
-    // random-walk, |dK| / K ~ c eps sqrt(C) (2 / N).  Measured: 3.6e-15 worst over the 10^6
-    // collisions of the default run (c ~ 6), 1.0e-14 over 10^7 in the long run (the sqrt(C)
-    // growth, not a systematic drift).  The bound is 5 times the measured value, scaled by
-    // sqrt(C / 10^6).
-    const double bound = 2e-14 * std::sqrt(static_cast<double>(target) / 1e6);
+    // Each collision changes the pair's kinetic energy only by the roundings of its terms, of
+    // order eps = 2^-53 = 1.1e-16 of the pair's energy (~2 kT; the unit normal, rounded, is not
+    // exactly of unit length).  Measured: K drifts upwards, by up to 3.6e-15 over 10^6 collisions
+    // (default run) and 4.4e-14 over 10^7 (long run): linear in the number of collisions C,
+    // a bias of ~0.02 eps of the pair's energy per collision rather than a random walk.  The
+    // bound is 5 times the measured drift, scaled linearly with C.
+    const double bound = 2e-14 * static_cast<double>(target) / 1e6;
     EXPECT_LT(worst, bound);
 }
 
@@ -168,8 +168,8 @@ ZMeasurement measure_z(double eta, int k, std::int64_t collisions, int blocks, u
     const double kT = kinetic(e) / n;   // 2 translational degrees of freedom, K = N kT
     const std::int64_t per_block = collisions / blocks;
     std::vector<double> z(static_cast<std::size_t>(blocks));
-    // Each block runs for a fixed time chosen from the collision rate seen while melting, so
-    // that block lengths do not depend on the virial being measured.
+    // Each block runs for a fixed time, chosen from the collision rate over a short run before
+    // the blocks, so that block lengths do not depend on the collisions being measured.
     const double rate = [&] {
         const double t0 = e.time();
         const std::int64_t c0 = e.statistics().grain_collisions;
@@ -264,6 +264,17 @@ TEST(HardPhysics, HomogeneousCoolingFollowsHaff) {
     std::printf("tau0 fitted / tau0 Enskog = %.4f over t <= 3 tau_E, %.4f over t <= tau_E (Enskog tau0 = %.3f, "
                 "fitted %.3f; %d runs, %.1f s)\n",
                 ratio, early_tt / early_ty, tau_enskog_mean, ratio * tau_enskog_mean, runs, seconds_since(wall));
+    // Measured (8 runs): 1.034 over t <= 3 tau_E, 1.018 over t <= tau_E.  The excess grows with
+    // time and with the box: 1.017 / 1.006 at N = 256 (32 runs), 1.023 at 576, 1.034 at 1024,
+    // 1.030 at 4096.  That is the expected departure from Haff: the homogeneous cooling state is
+    // unstable to long-wavelength shear modes in boxes wider than a length ~ l / sqrt(1 - e^2)
+    // (I. Goldhirsch & G. Zanetti, PRL 70, 1619 (1993); for disks J. J. Brey, M. J. Ruiz-Montero
+    // & D. Cubero, PRE 54, 3664 (1996)); a shear flow hardly dissipates, so its share of K/N
+    // grows as the gas cools and the apparent T lags Haff's.  Enskog's tau0 also omits the
+    // Sonine correction of the homogeneous cooling state (a2 = 16 (1 - e)(1 - 2 e^2) /
+    // (9 + 24 d - e (41 - 8 d) + 30 e^2 (1 - e)) = -0.019 at e = 0.95, d = 2, which lowers the
+    // cooling rate by the factor 1 + 3 a2 / 16, +0.35 % on tau0; van Noije & Ernst 1998) and
+    // correlated (ring) collisions.
     EXPECT_NEAR(ratio, 1.0, 0.10);
 }
 
@@ -582,6 +593,10 @@ TEST(HardPhysics, WaltonRollingOnAPlate) {
     EXPECT_GE(sliding, 1) << "the launch must exercise the Coulomb (sliding) branch";
     EXPECT_LT(worst_l, 1e-14);
     EXPECT_LE(worst_gain, 1e-15);
+    // The residual slip left when the collisions turned elastic accounts for all of the
+    // difference: v_x = (I s - L R) / (I + m R^2) holds to rounding.
+    const double slip_left = vx + r * w;
+    EXPECT_NEAR(vx, (inertia * slip_left - l0 * r) / (inertia + m * r * r), 1e-14);
     EXPECT_NEAR(vx, vx_f, 1e-9 * std::abs(vx_f));
     EXPECT_NEAR(w, omega_f, 1e-9 * std::abs(omega_f));
 }
