@@ -211,7 +211,7 @@ class HardEngine(_Engine):
     _core_class = "HardEngine"
 
     @property
-    def statistics(self) -> dict[str, int]:
+    def statistics(self) -> dict[str, int | float]:
         """Counters since the engine was created: the processed events by kind
         (grain_collisions, base_collisions, wall_reflections, cell_crossings, horizon_events)
         and their sum ``events``; the collisions made elastic by the TC model (tc_elastic) and
