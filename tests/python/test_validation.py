@@ -4,6 +4,7 @@ import importlib.util
 import pathlib
 
 import numpy as np
+import sawflow
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
@@ -38,3 +39,15 @@ def test_paper_fig5_profiles_h8(tmp_path):
         np.testing.assert_allclose(per_cycle, r.cycles["flow"], rtol=1e-10, atol=1e-12)
     top = results[10].profile
     assert top.velocity[-1] + 2 * top.error[-1] < 0.0
+
+
+def test_cross_engine_script_writes_runs_figure_and_table(tmp_path, capsys):
+    script = _load("cross_engine")
+    assert script.main(["--layers", "1", "--teeth", "10", "--cycles", "10", "-o", str(tmp_path)]) == 0
+    for name in ("h1_s10_soft.h5", "h1_s10_hard.h5", "flows.png"):
+        assert (tmp_path / name).stat().st_size > 0
+    hard = sawflow.load(tmp_path / "h1_s10_hard.h5")
+    assert hard.engine == "hard" and hard.scene.hard.restitution == "soft"
+    assert hard.statistics["base_collisions"] > 0
+    out = capsys.readouterr().out
+    assert "soft flow" in out and "hard flow" in out and "  1 | 10 |" in out
