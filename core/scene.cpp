@@ -1,9 +1,9 @@
 // Validation of the scene tables (shared/DESIGN.md, "Conventions" 2 and 10): every check throws
 // std::invalid_argument with one sentence that names the dotted TOML field, its value and what
 // is allowed, so that a physicist can fix the input without reading this file.
+#include "core/format.hpp"
 #include "core/scene.hpp"
 
-#include <charconv>
 #include <cmath>
 #include <initializer_list>
 #include <limits>
@@ -15,14 +15,7 @@
 namespace sawflow::core {
 namespace {
 
-// Shortest text that reads back as the same double ("0.005", not "0.0050000000000000001"),
-// and "nan" / "inf" for the values that are rejected as not finite.
-std::string fmt(double v) {
-    char buf[64];
-    const auto res = std::to_chars(buf, buf + sizeof buf, v);
-    return std::string(buf, res.ptr);
-}
-
+using core::fmt;   // the double overload, beside this one
 std::string fmt(std::int64_t v) { return std::to_string(v); }
 
 [[noreturn]] void fail(const std::string& sentence) { throw std::invalid_argument(sentence); }

@@ -16,10 +16,11 @@
 // only from the rows the base can reach, with the base elements near its column, over a
 // horizon that ends at the earlier of its other events and period / 8 (then a horizon event
 // predicts it again), so the transcendental searches stay short.
+#include "core/state_check.hpp"
+#include "core/format.hpp"
 #include "hard/hard_engine.hpp"
 
 #include <algorithm>
-#include <charconv>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -38,11 +39,7 @@ namespace sawflow::hard {
 
 namespace {
 
-std::string fmt(double v) {
-    char buf[64];
-    const auto res = std::to_chars(buf, buf + sizeof buf, v);
-    return std::string(buf, res.ptr);
-}
+using core::fmt;
 
 enum class EventKind : std::uint8_t { None, Grain, BasePoint, BaseSegment, TopWall, Floor, Cell, Horizon };
 
@@ -892,34 +889,8 @@ void HardEngine::set_state(const std::vector<double>& x, const std::vector<doubl
                            const std::vector<double>& vy, const std::vector<double>& omega,
                            const std::vector<double>& diameter) {
     HardEngineImpl& e = *impl_;
-    std::size_t n = e.x.size();
-    if (!diameter.empty()) {
-        if (x.empty() || y.empty() || vx.empty() || vy.empty())
-            throw std::invalid_argument("set_state: new diameters need positions and velocities of the same length");
-        n = diameter.size();
-        // The cells and the base lists were sized for the scene's largest grain.
-        const double dmax = e.scene.grains.diameter_max;
-        for (std::size_t i = 0; i < n; ++i)
-            if (!(diameter[i] > 0.0) || !std::isfinite(diameter[i]) || diameter[i] > dmax)
-                throw std::invalid_argument("set_state: diameters[" + std::to_string(i) + "] = " + fmt(diameter[i]) +
-                                            " must be a positive finite number no larger than grains.diameter_max = " +
-                                            fmt(dmax) + " (the contact search is sized for it)");
-    }
-    auto check = [n](const std::vector<double>& v, const char* name) {
-        if (v.empty()) return;
-        if (v.size() != n)
-            throw std::invalid_argument(std::string("set_state: ") + name + " has " + std::to_string(v.size()) +
-                                        " entries, expected " + std::to_string(n));
-        for (std::size_t i = 0; i < n; ++i)
-            if (!std::isfinite(v[i]))
-                throw std::invalid_argument(std::string("set_state: ") + name + "[" + std::to_string(i) + "] = " +
-                                            fmt(v[i]) + " is not finite");
-    };
-    check(x, "x");
-    check(y, "y");
-    check(vx, "vx");
-    check(vy, "vy");
-    check(omega, "omega");
+    const std::size_t n = core::checked_state_size(e.x.size(), x, y, vx, vy, omega, diameter,
+                                                   e.scene.grains.diameter_max);
     // Work on a copy, so that a refused state leaves the engine as it was.
     HardEngineImpl trial = e;
     if (!diameter.empty()) {

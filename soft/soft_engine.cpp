@@ -6,6 +6,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/state_check.hpp"
 #include "core/base_geometry.hpp"
 #include "core/drive.hpp"
 #include "core/grain_set.hpp"
@@ -486,34 +487,8 @@ void SoftEngine::set_state(const std::vector<double>& x, const std::vector<doubl
                            const std::vector<double>& vy, const std::vector<double>& omega,
                            const std::vector<double>& diameter) {
     SoftEngineImpl& e = *impl_;
-    std::size_t n = e.x.size();
-    if (!diameter.empty()) {
-        if (x.empty() || y.empty() || vx.empty() || vy.empty())
-            throw std::invalid_argument("set_state: new diameters need positions and velocities of the same length");
-        n = diameter.size();
-        // The neighbour list and the base cells were sized for the scene's largest grain.
-        const double dmax = e.scene.grains.diameter_max;
-        for (std::size_t i = 0; i < n; ++i)
-            if (!(diameter[i] > 0.0) || !std::isfinite(diameter[i]) || diameter[i] > dmax)
-                throw std::invalid_argument("set_state: diameters[" + std::to_string(i) + "] = " + fmt(diameter[i]) +
-                                            " must be a positive finite number no larger than grains.diameter_max = " +
-                                            fmt(dmax) + " (the contact search is sized for it)");
-    }
-    auto check = [n](const std::vector<double>& v, const char* name) {
-        if (v.empty()) return;
-        if (v.size() != n)
-            throw std::invalid_argument(std::string("set_state: ") + name + " has " + std::to_string(v.size()) +
-                                        " entries, expected " + std::to_string(n));
-        for (std::size_t i = 0; i < n; ++i)
-            if (!std::isfinite(v[i]))
-                throw std::invalid_argument(std::string("set_state: ") + name + "[" + std::to_string(i) + "] = " +
-                                            fmt(v[i]) + " is not finite");
-    };
-    check(x, "x");
-    check(y, "y");
-    check(vx, "vx");
-    check(vy, "vy");
-    check(omega, "omega");
+    const std::size_t n = core::checked_state_size(e.x.size(), x, y, vx, vy, omega, diameter,
+                                                   e.scene.grains.diameter_max);
     if (!diameter.empty()) {
         e.resize(n);
         e.sigma = diameter;

@@ -15,6 +15,7 @@
 #include "core/scene.hpp"
 #include "hard/hard_engine.hpp"
 #include "soft/soft_engine.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -104,24 +105,12 @@ TYPED_TEST(EngineConformance, MomentumConservedInPeriodicBox) {
     s.hard.restitution = 0.8;
     s.hard.mu = 0.5;
     TypeParam e(s);
-    const auto m = e.mass();
-    auto momentum = [&](double& px, double& py, double& scale) {
-        const auto vx = e.vx(), vy = e.vy();
-        px = py = scale = 0.0;
-        for (std::size_t i = 0; i < m.size(); ++i) {
-            px += m[i] * vx[i];
-            py += m[i] * vy[i];
-            scale += m[i] * std::hypot(vx[i], vy[i]);
-        }
-    };
-    double px0, py0, scale0;
-    momentum(px0, py0, scale0);
+    const auto p0 = sawflow::test::total_momentum(e);
     double worst = 0.0;
     for (int k = 1; k <= 10; ++k) {
         e.advance_to(e.time() + 0.5);
-        double px, py, scale;
-        momentum(px, py, scale);
-        worst = std::max(worst, std::hypot(px - px0, py - py0) / scale0);
+        const auto p = sawflow::test::total_momentum(e);
+        worst = std::max(worst, std::hypot(p.px - p0.px, p.py - p0.py) / p0.scale);
     }
     const auto led = e.energy();
     std::printf("%s: max |P - P0| / sum m|v| = %.2e; dissipated %.3f of %.3f\n", Traits<TypeParam>::name(), worst,

@@ -10,18 +10,13 @@
 
 #include "core/scene.hpp"
 #include "hard/hard_engine.hpp"
+#include "test_support.hpp"
 
 namespace {
 
 using sawflow::core::Scene;
+using sawflow::test::long_tests;
 using sawflow::hard::HardEngine;
-
-// Long runs (SAWFLOW_LONG_TESTS=1) check the invariants over >= 10^6 events; the default run
-// checks 4 10^4 per base surface.
-bool long_tests() {
-    const char* v = std::getenv("SAWFLOW_LONG_TESTS");
-    return v && std::string(v) == "1";
-}
 
 Scene vibrated_thin_layer(const std::string& surface) {
     Scene s;
@@ -35,6 +30,7 @@ Scene vibrated_thin_layer(const std::string& surface) {
 // event (set_check_overlaps), on the paper's box with h = 2, s = 10, f = 0.6, for both base
 // surfaces.
 TEST(HardEngine, NoOverlapAfterAnyEvent) {
+    // >= 10^6 events with SAWFLOW_LONG_TESTS=1 (run it in a Debug build too); 4 10^4 by default.
     const std::int64_t target = long_tests() ? 1000000 : 40000;
     for (const std::string surface : {"disks", "segments"}) {
         HardEngine e(vibrated_thin_layer(surface));
@@ -67,10 +63,8 @@ TEST(HardEngine, LedgerClosesToRounding) {
     EXPECT_LT(std::abs(closure), 1e-11 * e1.work_base);
 }
 
-// Without the TC model and the threshold, a ball on a plate that cannot throw it (Gamma < 1)
-// collapses: infinitely many bounces in a finite time.  The engine must stop with a message
-// naming the parameters that regularise it, not hang.
-TEST(HardEngine, InelasticCollapseStopsWithMessage) {
+// One unit disk on a flat plate that cannot throw it: Gamma = A (2 pi f)^2 / g = 0.079.
+Scene ball_on_plate() {
     Scene s;
     s.box.width = 4.0;
     s.box.height = 10.0;
@@ -79,9 +73,17 @@ TEST(HardEngine, InelasticCollapseStopsWithMessage) {
     s.grains.diameter_min = 1.0;
     s.base.kind = "flat";
     s.base.surface = "segments";
-    s.drive.frequency = 0.1;   // Gamma = A (2 pi f)^2 / g = 0.079
+    s.drive.frequency = 0.1;
     s.hard.restitution = 0.5;
     s.hard.mu = 0.0;
+    return s;
+}
+
+// Without the TC model and the threshold, a ball on a plate that cannot throw it (Gamma < 1)
+// collapses: infinitely many bounces in a finite time.  The engine must stop with a message
+// naming the parameters that regularise it, not hang.
+TEST(HardEngine, InelasticCollapseStopsWithMessage) {
+    Scene s = ball_on_plate();
     s.hard.tc = 0.0;
     s.hard.velocity_threshold = 0.0;
     HardEngine e(s);
@@ -98,18 +100,7 @@ TEST(HardEngine, InelasticCollapseStopsWithMessage) {
 
 // With the defaults the same ball settles onto the plate and the run goes on.
 TEST(HardEngine, BallSettlesWithTheDefaultRegularisation) {
-    Scene s;
-    s.box.width = 4.0;
-    s.box.height = 10.0;
-    s.grains.columns = 1;
-    s.grains.layers = 1;
-    s.grains.diameter_min = 1.0;
-    s.base.kind = "flat";
-    s.base.surface = "segments";
-    s.drive.frequency = 0.1;
-    s.hard.restitution = 0.5;
-    s.hard.mu = 0.0;
-    HardEngine e(s);
+    HardEngine e(ball_on_plate());
     e.advance_cycles(3);
     const double gap = e.y()[0] - 0.5 - e.base_offset();
     std::printf("after 3 cycles: gap %.3e, %lld events, %lld threshold, %lld TC\n", gap,

@@ -22,16 +22,13 @@
 
 #include "core/scene.hpp"
 #include "hard/hard_engine.hpp"
+#include "test_support.hpp"
 
 namespace {
 
 using sawflow::core::Scene;
+using sawflow::test::long_tests;
 using sawflow::hard::HardEngine;
-
-bool long_tests() {
-    const char* v = std::getenv("SAWFLOW_LONG_TESTS");
-    return v && std::string(v) == "1";
-}
 
 double seconds_since(std::chrono::steady_clock::time_point t) {
     return std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();

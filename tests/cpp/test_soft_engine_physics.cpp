@@ -21,6 +21,7 @@
 #include "soft/contact_laws.hpp"
 #include "soft/pair_forces.hpp"
 #include "soft/soft_engine.hpp"
+#include "test_support.hpp"
 
 namespace {
 
@@ -228,27 +229,16 @@ TEST(SoftEnginePhysics, MomentumConservedInDenseBox) {
     SoftEngine e(s);
     const State st = lattice_state(n_side, a, 0.03, 1.0, 2.0, 11, 0.3, -0.2);
     st.apply(e);
-    const auto m = e.mass();
-    auto momentum = [&](double& px, double& py, double& scale) {
-        const auto vx = e.vx(), vy = e.vy();
-        px = py = scale = 0.0;
-        for (std::size_t i = 0; i < m.size(); ++i) {
-            px += m[i] * vx[i];
-            py += m[i] * vy[i];
-            scale += m[i] * std::hypot(vx[i], vy[i]);
-        }
-    };
-    double px0, py0, scale0, px, py, scale;
-    momentum(px0, py0, scale0);
+    const auto p0 = sawflow::test::total_momentum(e);
     double worst = 0.0;
     for (int k = 1; k <= 20; ++k) {
         e.advance_to(e.time() + 0.5);
-        momentum(px, py, scale);
-        worst = std::max(worst, std::hypot(px - px0, py - py0) / scale0);
+        const auto p = sawflow::test::total_momentum(e);
+        worst = std::max(worst, std::hypot(p.px - p0.px, p.py - p0.py) / p0.scale);
     }
     const auto led = e.energy();
     std::printf("momentum: P0 = (%.6f, %.6f), max |P - P0| / sum m|v| = %.2e over %lld steps; "
-                "dissipated %.3f of %.3f\n", px0, py0, worst, static_cast<long long>(e.step()),
+                "dissipated %.3f of %.3f\n", p0.px, p0.py, worst, static_cast<long long>(e.step()),
                 led.dissipated, led.total() + led.dissipated);
     EXPECT_LT(worst, 1e-12);
     EXPECT_GT(led.dissipated, 0.1 * (led.total() + led.dissipated)) << "the box should have cooled";

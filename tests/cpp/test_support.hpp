@@ -1,0 +1,35 @@
+// Helpers shared by the C++ test files.
+#pragma once
+
+#include <cmath>
+#include <cstdlib>
+#include <string>
+#include <vector>
+
+namespace sawflow::test {
+
+// SAWFLOW_LONG_TESTS=1 selects the long variants of the tests that have one (>= 10^6 events,
+// longer averages); the default run stays short.
+inline bool long_tests() {
+    const char* v = std::getenv("SAWFLOW_LONG_TESTS");
+    return v && std::string(v) == "1";
+}
+
+// Total momentum of an engine's grains, and the sum of m|v| that scales its error.
+struct Momentum {
+    double px = 0.0, py = 0.0, scale = 0.0;
+};
+
+template <class Engine>
+Momentum total_momentum(const Engine& e) {
+    const std::vector<double> m = e.mass(), vx = e.vx(), vy = e.vy();
+    Momentum p;
+    for (std::size_t i = 0; i < m.size(); ++i) {
+        p.px += m[i] * vx[i];
+        p.py += m[i] * vy[i];
+        p.scale += m[i] * std::hypot(vx[i], vy[i]);
+    }
+    return p;
+}
+
+}  // namespace sawflow::test
