@@ -1,0 +1,240 @@
+// Throughput of the hard (event-driven) engine.
+//   bench_hard                 (a) elastic periodic gas of 10^4 monodisperse disks at area
+//                              fraction 0.4: events per second and ns per event; (b) the
+//                              vibrated bed h = 2, s = 10, f = 0.6 on the paper's box with the
+//                              base of disks and with the exact polyline (segments): events per
+//                              second and wall time per cycle of the hard engine, and of the soft
+//                              engine on the same scene and cycles, with the ratio hard / soft
+//   bench_hard --gas | --bed   only (a) or only (b)
+//   bench_hard --grains N      gas size (default 10000; a square lattice of ceil(sqrt N)^2 sites)
+//   bench_hard --eta ETA       gas area fraction (default 0.4)
+//   bench_hard --events E      gas events timed per repeat (default 2e6), after 20 collisions
+//                              per grain of untimed equilibration
+//   bench_hard --cycles C      bed cycles timed per repeat (default 50, after 5 untimed warm-up
+//                              cycles)
+//   bench_hard --repeats R     repeats (default 5); medians and min-max spreads are printed
+// Each repeat times a fresh engine (the same seed, so the same work: the spread is the
+// machine's noise).  The soft engine's base is always the paper's disks (it has no segment
+// base), so the segments row compares the cheaper hard base with the soft reference.
+#include <gsl/gsl_randist.h>
+#include <gsl/gsl_rng.h>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <string>
+#include <vector>
+
+#include "hard/hard_engine.hpp"
+#include "soft/soft_engine.hpp"
+
+using sawflow::core::Scene;
+using sawflow::hard::HardEngine;
+using sawflow::soft::SoftEngine;
+
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+
+struct Spread {
+    double median, min, max;
+};
+
+Spread spread(std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    return {v[v.size() / 2], v.front(), v.back()};
+}
+
+// ---- (a) the elastic gas ----------------------------------------------------------------------
+
+struct GasTiming {
+    Spread events_per_s, ns_per_event;
+    double events, grain_fraction, cell_fraction, stale_per_event;
+    std::size_t grains;
+    double side;
+};
+
+GasTiming time_gas(std::size_t n_target, double eta, double events, int repeats) {
+    const std::size_t m = static_cast<std::size_t>(std::ceil(std::sqrt(static_cast<double>(n_target))));
+    const std::size_t n = m * m;
+    const double side = std::sqrt(static_cast<double>(n) * M_PI / 4.0 / eta);   // unit diameters
+    Scene s;
+    s.gravity = 0.0;
+    s.base.kind = "none";
+    s.box.periodic_y = true;
+    s.box.width = side;
+    s.box.height = side;
+    s.grains.diameter_min = s.grains.diameter_max = 1.0;
+    s.grains.columns = 1;
+    s.grains.layers = 1;
+    s.hard.restitution = 1.0;
+    s.hard.mu = 0.0;
+    // The square lattice scaled to the density, Maxwellian velocities (unit temperature) with the
+    // mean removed: zero total momentum.
+    std::vector<double> x(n), y(n), vx(n), vy(n), w(n, 0.0), d(n, 1.0);
+    gsl_rng* rng = gsl_rng_alloc(gsl_rng_mt19937);
+    gsl_rng_set(rng, 12345);
+    const double a = side / static_cast<double>(m);
+    double mx = 0.0, my = 0.0;
+    for (std::size_t k = 0; k < n; ++k) {
+        x[k] = (static_cast<double>(k % m) + 0.5) * a;
+        y[k] = (static_cast<double>(k / m) + 0.5) * a;
+        vx[k] = gsl_ran_gaussian(rng, 1.0);
+        vy[k] = gsl_ran_gaussian(rng, 1.0);
+        mx += vx[k];
+        my += vy[k];
+    }
+    gsl_rng_free(rng);
+    for (std::size_t k = 0; k < n; ++k) {
+        vx[k] -= mx / static_cast<double>(n);
+        vy[k] -= my / static_cast<double>(n);
+    }
+    std::vector<double> rate, ns;
+    GasTiming out{};
+    out.grains = n;
+    out.side = side;
+    for (int r = 0; r < repeats; ++r) {
+        HardEngine e(s);
+        e.set_state(x, y, vx, vy, w, d);
+        // Equilibrate for about 20 collisions per grain (10 N pair collisions), in two steps: the
+        // first measures the collision rate, the second the rate of the equilibrated gas.
+        double t = e.time();
+        const double probe = 0.5;
+        e.advance_to(t + probe);
+        double per_time = static_cast<double>(e.statistics().grain_collisions) / probe;
+        e.advance_to(e.time() + 10.0 * static_cast<double>(n) / per_time);
+        // The fixed number of events' worth of time, from the equilibrated rate of all events.
+        const auto st0 = e.statistics();
+        const double t_eq = e.time();
+        e.advance_to(t_eq + 0.5);
+        const double ev_rate = static_cast<double>(e.statistics().events() - st0.events()) / 0.5;
+        const double span = events / ev_rate;
+        const auto st1 = e.statistics();
+        const auto c0 = Clock::now();
+        e.advance_to(e.time() + span);
+        const auto c1 = Clock::now();
+        const auto& st2 = e.statistics();
+        const double ev = static_cast<double>(st2.events() - st1.events());
+        const double wall = seconds(c0, c1);
+        rate.push_back(ev / wall);
+        ns.push_back(1e9 * wall / ev);
+        out.events = ev;
+        out.grain_fraction = static_cast<double>(st2.grain_collisions - st1.grain_collisions) / ev;
+        out.cell_fraction = static_cast<double>(st2.cell_crossings - st1.cell_crossings) / ev;
+        out.stale_per_event = static_cast<double>(st2.stale_events - st1.stale_events) / ev;
+    }
+    out.events_per_s = spread(rate);
+    out.ns_per_event = spread(ns);
+    return out;
+}
+
+// ---- (b) the vibrated bed ---------------------------------------------------------------------
+
+struct BedTiming {
+    Spread hard_ms, soft_ms, hard_events_per_s, ratio;
+    double events_per_cycle, base_fraction, horizon_fraction;
+};
+
+Scene bed_scene(const std::string& surface) {
+    Scene s;
+    s.box.width = 90.0;
+    s.grains.columns = 90;
+    s.grains.layers = 2;
+    s.base.teeth = 10;
+    s.base.surface = surface;
+    s.drive.frequency = 0.6;
+    return s;
+}
+
+BedTiming time_bed(const std::string& surface, int cycles, int repeats) {
+    const Scene hs = bed_scene(surface);
+    const Scene ss = bed_scene("disks");   // the soft engine has only the disk base
+    std::vector<double> hard_ms, soft_ms, rate, ratio;
+    BedTiming out{};
+    for (int r = 0; r < repeats; ++r) {
+        // Interleaved, so that both engines see the same machine load.
+        HardEngine h(hs);
+        h.advance_cycles(5);
+        const auto st0 = h.statistics();
+        const auto c0 = Clock::now();
+        h.advance_cycles(cycles);
+        const auto c1 = Clock::now();
+        const auto& st1 = h.statistics();
+        const double ev = static_cast<double>(st1.events() - st0.events());
+        SoftEngine so(ss);
+        so.advance_cycles(5);
+        const auto c2 = Clock::now();
+        so.advance_cycles(cycles);
+        const auto c3 = Clock::now();
+        const double hw = seconds(c0, c1), sw = seconds(c2, c3);
+        hard_ms.push_back(1e3 * hw / cycles);
+        soft_ms.push_back(1e3 * sw / cycles);
+        rate.push_back(ev / hw);
+        ratio.push_back(hw / sw);
+        out.events_per_cycle = ev / cycles;
+        out.base_fraction = static_cast<double>(st1.base_collisions - st0.base_collisions) / ev;
+        out.horizon_fraction = static_cast<double>(st1.horizon_events - st0.horizon_events) / ev;
+    }
+    out.hard_ms = spread(hard_ms);
+    out.soft_ms = spread(soft_ms);
+    out.hard_events_per_s = spread(rate);
+    out.ratio = spread(ratio);
+    return out;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+    bool gas = true, bed = true;
+    int cycles = 50, repeats = 5;
+    double events = 2e6, eta = 0.4;
+    std::size_t grains = 10000;
+    for (int i = 1; i < argc; ++i) {
+        if (!std::strcmp(argv[i], "--gas")) bed = false;
+        else if (!std::strcmp(argv[i], "--bed")) gas = false;
+        else if (!std::strcmp(argv[i], "--cycles") && i + 1 < argc) cycles = std::stoi(argv[++i]);
+        else if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) repeats = std::stoi(argv[++i]);
+        else if (!std::strcmp(argv[i], "--events") && i + 1 < argc) events = std::stod(argv[++i]);
+        else if (!std::strcmp(argv[i], "--eta") && i + 1 < argc) eta = std::stod(argv[++i]);
+        else if (!std::strcmp(argv[i], "--grains") && i + 1 < argc) grains = std::stoul(argv[++i]);
+        else {
+            std::fprintf(stderr,
+                         "usage: bench_hard [--gas | --bed] [--grains N] [--eta ETA] [--events E] [--cycles C] "
+                         "[--repeats R]\n");
+            return 2;
+        }
+    }
+    if (gas) {
+        const GasTiming g = time_gas(grains, eta, events, repeats);
+        std::printf("(a) elastic periodic gas: N = %zu, area fraction %.3f (box %.2f x %.2f), %.3g events per repeat, "
+                    "%d repeats (median [min, max])\n",
+                    g.grains, eta, g.side, g.side, g.events, repeats);
+        std::printf("    events/s %12.4g   [%10.4g, %10.4g]\n", g.events_per_s.median, g.events_per_s.min,
+                    g.events_per_s.max);
+        std::printf("    ns/event %12.1f   [%10.1f, %10.1f]\n", g.ns_per_event.median, g.ns_per_event.min,
+                    g.ns_per_event.max);
+        std::printf("    events: %.1f %% grain collisions, %.1f %% cell crossings; %.3f stale entries per event\n",
+                    100.0 * g.grain_fraction, 100.0 * g.cell_fraction, g.stale_per_event);
+    }
+    if (bed) {
+        std::printf("(b) vibrated bed h = 2, s = 10, f = 0.6 (width 90, 90 columns), %d cycles per repeat after 5 "
+                    "warm-up, %d repeats (median [min, max]); soft engine on the disk base\n",
+                    cycles, repeats);
+        std::printf("%-9s %10s %28s %24s %24s %24s\n", "surface", "events/cyc", "hard events/s", "hard ms/cycle",
+                    "soft ms/cycle", "hard/soft per cycle");
+        for (const char* surface : {"disks", "segments"}) {
+            const BedTiming b = time_bed(surface, cycles, repeats);
+            std::printf("%-9s %10.0f %10.3e [%7.2e, %7.2e] %7.3f [%6.3f, %6.3f] %7.3f [%6.3f, %6.3f] %7.3f [%6.3f, %6.3f]\n",
+                        surface, b.events_per_cycle, b.hard_events_per_s.median, b.hard_events_per_s.min,
+                        b.hard_events_per_s.max, b.hard_ms.median, b.hard_ms.min, b.hard_ms.max, b.soft_ms.median,
+                        b.soft_ms.min, b.soft_ms.max, b.ratio.median, b.ratio.min, b.ratio.max);
+            std::printf("%9s base collisions %.1f %% of events, horizon events %.1f %%\n", "", 100.0 * b.base_fraction,
+                        100.0 * b.horizon_fraction);
+        }
+    }
+    return 0;
+}
