@@ -13,6 +13,7 @@
 //   bench_hard --cycles C      bed cycles timed per repeat (default 50, after 5 untimed warm-up
 //                              cycles)
 //   bench_hard --repeats R     repeats (default 5); medians and min-max spreads are printed
+//   bench_hard --cpu           time with the thread's CPU clock instead of the wall clock
 // Each repeat times a fresh engine (the same seed, so the same work: the spread is the
 // machine's noise).  The soft engine's base is always the paper's disks (it has no segment
 // base), so the segments row compares the cheaper hard base with the soft reference.
@@ -24,6 +25,7 @@
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <ctime>
 #include <string>
 #include <vector>
 
@@ -36,9 +38,18 @@ using sawflow::soft::SoftEngine;
 
 namespace {
 
-using Clock = std::chrono::steady_clock;
+// Wall time by default; with --cpu the thread's CPU time, which leaves out the time the thread
+// waits for a core (on a loaded machine the more repeatable one for before/after comparisons).
+bool g_cpu = false;
 
-double seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
+double now() {
+    if (g_cpu) {
+        timespec ts;
+        clock_gettime(CLOCK_THREAD_CPUTIME_ID, &ts);
+        return static_cast<double>(ts.tv_sec) + 1e-9 * static_cast<double>(ts.tv_nsec);
+    }
+    return std::chrono::duration<double>(std::chrono::steady_clock::now().time_since_epoch()).count();
+}
 
 struct Spread {
     double median, min, max;
@@ -114,12 +125,12 @@ GasTiming time_gas(std::size_t n_target, double eta, double events, int repeats)
         const double ev_rate = static_cast<double>(e.statistics().events() - st0.events()) / 0.5;
         const double span = events / ev_rate;
         const auto st1 = e.statistics();
-        const auto c0 = Clock::now();
+        const double c0 = now();
         e.advance_to(e.time() + span);
-        const auto c1 = Clock::now();
+        const double c1 = now();
         const auto& st2 = e.statistics();
         const double ev = static_cast<double>(st2.events() - st1.events());
-        const double wall = seconds(c0, c1);
+        const double wall = c1 - c0;
         rate.push_back(ev / wall);
         ns.push_back(1e9 * wall / ev);
         out.events = ev;
@@ -160,17 +171,17 @@ BedTiming time_bed(const std::string& surface, int cycles, int repeats) {
         HardEngine h(hs);
         h.advance_cycles(5);
         const auto st0 = h.statistics();
-        const auto c0 = Clock::now();
+        const double c0 = now();
         h.advance_cycles(cycles);
-        const auto c1 = Clock::now();
+        const double c1 = now();
         const auto& st1 = h.statistics();
         const double ev = static_cast<double>(st1.events() - st0.events());
         SoftEngine so(ss);
         so.advance_cycles(5);
-        const auto c2 = Clock::now();
+        const double c2 = now();
         so.advance_cycles(cycles);
-        const auto c3 = Clock::now();
-        const double hw = seconds(c0, c1), sw = seconds(c2, c3);
+        const double c3 = now();
+        const double hw = c1 - c0, sw = c3 - c2;
         hard_ms.push_back(1e3 * hw / cycles);
         soft_ms.push_back(1e3 * sw / cycles);
         rate.push_back(ev / hw);
@@ -195,6 +206,7 @@ int main(int argc, char** argv) {
     std::size_t grains = 10000;
     for (int i = 1; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--gas")) bed = false;
+        else if (!std::strcmp(argv[i], "--cpu")) g_cpu = true;
         else if (!std::strcmp(argv[i], "--bed")) gas = false;
         else if (!std::strcmp(argv[i], "--cycles") && i + 1 < argc) cycles = std::stoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) repeats = std::stoi(argv[++i]);
@@ -203,11 +215,12 @@ int main(int argc, char** argv) {
         else if (!std::strcmp(argv[i], "--grains") && i + 1 < argc) grains = std::stoul(argv[++i]);
         else {
             std::fprintf(stderr,
-                         "usage: bench_hard [--gas | --bed] [--grains N] [--eta ETA] [--events E] [--cycles C] "
+                         "usage: bench_hard [--gas | --bed] [--cpu] [--grains N] [--eta ETA] [--events E] [--cycles C] "
                          "[--repeats R]\n");
             return 2;
         }
     }
+    std::printf("timing: %s\n", g_cpu ? "thread CPU time (--cpu)" : "wall clock");
     if (gas) {
         const GasTiming g = time_gas(grains, eta, events, repeats);
         std::printf("(a) elastic periodic gas: N = %zu, area fraction %.3f (box %.2f x %.2f), %.3g events per repeat, "
