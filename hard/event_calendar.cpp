@@ -1,5 +1,6 @@
 #include "hard/event_calendar.hpp"
 
+#include <algorithm>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -19,15 +20,27 @@ void EventCalendar::resize(std::size_t slots) {
 }
 
 void EventCalendar::set(std::size_t slot, double time) {
+    // The winner on the way up is carried in registers and compared with the sibling of each
+    // node, whose address depends on the slot alone, so the loads of a level do not wait for
+    // the level below; the choice is branch-free (the sibling wins about half the time, at
+    // random, which a branch would mispredict).
     time_[slot] = time;
-    std::size_t node = (leaves_ + slot) >> 1;
-    while (node >= 1) {
-        const std::uint32_t a = winner_[2 * node], b = winner_[2 * node + 1];
-        // a < b always (left subtree holds lower slots), so <= keeps the lower slot on ties.
-        const std::uint32_t w = time_[a] <= time_[b] ? a : b;
-        if (winner_[node] == w && w != slot) break;   // nothing above can change
-        winner_[node] = w;
-        node >>= 1;
+    const auto s32 = static_cast<std::uint32_t>(slot);
+    std::uint32_t w = s32;
+    double tw = time;
+    for (std::size_t node = leaves_ + slot; node > 1; node >>= 1) {
+        const std::uint32_t o = winner_[node ^ 1];
+        const double to = time_[o];
+        // The left child holds the lower slots, so it keeps ties: the sibling wins if earlier,
+        // or equal and on the left.
+        const std::uint32_t right = static_cast<std::uint32_t>(node & 1);
+        const std::uint32_t take = static_cast<std::uint32_t>(to < tw) | (right & static_cast<std::uint32_t>(to == tw));
+        const std::uint32_t mask = 0u - take;
+        w = (o & mask) | (w & ~mask);
+        tw = std::min(to, tw);   // = to when the sibling wins, else tw (or an equal to)
+        std::uint32_t& here = winner_[node >> 1];
+        if (here == w && w != s32) break;   // nothing above can change
+        here = w;
     }
 }
 
