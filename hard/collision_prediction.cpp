@@ -33,16 +33,23 @@ double time_tolerance(double s) { return kRootAbsTol + kRootRelTol * s; }
 
 double sq(double v) { return v * v; }
 
-void require_finite(double v, const char* what) {
-    if (!std::isfinite(v))
-        throw std::invalid_argument(std::string("collision prediction: ") + what + " = " +
-                                    std::to_string(v) + " is not a finite number");
+// The checks run on every search, so the throwing paths are out of line.
+[[noreturn]] __attribute__((noinline, cold)) void throw_not_finite(double v, const char* what) {
+    throw std::invalid_argument(std::string("collision prediction: ") + what + " = " + std::to_string(v) +
+                                " is not a finite number");
 }
 
-void require_horizon(double horizon) {
-    if (!(horizon >= 0.0) || !std::isfinite(horizon))
-        throw std::invalid_argument("collision prediction: horizon = " + std::to_string(horizon) +
-                                    " must be finite and >= 0");
+[[noreturn]] __attribute__((noinline, cold)) void throw_bad_horizon(double horizon) {
+    throw std::invalid_argument("collision prediction: horizon = " + std::to_string(horizon) +
+                                " must be finite and >= 0");
+}
+
+inline void require_finite(double v, const char* what) {
+    if (__builtin_expect(!std::isfinite(v), 0)) throw_not_finite(v, what);
+}
+
+inline void require_horizon(double horizon) {
+    if (__builtin_expect(!(horizon >= 0.0) || !std::isfinite(horizon), 0)) throw_bad_horizon(horizon);
 }
 
 void require_flight(const Flight& grain) {
@@ -118,13 +125,17 @@ Bracket polish(const Fn& fn, double lo, double hi) {
 // late in a run would make the function step-like at the 1e-13 level that the polish resolves.
 struct BasePhase {
     double A, w, sin0, cos0;
-    BasePhase(const core::DriveMotion& drive, double t0)
-        : A(drive.amplitude), w(drive.omega), sin0(std::sin(drive.omega * t0)), cos0(std::cos(drive.omega * t0)) {}
+    explicit BasePhase(const BaseClock& c) : A(c.amplitude), w(c.omega), sin0(c.sin0), cos0(c.cos0) {}
     // y_b(t0 + s) and y_b'(t0 + s) (core/drive.hpp).
     void at(double s, double& position, double& velocity) const {
         const double sn = std::sin(w * s), cs = std::cos(w * s);
         position = A * (sin0 * cs + cos0 * sn);
         velocity = A * w * (cos0 * cs - sin0 * sn);
+    }
+    // at(0) without the trigonometry: sin(0) = 0 and cos(0) = 1 exactly, the same arithmetic.
+    void at_start(double& position, double& velocity) const {
+        position = A * (sin0 * 1.0 + cos0 * 0.0);
+        velocity = A * w * (cos0 * 1.0 - sin0 * 0.0);
     }
 };
 
@@ -149,6 +160,14 @@ struct PointMotion {
     Sample at(double s) const {
         double yb, vb;
         base.at(s, yb, vb);
+        return sample(s, yb, vb);
+    }
+    Sample at_start() const {
+        double yb, vb;
+        base.at_start(yb, vb);
+        return sample(0.0, yb, vb);
+    }
+    Sample sample(double s, double yb, double vb) const {
         const double X = X0 + vx * s;
         const double Y = Y0 + (vy - 0.5 * g * s) * s - yb;
         const double dY = vy - g * s - vb;
@@ -171,6 +190,14 @@ struct SegmentMotion {
     Sample at(double s) const {
         double yb, vb;
         base.at(s, yb, vb);
+        return sample(s, yb, vb);
+    }
+    Sample at_start() const {
+        double yb, vb;
+        base.at_start(yb, vb);
+        return sample(0.0, yb, vb);
+    }
+    Sample sample(double s, double yb, double vb) const {
         const double X = X0 + vx * s;
         const double Y = Y0 + (vy - 0.5 * g * s) * s - yb;
         const double dY = vy - g * s - vb;
@@ -220,14 +247,23 @@ double disk_disk_time(double dx, double dy, double dvx, double dvy, double sigma
     return c / (-b + std::sqrt(disc));
 }
 
+BaseClock base_clock(const core::DriveMotion& drive, double t0) {
+    return {t0, drive.amplitude, drive.omega, std::sin(drive.omega * t0), std::cos(drive.omega * t0)};
+}
+
 double disk_base_point_time(const Flight& grain, double t0, double g, const core::DriveMotion& drive,
                             double px, double py, double sigma, double horizon) {
-    require_flight(grain);
     require_finite(t0, "t0");
+    return disk_base_point_time(grain, base_clock(drive, t0), g, px, py, sigma, horizon);
+}
+
+double disk_base_point_time(const Flight& grain, const BaseClock& clock, double g, double px, double py,
+                            double sigma, double horizon) {
+    require_flight(grain);
     require_finite(px, "base point x");
     require_finite(py, "base point y");
     require_horizon(horizon);
-    const double A = std::abs(drive.amplitude), w = std::abs(drive.omega);
+    const double A = std::abs(clock.amplitude), w = std::abs(clock.omega);
     const double base_speed = A * w, base_accel = A * w * w;
     const double X0 = grain.x - px, Y0 = grain.y - py;
 
@@ -244,8 +280,8 @@ double disk_base_point_time(const Flight& grain, double t0, double g, const core
     const double f_noise = 8.0 * kEps *
                            (sq(sigma) + sigma * (std::abs(X0) + std::abs(grain.vx) * horizon + std::abs(Y0) +
                                                  std::abs(grain.vy) * horizon + 0.5 * g * sq(horizon) + A));
-    PointMotion m{X0, Y0, grain.vx, grain.vy, g, BasePhase(drive, t0), sigma * sigma, 0.0};
-    PointMotion::Sample a = m.at(0.0);
+    PointMotion m{X0, Y0, grain.vx, grain.vy, g, BasePhase(clock), sigma * sigma, 0.0};
+    PointMotion::Sample a = m.at_start();
     if (a.f <= 0.0) {
         const double gap = std::sqrt(a.f + m.sigma2) - sigma;
         if (gap < -kContactBand * sigma)
@@ -291,8 +327,13 @@ double disk_base_point_time(const Flight& grain, double t0, double g, const core
 
 double disk_base_segment_time(const Flight& grain, double t0, double g, const core::DriveMotion& drive,
                               double ax, double ay, double bx, double by, double radius, double horizon) {
-    require_flight(grain);
     require_finite(t0, "t0");
+    return disk_base_segment_time(grain, base_clock(drive, t0), g, ax, ay, bx, by, radius, horizon);
+}
+
+double disk_base_segment_time(const Flight& grain, const BaseClock& clock, double g, double ax, double ay,
+                              double bx, double by, double radius, double horizon) {
+    require_flight(grain);
     require_finite(ax, "segment ax");
     require_finite(ay, "segment ay");
     require_finite(bx, "segment bx");
@@ -301,7 +342,7 @@ double disk_base_segment_time(const Flight& grain, double t0, double g, const co
     if (!(bx > ax))
         throw std::invalid_argument("disk_base_segment_time: the segment must run left to right (ax = " +
                                     std::to_string(ax) + ", bx = " + std::to_string(bx) + ")");
-    const double A = std::abs(drive.amplitude), w = std::abs(drive.omega);
+    const double A = std::abs(clock.amplitude), w = std::abs(clock.omega);
     const double base_speed = A * w, base_accel = A * w * w;
     const double length = std::hypot(bx - ax, by - ay);
     const double tx = (bx - ax) / length, ty = (by - ay) / length;
@@ -317,8 +358,8 @@ double disk_base_segment_time(const Flight& grain, double t0, double g, const co
     const double d_noise = 8.0 * kEps *
                            (radius + std::abs(X0) + std::abs(grain.vx) * horizon + std::abs(Y0) +
                             std::abs(grain.vy) * horizon + 0.5 * g * sq(horizon) + A);
-    SegmentMotion m{X0, Y0, grain.vx, grain.vy, g, BasePhase(drive, t0), tx, ty, nx, ny, length, radius, 0.0};
-    SegmentMotion::Sample a = m.at(0.0);
+    SegmentMotion m{X0, Y0, grain.vx, grain.vy, g, BasePhase(clock), tx, ty, nx, ny, length, radius, 0.0};
+    SegmentMotion::Sample a = m.at_start();
     if (a.d <= 0.0 && a.d > -2.0 * radius && m.foot_inside(a)) {
         if (a.d < -kContactBand * radius)
             throw std::logic_error("disk_base_segment_time: the grain overlaps the base segment by " +

@@ -76,6 +76,22 @@ double disk_base_segment_time(const Flight& grain, double t0, double g, const co
                               double ax, double ay, double bx, double by, double radius,
                               double horizon);
 
+// The base's phase at the time t0 of a prediction, as the grain-base searches take it (sin and
+// cos of omega t0, for the angle addition above), computed once when one grain is tested
+// against many base elements at one time (the engine tests tens of base disks per prediction;
+// sin and cos per call and the searches' first samples were a third of a base prediction).
+struct BaseClock {
+    double t0, amplitude, omega, sin0, cos0;
+};
+BaseClock base_clock(const core::DriveMotion& drive, double t0);
+
+// The two searches above with the phase of base_clock(drive, t0): the same contracts and the
+// same results, bit for bit.
+double disk_base_point_time(const Flight& grain, const BaseClock& clock, double g, double px, double py,
+                            double sigma, double horizon);
+double disk_base_segment_time(const Flight& grain, const BaseClock& clock, double g, double ax, double ay,
+                              double bx, double by, double radius, double horizon);
+
 // The first time the grain's centre leaves the cell [xlo, xhi) x [ylo, yhi): the earliest delay
 // s > 0 at which x + vx s reaches xlo or xhi, or y + vy s - g s^2/2 reaches ylo or yhi, moving
 // outwards.  face: 0 = -x, 1 = +x, 2 = -y, 3 = +y; kNever (face -1) if it never leaves (g = 0 and

@@ -437,9 +437,11 @@ void HardEngineImpl::predict(std::size_t i) {
         double found = horizon;
         // A flight that starts inside the base means successive base collisions have come
         // closer than the rounding of time: an inelastic collapse the regularisation let through.
+        // The base's phase at t once for every element (bit for bit what each search would take).
+        const BaseClock clock = base_clock(drive, t);
         try {
             for (const BaseItem& it : column_points[static_cast<std::size_t>(cx)]) {
-                const double s = disk_base_point_time(fi, t, g, drive, point_x[it.index] + it.shift, point_y[it.index],
+                const double s = disk_base_point_time(fi, clock, g, point_x[it.index] + it.shift, point_y[it.index],
                                                       radius[i] + point_radius, found);
                 if (s < found) {
                     found = s;
@@ -451,7 +453,7 @@ void HardEngineImpl::predict(std::size_t i) {
             }
             for (const BaseItem& it : column_segments[static_cast<std::size_t>(cx)]) {
                 const BaseSegment& sg = base_segments[it.index];
-                const double s = disk_base_segment_time(fi, t, g, drive, sg.ax + it.shift, sg.ay, sg.bx + it.shift, sg.by,
+                const double s = disk_base_segment_time(fi, clock, g, sg.ax + it.shift, sg.ay, sg.bx + it.shift, sg.by,
                                                         radius[i], found);
                 if (s < found) {
                     found = s;
