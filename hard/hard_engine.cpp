@@ -137,6 +137,9 @@ public:
     std::vector<double> point_x, point_y;
     std::vector<BaseSegment> base_segments;
     std::vector<std::vector<BaseItem>> column_points, column_segments;
+    // The same points as flat arrays per column (x with the image's shift, y), for the
+    // pre-filter in predict.
+    std::vector<std::vector<double>> column_px, column_py;
 
     double time = 0.0;
     std::int64_t cycle = 0;
@@ -258,6 +261,8 @@ void HardEngineImpl::build_cells() {
 void HardEngineImpl::build_base_lists() {
     column_points.assign(static_cast<std::size_t>(nx), {});
     column_segments.assign(static_cast<std::size_t>(nx), {});
+    column_px.assign(static_cast<std::size_t>(nx), {});
+    column_py.assign(static_cast<std::size_t>(nx), {});
     if (!has_base) return;
     const std::size_t nv = geometry.vertex_x.size();
     if (segments) {
@@ -299,7 +304,11 @@ void HardEngineImpl::build_base_lists() {
         for (double shift : shifts) {
             for (std::size_t k = 0; k < point_x.size(); ++k) {
                 const double px = point_x[k] + shift;
-                if (px >= lo && px <= hi) pts.push_back({static_cast<std::uint32_t>(k), shift});
+                if (px >= lo && px <= hi) {
+                    pts.push_back({static_cast<std::uint32_t>(k), shift});
+                    column_px[static_cast<std::size_t>(c)].push_back(px);
+                    column_py[static_cast<std::size_t>(c)].push_back(point_y[k]);
+                }
             }
             for (std::size_t k = 0; k < base_segments.size(); ++k) {
                 const double a = base_segments[k].ax + shift, b = base_segments[k].bx + shift;
@@ -440,15 +449,36 @@ void HardEngineImpl::predict(std::size_t i) {
         // The base's phase at t once for every element (bit for bit what each search would take).
         const BaseClock clock = base_clock(drive, t);
         try {
-            for (const BaseItem& it : column_points[static_cast<std::size_t>(cx)]) {
+            // Pre-filter: a point farther than sigma + V found from the grain now (V: the search's
+            // own bound on the relative speed over [0, found], with the base's actual position)
+            // is one the search rejects at its first sample, before any step; the margin of 1e-9
+            // keeps the filter on the safe side of rounding, so the results are the same bit for
+            // bit, without the call for most of the column's points.
+            const std::vector<BaseItem>& items = column_points[static_cast<std::size_t>(cx)];
+            const double* cpx = column_px[static_cast<std::size_t>(cx)].data();
+            const double* cpy = column_py[static_cast<std::size_t>(cx)].data();
+            const double sigma_b = radius[i] + point_radius;
+            const double yrel = y[i] - clock.amplitude * clock.sin0;
+            const double base_speed = std::abs(clock.amplitude) * std::abs(clock.omega);
+            auto reach2 = [&](double h) {
+                const double vyb = std::max(std::abs(vy[i]), std::abs(vy[i] - g * h)) + base_speed;
+                const double r = (sigma_b + std::sqrt(vx[i] * vx[i] + vyb * vyb) * h) * (1.0 + 1e-9) + 1e-12;
+                return r * r;
+            };
+            double limit2 = reach2(found);
+            for (std::size_t k = 0; k < items.size(); ++k) {
+                const double ddx = x[i] - cpx[k], ddy = yrel - cpy[k];
+                if (ddx * ddx + ddy * ddy > limit2) continue;
+                const BaseItem& it = items[k];
                 const double s = disk_base_point_time(fi, clock, g, point_x[it.index] + it.shift, point_y[it.index],
-                                                      radius[i] + point_radius, found);
+                                                      sigma_b, found);
                 if (s < found) {
                     found = s;
                     best = s;
                     kind = EventKind::BasePoint;
                     partner = it.index;
                     shift = it.shift;
+                    limit2 = reach2(found);
                 }
             }
             for (const BaseItem& it : column_segments[static_cast<std::size_t>(cx)]) {
