@@ -236,17 +236,6 @@ double rise_to(double c, double vy, double g) {
 
 }  // namespace
 
-double disk_disk_time(double dx, double dy, double dvx, double dvy, double sigma) {
-    const double b = dx * dvx + dy * dvy;
-    if (b >= 0.0) return kNever;
-    const double a = dvx * dvx + dvy * dvy;
-    const double c = dx * dx + dy * dy - sigma * sigma;
-    const double disc = b * b - a * c;
-    if (disc < 0.0) return kNever;
-    if (c <= 0.0) return 0.0;
-    return c / (-b + std::sqrt(disc));
-}
-
 BaseClock base_clock(const core::DriveMotion& drive, double t0) {
     return {t0, drive.amplitude, drive.omega, std::sin(drive.omega * t0), std::cos(drive.omega * t0)};
 }

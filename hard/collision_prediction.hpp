@@ -26,6 +26,7 @@
 //   delays resolve s far below ulp(t0).
 #pragma once
 
+#include <cmath>
 #include <limits>
 
 #include "core/drive.hpp"
@@ -45,7 +46,18 @@ struct Flight {
 // root is evaluated in the cancellation-free form s = c / (-b + sqrt(b^2 - a c)).
 // Returns kNever unless the pair approaches (b < 0) and the discriminant is >= 0; returns 0 for
 // an approaching pair that already overlaps (c <= 0, rounding after a collision).
-double disk_disk_time(double dx, double dy, double dvx, double dvy, double sigma);
+// Defined inline here: the engine calls it for every grain of a 3 x 3 block of cells in every
+// prediction, and a call per pair was 12 % of the gas benchmark.
+inline double disk_disk_time(double dx, double dy, double dvx, double dvy, double sigma) {
+    const double b = dx * dvx + dy * dvy;
+    if (b >= 0.0) return kNever;
+    const double a = dvx * dvx + dvy * dvy;
+    const double c = dx * dx + dy * dy - sigma * sigma;
+    const double disc = b * b - a * c;
+    if (disc < 0.0) return kNever;
+    if (c <= 0.0) return 0.0;
+    return c / (-b + std::sqrt(disc));
+}
 
 // Grain against a point fixed in the base frame at (px, py): a base disk (sigma = grain radius
 // + base-disk radius) or a corner of the polyline (sigma = grain radius).  t0 is the absolute
