@@ -85,7 +85,9 @@ public:
     void rebuild();                      // cells from positions, then every grain predicted
     void sync(double t);                 // every grain advanced to t, positions wrapped
     void advance(std::size_t i, double t);
-    void predict(std::size_t i);
+    // entered: the face through which the grain has just crossed into its cell (a cell crossing
+    // leaves its flight unchanged), or -1 for a full prediction.
+    void predict(std::size_t i, int entered = -1);
     void handle(std::size_t i, double te);
     void collide_pair(std::size_t i, std::size_t j, double te);
     void collide_base(std::size_t i, double te);
@@ -125,6 +127,12 @@ public:
     std::vector<std::uint64_t> ev_counter;
     std::vector<double> ev_shift;
     std::vector<std::int8_t> ev_face;
+    // Each grain's earliest grain-grain prediction from its last full prediction and the cell
+    // crossings since (absolute time, +inf if none), kept even when a cell exit came first: a
+    // crossing then scans only the 3 cells that enter the block (see predict).
+    std::vector<double> pend_time;
+    std::vector<std::uint32_t> pend_partner;
+    std::vector<std::uint64_t> pend_counter;
     EventCalendar calendar;
 
     // Cells.
@@ -212,6 +220,9 @@ void HardEngineImpl::resize(std::size_t n) {
     ev_counter.assign(n, 0);
     ev_shift.assign(n, 0.0);
     ev_face.assign(n, -1);
+    pend_time.assign(n, std::numeric_limits<double>::infinity());
+    pend_partner.assign(n, 0);
+    pend_counter.assign(n, 0);
     calendar.resize(n);
 }
 
@@ -375,7 +386,7 @@ void HardEngineImpl::rebuild() {
 
 // ---- prediction --------------------------------------------------------------------------------
 
-void HardEngineImpl::predict(std::size_t i) {
+void HardEngineImpl::predict(std::size_t i, int entered) {
     const double t = tl[i];
     const Flight fi{x[i], y[i], vx[i], vy[i]};
     const int cx = static_cast<int>(cell[i] % static_cast<std::uint32_t>(nx));
@@ -398,36 +409,77 @@ void HardEngineImpl::predict(std::size_t i) {
     std::uint64_t partner_counter = 0;
     double shift = 0.0;
 
-    // Grains of the 3 x 3 block, at time t (the neighbouring columns and rows wrapped by
-    // comparison: an integer division per cell was 9 % of a prediction).
-    const int cols[3] = {cx == 0 ? nx - 1 : cx - 1, cx, cx + 1 == nx ? 0 : cx + 1};
-    for (int oy = -1; oy <= 1; ++oy) {
-        int ry = cy + oy;
-        if (periodic_y) ry = ry < 0 ? ny - 1 : (ry == ny ? 0 : ry);
-        else if (ry < 0 || ry >= ny) continue;
-        const std::uint32_t* row = head.data() + static_cast<std::size_t>(ry) * static_cast<std::size_t>(nx);
-        for (const int rx : cols) {
-            for (std::uint32_t j = row[rx]; j != kNone; j = cell_next[j]) {
-                if (j == i) continue;
-                const double sj = t - tl[j];
-                const double xj = x[j] + vx[j] * sj;
-                const double yj = y[j] + (vy[j] - 0.5 * g * sj) * sj;
-                double dx = x[i] - xj, dy = y[i] - yj;
-                if (dx > 0.5 * width) dx -= width;
-                else if (dx < -0.5 * width) dx += width;
-                if (periodic_y) {
-                    if (dy > 0.5 * height) dy -= height;
-                    else if (dy < -0.5 * height) dy += height;
-                }
-                const double s = disk_disk_time(dx, dy, vx[i] - vx[j], vy[i] - (vy[j] - g * sj), radius[i] + radius[j]);
-                if (s < best) {
-                    best = s;
-                    kind = EventKind::Grain;
-                    partner = j;
-                    partner_counter = counter[j];
-                }
+    // Grain-grain events.  A full prediction scans the grains of the 3 x 3 block at time t.  After
+    // a cell crossing the flight is unchanged, so the earliest pair event found before (pend_*)
+    // still stands if its partner has not collided since, and only the 3 cells that have just
+    // entered the block need scanning: every other grain of the block was scanned by an earlier
+    // prediction of this flight, and one that has changed its flight since scanned this grain
+    // then (lazy invalidation, as for the calendar).  Cell crossings are 44 % of the events of a
+    // dense gas.  If the partner has collided, the block is scanned in full.
+    double pair_best = inf;
+    std::uint32_t pair_partner = 0;
+    std::uint64_t pair_counter = 0;
+    bool incremental = false;
+    if (entered >= 0) {
+        const double pt = pend_time[i];
+        if (pt == inf || counter[pend_partner[i]] == pend_counter[i]) {
+            incremental = true;
+            if (pt < inf) {
+                pair_best = pt - t;
+                pair_partner = pend_partner[i];
+                pair_counter = pend_counter[i];
             }
         }
+    }
+    const int cols[3] = {cx == 0 ? nx - 1 : cx - 1, cx, cx + 1 == nx ? 0 : cx + 1};
+    const int rows[3] = {cy - 1, cy, cy + 1};
+    // The wrapped columns and rows by comparison (an integer division per cell was 9 % of a
+    // prediction); rows outside a box open in y are skipped.
+    auto wrap_row = [&](int ry) { return periodic_y ? (ry < 0 ? ny - 1 : (ry == ny ? 0 : ry)) : ry; };
+    auto scan = [&](int ry, int rx) {
+        ry = wrap_row(ry);
+        if (ry < 0 || ry >= ny) return;
+        for (std::uint32_t j = head[static_cast<std::size_t>(ry) * static_cast<std::size_t>(nx) + rx]; j != kNone;
+             j = cell_next[j]) {
+            if (j == i) continue;
+            const double sj = t - tl[j];
+            const double xj = x[j] + vx[j] * sj;
+            const double yj = y[j] + (vy[j] - 0.5 * g * sj) * sj;
+            double dx = x[i] - xj, dy = y[i] - yj;
+            if (dx > 0.5 * width) dx -= width;
+            else if (dx < -0.5 * width) dx += width;
+            if (periodic_y) {
+                if (dy > 0.5 * height) dy -= height;
+                else if (dy < -0.5 * height) dy += height;
+            }
+            const double s = disk_disk_time(dx, dy, vx[i] - vx[j], vy[i] - (vy[j] - g * sj), radius[i] + radius[j]);
+            if (s < pair_best) {
+                pair_best = s;
+                pair_partner = j;
+                pair_counter = counter[j];
+            }
+        }
+    };
+    if (!incremental) {
+        for (const int ry : rows)
+            for (const int rx : cols) scan(ry, rx);
+    } else {
+        // The face crossed is the direction of motion: the new column or row is on the far side.
+        switch (entered) {
+        case 0: for (const int ry : rows) scan(ry, cols[0]); break;
+        case 1: for (const int ry : rows) scan(ry, cols[2]); break;
+        case 2: for (const int rx : cols) scan(cy - 1, rx); break;
+        default: for (const int rx : cols) scan(cy + 1, rx); break;
+        }
+    }
+    pend_time[i] = pair_best < inf ? t + pair_best : inf;
+    pend_partner[i] = pair_partner;
+    pend_counter[i] = pair_counter;
+    if (pair_best < best) {
+        best = pair_best;
+        kind = EventKind::Grain;
+        partner = pair_partner;
+        partner_counter = pair_counter;
     }
     if (top_wall) {
         const double s = top_wall_time(fi, g, radius[i], height);
@@ -558,7 +610,7 @@ void HardEngineImpl::handle(std::size_t i, double te) {
         advance(i, te);
         move_cell(i, ev_face[i]);
         ++stats.cell_crossings;
-        predict(i);
+        predict(i, ev_face[i]);
         return;
     case EventKind::Horizon:
         advance(i, te);
