@@ -215,25 +215,6 @@ double directional_speed_bound(double cx, double cy, double vx, double vy, doubl
            std::abs(cy) * base_speed;
 }
 
-// Earliest s >= 0 with y0 + vy s - g s^2 / 2 = y_target moving down (y0 >= y_target, g >= 0):
-// the positive root of (g/2) s^2 - vy s - c = 0, c = y0 - y_target >= 0, whose roots have
-// product -2c/g <= 0; written without cancellation for each sign of vy.
-double fall_to(double c, double vy, double g) {
-    if (vy < 0.0) return 2.0 * c / (std::sqrt(vy * vy + 2.0 * g * c) - vy);
-    if (g > 0.0) return (vy + std::sqrt(vy * vy + 2.0 * g * c)) / g;
-    return kNever;
-}
-
-// Earliest s >= 0 with y0 + vy s - g s^2 / 2 = y_target moving up (y_target - y0 = c >= 0): the
-// smaller root 2c / (vy + sqrt(vy^2 - 2 g c)) of (g/2) s^2 - vy s + c = 0, if the apex reaches
-// it with speed to spare (a discriminant of 0 is a touch at the apex: not a crossing).
-double rise_to(double c, double vy, double g) {
-    if (vy <= 0.0) return kNever;
-    const double disc = vy * vy - 2.0 * g * c;
-    if (disc <= 0.0) return kNever;
-    return 2.0 * c / (vy + std::sqrt(disc));
-}
-
 }  // namespace
 
 BaseClock base_clock(const core::DriveMotion& drive, double t0) {
@@ -389,28 +370,12 @@ double disk_base_segment_time(const Flight& grain, const BaseClock& clock, doubl
                              "); the search horizon is far too long for this motion");
 }
 
-CellExit cell_exit_time(const Flight& grain, double g, double xlo, double xhi, double ylo, double yhi) {
-    CellExit exit;
-    const auto consider = [&exit](double time, int face) {
-        if (time < exit.time) {
-            exit.time = time;
-            exit.face = face;
-        }
-    };
-    // A grain outside the cell by rounding counts as on the face (the max with 0).
-    if (std::isfinite(xlo) && grain.vx < 0.0) consider(std::max(grain.x - xlo, 0.0) / -grain.vx, 0);
-    if (std::isfinite(xhi) && grain.vx > 0.0) consider(std::max(xhi - grain.x, 0.0) / grain.vx, 1);
-    if (std::isfinite(ylo)) consider(fall_to(std::max(grain.y - ylo, 0.0), grain.vy, g), 2);
-    if (std::isfinite(yhi)) consider(rise_to(std::max(yhi - grain.y, 0.0), grain.vy, g), 3);
-    return exit;
-}
-
 double top_wall_time(const Flight& grain, double g, double radius, double y_wall) {
-    return rise_to(std::max(y_wall - radius - grain.y, 0.0), grain.vy, g);
+    return detail::rise_to(std::max(y_wall - radius - grain.y, 0.0), grain.vy, g);
 }
 
 double floor_time(const Flight& grain, double g, double radius, double y_wall) {
-    return fall_to(std::max(grain.y - radius - y_wall, 0.0), grain.vy, g);
+    return detail::fall_to(std::max(grain.y - radius - y_wall, 0.0), grain.vy, g);
 }
 
 }  // namespace sawflow::hard
