@@ -4,7 +4,10 @@
 //                              vibrated bed h = 2, s = 10, f = 0.6 on the paper's box with the
 //                              base of disks and with the exact polyline (segments): events per
 //                              second and wall time per cycle of the hard engine, and of the soft
-//                              engine on the same scene and cycles, with the ratio hard / soft
+//                              engine on the same scene and cycles, with the ratio hard / soft;
+//                              the hard engine with hard.restitution = 0.9 (the default) and, on
+//                              the disks, with "soft" (matched to the soft law, as the
+//                              cross-engine comparison runs it)
 //   bench_hard --gas | --bed   only (a) or only (b)
 //   bench_hard --grains N      gas size (default 10000; a square lattice of ceil(sqrt N)^2 sites)
 //   bench_hard --eta ETA       gas area fraction (default 0.4)
@@ -27,6 +30,7 @@
 #include <cstring>
 #include <ctime>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "hard/hard_engine.hpp"
@@ -147,11 +151,14 @@ GasTiming time_gas(std::size_t n_target, double eta, double events, int repeats)
 
 struct BedTiming {
     Spread hard_ms, soft_ms, hard_events_per_s, ratio;
-    double events_per_cycle, base_fraction, horizon_fraction;
+    double events_per_cycle, base_fraction, horizon_fraction, elastic_fraction;
 };
 
-Scene bed_scene(const std::string& surface) {
+// restitution_law "constant" (hard.restitution = 0.9) or "soft" (e_n tabulated from the soft law,
+// about 0.2 grain-grain: far more collisions per cycle, many made elastic by the TC model).
+Scene bed_scene(const std::string& surface, const std::string& restitution_law) {
     Scene s;
+    s.hard.restitution_law = restitution_law;
     s.box.width = 90.0;
     s.grains.columns = 90;
     s.grains.layers = 2;
@@ -161,9 +168,9 @@ Scene bed_scene(const std::string& surface) {
     return s;
 }
 
-BedTiming time_bed(const std::string& surface, int cycles, int repeats) {
-    const Scene hs = bed_scene(surface);
-    const Scene ss = bed_scene("disks");   // the soft engine has only the disk base
+BedTiming time_bed(const std::string& surface, const std::string& restitution_law, int cycles, int repeats) {
+    const Scene hs = bed_scene(surface, restitution_law);
+    const Scene ss = bed_scene("disks", "constant");   // the soft engine has only the disk base
     std::vector<double> hard_ms, soft_ms, rate, ratio;
     BedTiming out{};
     for (int r = 0; r < repeats; ++r) {
@@ -189,6 +196,10 @@ BedTiming time_bed(const std::string& surface, int cycles, int repeats) {
         out.events_per_cycle = ev / cycles;
         out.base_fraction = static_cast<double>(st1.base_collisions - st0.base_collisions) / ev;
         out.horizon_fraction = static_cast<double>(st1.horizon_events - st0.horizon_events) / ev;
+        const auto collisions = (st1.grain_collisions - st0.grain_collisions) + (st1.base_collisions - st0.base_collisions);
+        out.elastic_fraction = static_cast<double>((st1.tc_elastic - st0.tc_elastic) +
+                                                   (st1.threshold_elastic - st0.threshold_elastic)) /
+                               static_cast<double>(collisions);
     }
     out.hard_ms = spread(hard_ms);
     out.soft_ms = spread(soft_ms);
@@ -237,16 +248,20 @@ int main(int argc, char** argv) {
         std::printf("(b) vibrated bed h = 2, s = 10, f = 0.6 (width 90, 90 columns), %d cycles per repeat after 5 "
                     "warm-up, %d repeats (median [min, max]); soft engine on the disk base\n",
                     cycles, repeats);
-        std::printf("%-9s %10s %28s %24s %24s %24s\n", "surface", "events/cyc", "hard events/s", "hard ms/cycle",
-                    "soft ms/cycle", "hard/soft per cycle");
-        for (const char* surface : {"disks", "segments"}) {
-            const BedTiming b = time_bed(surface, cycles, repeats);
-            std::printf("%-9s %10.0f %10.3e [%7.2e, %7.2e] %7.3f [%6.3f, %6.3f] %7.3f [%6.3f, %6.3f] %7.3f [%6.3f, %6.3f]\n",
-                        surface, b.events_per_cycle, b.hard_events_per_s.median, b.hard_events_per_s.min,
+        std::printf("%-15s %10s %28s %24s %24s %24s\n", "surface, e_n", "events/cyc", "hard events/s",
+                    "hard ms/cycle", "soft ms/cycle", "hard/soft per cycle");
+        const std::pair<const char*, const char*> rows[] = {
+            {"disks", "constant"}, {"segments", "constant"}, {"disks", "soft"}};
+        for (const auto& [surface, law] : rows) {
+            const BedTiming b = time_bed(surface, law, cycles, repeats);
+            const std::string label = std::string(surface) + ", " + (std::string(law) == "soft" ? "soft" : "0.9");
+            std::printf("%-15s %10.0f %10.3e [%7.2e, %7.2e] %7.3f [%6.3f, %6.3f] %7.3f [%6.3f, %6.3f] %7.3f [%6.3f, %6.3f]\n",
+                        label.c_str(), b.events_per_cycle, b.hard_events_per_s.median, b.hard_events_per_s.min,
                         b.hard_events_per_s.max, b.hard_ms.median, b.hard_ms.min, b.hard_ms.max, b.soft_ms.median,
                         b.soft_ms.min, b.soft_ms.max, b.ratio.median, b.ratio.min, b.ratio.max);
-            std::printf("%9s base collisions %.1f %% of events, horizon events %.1f %%\n", "", 100.0 * b.base_fraction,
-                        100.0 * b.horizon_fraction);
+            std::printf("%15s base collisions %.1f %% of events, horizon events %.1f %%, TC or threshold elastic "
+                        "%.1f %% of collisions\n", "", 100.0 * b.base_fraction, 100.0 * b.horizon_fraction,
+                        100.0 * b.elastic_fraction);
         }
     }
     return 0;
