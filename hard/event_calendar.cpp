@@ -13,31 +13,33 @@ void EventCalendar::resize(std::size_t slots) {
     slots_ = slots;
     leaves_ = 1;
     while (leaves_ < slots) leaves_ *= 2;
-    time_.assign(leaves_, std::numeric_limits<double>::infinity());
+    key_.assign(leaves_, to_key(std::numeric_limits<double>::infinity()));
     winner_.assign(2 * leaves_, 0);
     for (std::size_t s = 0; s < leaves_; ++s) winner_[leaves_ + s] = static_cast<std::uint32_t>(s);
     for (std::size_t node = leaves_ - 1; node >= 1; --node) winner_[node] = winner_[2 * node];
 }
 
 void EventCalendar::set(std::size_t slot, double time) {
+    if (!(time >= 0.0))
+        throw std::invalid_argument("EventCalendar: time " + std::to_string(time) + " is negative or NaN");
     // The winner on the way up is carried in registers and compared with the sibling of each
     // node, whose address depends on the slot alone, so the loads of a level do not wait for
     // the level below; the choice is branch-free (the sibling wins about half the time, at
     // random, which a branch would mispredict).
-    time_[slot] = time;
+    const std::uint64_t k = to_key(time + 0.0);   // -0 + 0 = +0
+    key_[slot] = k;
     const auto s32 = static_cast<std::uint32_t>(slot);
     std::uint32_t w = s32;
-    double tw = time;
+    std::uint64_t kw = k;
     for (std::size_t node = leaves_ + slot; node > 1; node >>= 1) {
         const std::uint32_t o = winner_[node ^ 1];
-        const double to = time_[o];
+        const std::uint64_t ko = key_[o];
         // The left child holds the lower slots, so it keeps ties: the sibling wins if earlier,
-        // or equal and on the left.
-        const std::uint32_t right = static_cast<std::uint32_t>(node & 1);
-        const std::uint32_t take = static_cast<std::uint32_t>(to < tw) | (right & static_cast<std::uint32_t>(to == tw));
-        const std::uint32_t mask = 0u - take;
-        w = (o & mask) | (w & ~mask);
-        tw = std::min(to, tw);   // = to when the sibling wins, else tw (or an equal to)
+        // or equal and on the left (node odd), i.e. if ko < kw + 1 there (+infinity + 1 is
+        // still in range).
+        const bool take = ko < kw + (node & 1);
+        w = take ? o : w;
+        kw = take ? ko : kw;
         std::uint32_t& here = winner_[node >> 1];
         if (here == w && w != s32) break;   // nothing above can change
         here = w;
