@@ -431,28 +431,32 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
             }
         }
     }
+    // The block's columns, and its rows as the index of their first cell (-1 for a row outside a
+    // box open in y), wrapped by comparison once per prediction (an integer division per cell
+    // was 9 % of a prediction, and wrapping the row for each of the 9 cells 7 %).
     const int cols[3] = {cx == 0 ? nx - 1 : cx - 1, cx, cx + 1 == nx ? 0 : cx + 1};
-    const int rows[3] = {cy - 1, cy, cy + 1};
-    // The wrapped columns and rows by comparison (an integer division per cell was 9 % of a
-    // prediction); rows outside a box open in y are skipped.
-    auto wrap_row = [&](int ry) { return periodic_y ? (ry < 0 ? ny - 1 : (ry == ny ? 0 : ry)) : ry; };
-    auto scan = [&](int ry, int rx) {
-        ry = wrap_row(ry);
-        if (ry < 0 || ry >= ny) return;
-        for (std::uint32_t j = head[static_cast<std::size_t>(ry) * static_cast<std::size_t>(nx) + rx]; j != kNone;
-             j = cell_next[j]) {
+    auto row_start = [&](int ry) {
+        if (periodic_y) ry = ry < 0 ? ny - 1 : (ry == ny ? 0 : ry);
+        else if (ry < 0 || ry >= ny) return -1;
+        return ry * nx;
+    };
+    const int rows[3] = {row_start(cy - 1), cy * nx, row_start(cy + 1)};
+    const double half_width = 0.5 * width, half_height = 0.5 * height;
+    auto scan = [&](int row, int col) {
+        if (row < 0) return;
+        for (std::uint32_t j = head[static_cast<std::size_t>(row + col)]; j != kNone; j = cell_next[j]) {
             if (j == i) continue;
             const double sj = t - tl[j];
             const double xj = x[j] + vx[j] * sj;
             const double yj = y[j] + (vy[j] - 0.5 * g * sj) * sj;
-            double dx = x[i] - xj, dy = y[i] - yj;
-            if (dx > 0.5 * width) dx -= width;
-            else if (dx < -0.5 * width) dx += width;
+            double dx = fi.x - xj, dy = fi.y - yj;
+            if (dx > half_width) dx -= width;
+            else if (dx < -half_width) dx += width;
             if (periodic_y) {
-                if (dy > 0.5 * height) dy -= height;
-                else if (dy < -0.5 * height) dy += height;
+                if (dy > half_height) dy -= height;
+                else if (dy < -half_height) dy += height;
             }
-            const double s = disk_disk_time(dx, dy, vx[i] - vx[j], vy[i] - (vy[j] - g * sj), radius[i] + radius[j]);
+            const double s = disk_disk_time(dx, dy, fi.vx - vx[j], fi.vy - (vy[j] - g * sj), radius[i] + radius[j]);
             if (s < pair_best) {
                 pair_best = s;
                 pair_partner = j;
@@ -461,15 +465,15 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
         }
     };
     if (!incremental) {
-        for (const int ry : rows)
-            for (const int rx : cols) scan(ry, rx);
+        for (const int row : rows)
+            for (const int col : cols) scan(row, col);
     } else {
         // The face crossed is the direction of motion: the new column or row is on the far side.
         switch (entered) {
-        case 0: for (const int ry : rows) scan(ry, cols[0]); break;
-        case 1: for (const int ry : rows) scan(ry, cols[2]); break;
-        case 2: for (const int rx : cols) scan(cy - 1, rx); break;
-        default: for (const int rx : cols) scan(cy + 1, rx); break;
+        case 0: for (const int row : rows) scan(row, cols[0]); break;
+        case 1: for (const int row : rows) scan(row, cols[2]); break;
+        case 2: for (const int col : cols) scan(rows[0], col); break;
+        default: for (const int col : cols) scan(rows[2], col); break;
         }
     }
     pend_time[i] = pair_best < inf ? t + pair_best : inf;
