@@ -28,6 +28,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <limits>
 
 #include "core/drive.hpp"
@@ -49,15 +51,31 @@ struct Flight {
 // an approaching pair that already overlaps (c <= 0, rounding after a collision).
 // Defined inline here: the engine calls it for every grain of a 3 x 3 block of cells in every
 // prediction, and a call per pair was 12 % of the gas benchmark.
+namespace detail {
+// cond ? a : b on the bit patterns, which the compiler keeps free of branches (it turns a
+// floating-point ?: into a branch, and even skips the work of the discarded operand).
+inline double select(bool cond, double a, double b) {
+    std::uint64_t ua, ub;
+    std::memcpy(&ua, &a, sizeof ua);
+    std::memcpy(&ub, &b, sizeof ub);
+    const std::uint64_t mask = std::uint64_t{0} - static_cast<std::uint64_t>(cond);
+    const std::uint64_t r = (ua & mask) | (ub & ~mask);
+    double out;
+    std::memcpy(&out, &r, sizeof out);
+    return out;
+}
+}  // namespace detail
+
+// Written without branches: whether a pair approaches, and whether it meets, is a coin toss in a
+// gas, and the mispredicted branches cost more than the square root and the division done for
+// every pair.  For b < 0 the denominator is positive, so c <= 0 gives 0, as above.
 inline double disk_disk_time(double dx, double dy, double dvx, double dvy, double sigma) {
     const double b = dx * dvx + dy * dvy;
-    if (b >= 0.0) return kNever;
     const double a = dvx * dvx + dvy * dvy;
     const double c = dx * dx + dy * dy - sigma * sigma;
     const double disc = b * b - a * c;
-    if (disc < 0.0) return kNever;
-    if (c <= 0.0) return 0.0;
-    return c / (-b + std::sqrt(disc));
+    const double s = detail::select(c > 0.0, c, 0.0) / (-b + std::sqrt(detail::select(disc < 0.0, 0.0, disc)));
+    return detail::select((b >= 0.0) | (disc < 0.0), kNever, s);   // | : no short-circuit branch
 }
 
 // Grain against a point fixed in the base frame at (px, py): a base disk (sigma = grain radius
