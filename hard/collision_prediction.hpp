@@ -136,42 +136,44 @@ struct CellExit {
     double time = kNever;
     int face = -1;
 };
-// Defined inline below (the engine computes one per prediction).
+// Defined inline below (the engine computes one per prediction), without branches: the signs of
+// vx and vy are coin tosses in a gas, and mispredicting them cost more than computing every
+// candidate and choosing with selects (detail::select).
 namespace detail {
 // Earliest s >= 0 with y0 + vy s - g s^2 / 2 = y_target moving down (y0 >= y_target, g >= 0):
 // the positive root of (g/2) s^2 - vy s - c = 0, c = y0 - y_target >= 0, whose roots have
 // product -2c/g <= 0; written without cancellation for each sign of vy.
 inline double fall_to(double c, double vy, double g) {
-    if (vy < 0.0) return 2.0 * c / (std::sqrt(vy * vy + 2.0 * g * c) - vy);
-    if (g > 0.0) return (vy + std::sqrt(vy * vy + 2.0 * g * c)) / g;
-    return kNever;
+    const double q = std::sqrt(vy * vy + 2.0 * g * c);
+    return select(vy < 0.0, 2.0 * c / (q - vy), select(g > 0.0, (vy + q) / g, kNever));
 }
 
 // Earliest s >= 0 with y0 + vy s - g s^2 / 2 = y_target moving up (y_target - y0 = c >= 0): the
 // smaller root 2c / (vy + sqrt(vy^2 - 2 g c)) of (g/2) s^2 - vy s + c = 0, if the apex reaches
-// it with speed to spare (a discriminant of 0 is a touch at the apex: not a crossing).
+// it with speed to spare (a discriminant of 0 is a touch at the apex: not a crossing).  A
+// negative discriminant gives a NaN, discarded by the select.
 inline double rise_to(double c, double vy, double g) {
-    if (vy <= 0.0) return kNever;
     const double disc = vy * vy - 2.0 * g * c;
-    if (disc <= 0.0) return kNever;
-    return 2.0 * c / (vy + std::sqrt(disc));
+    return select((vy > 0.0) & (disc > 0.0), 2.0 * c / (vy + std::sqrt(disc)), kNever);
 }
 
 }  // namespace detail
 
 inline CellExit cell_exit_time(const Flight& grain, double g, double xlo, double xhi, double ylo, double yhi) {
-    CellExit exit;
-    const auto consider = [&exit](double time, int face) {
-        if (time < exit.time) {
-            exit.time = time;
-            exit.face = face;
-        }
+    // At most one x face is ahead (by the sign of vx): -vx = |vx| for vx < 0.  A grain outside
+    // the cell by rounding counts as on the face (the max with 0).
+    const bool left = grain.vx < 0.0;
+    const bool x_ahead = (left & std::isfinite(xlo)) | ((grain.vx > 0.0) & std::isfinite(xhi));
+    const double x_time = std::max(detail::select(left, grain.x - xlo, xhi - grain.x), 0.0) / std::abs(grain.vx);
+    CellExit exit{detail::select(x_ahead, x_time, kNever), x_ahead ? (left ? 0 : 1) : -1};
+    // The y faces after the x faces, each taken only if strictly earlier: ties go to the lower face.
+    const auto consider = [&exit](bool valid, double time, int face) {
+        const bool earlier = valid & (time < exit.time);
+        exit.time = detail::select(earlier, time, exit.time);
+        exit.face = earlier ? face : exit.face;
     };
-    // A grain outside the cell by rounding counts as on the face (the max with 0).
-    if (std::isfinite(xlo) && grain.vx < 0.0) consider(std::max(grain.x - xlo, 0.0) / -grain.vx, 0);
-    if (std::isfinite(xhi) && grain.vx > 0.0) consider(std::max(xhi - grain.x, 0.0) / grain.vx, 1);
-    if (std::isfinite(ylo)) consider(detail::fall_to(std::max(grain.y - ylo, 0.0), grain.vy, g), 2);
-    if (std::isfinite(yhi)) consider(detail::rise_to(std::max(yhi - grain.y, 0.0), grain.vy, g), 3);
+    consider(std::isfinite(ylo), detail::fall_to(std::max(grain.y - ylo, 0.0), grain.vy, g), 2);
+    consider(std::isfinite(yhi), detail::rise_to(std::max(yhi - grain.y, 0.0), grain.vy, g), 3);
     return exit;
 }
 
