@@ -186,11 +186,11 @@ class SoftEngine(_Engine):
 
     def restore(self, checkpoint: dict[str, Any]) -> None:
         state = dict(checkpoint)
-        if "neighbour_rebuilds" not in state:
-            raise ValueError("checkpoint has no 'neighbour_rebuilds'")
-        builds = state.pop("neighbour_rebuilds")
+        # A checkpoint written before the count was carried has none: the count then starts
+        # afresh at the resume (it is a statistic; the trajectory does not depend on it).
+        builds = state.pop("neighbour_rebuilds", None)
         self._engine.restore(state)
-        self._builds_offset = builds - self._engine.neighbour_rebuilds
+        self._builds_offset = 0 if builds is None else builds - self._engine.neighbour_rebuilds
 
     @staticmethod
     def max_stable_dt(scene: Scene) -> float:

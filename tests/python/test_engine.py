@@ -101,9 +101,13 @@ def test_checkpoint_restore_bit_for_bit():
     np.testing.assert_array_equal(a.velocities, b.velocities)
     # the wrapper carries the neighbour-list build count, which the C++ checkpoint lacks
     assert b.statistics == a.statistics
+    # an older checkpoint without the count still resumes the same trajectory; the count restarts
     del ck["neighbour_rebuilds"]
-    with pytest.raises(ValueError, match="neighbour_rebuilds"):
-        b.restore(ck)
+    c = sawflow.SoftEngine(small_scene())
+    c.restore(ck)
+    assert [r.flow for r in c.advance_cycles(2)] == later
+    np.testing.assert_array_equal(a.positions, c.positions)
+    assert c.statistics["neighbour_rebuilds"] < a.statistics["neighbour_rebuilds"]
 
 
 def test_same_scene_same_bits():
