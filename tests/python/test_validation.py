@@ -51,3 +51,12 @@ def test_cross_engine_script_writes_runs_figure_and_table(tmp_path, capsys):
     assert hard.statistics["base_collisions"] > 0
     out = capsys.readouterr().out
     assert "soft flow" in out and "hard flow" in out and "  1 | 10 |" in out
+
+
+def test_hard_regularisation_script_prints_every_variant(capsys):
+    script = _load("hard_regularisation")
+    assert script.main(["--layers", "1", "--teeth", "10", "--cycles", "10"]) == 0
+    out = capsys.readouterr().out
+    for name, _ in script.VARIANTS:
+        assert name in out
+    assert "elastic share" in out
