@@ -29,7 +29,7 @@
 #include "core/base_geometry.hpp"
 #include "core/drive.hpp"
 #include "core/grain_set.hpp"
-#include "core/strata_flow.hpp"
+#include "core/cycle_observer.hpp"
 #include "hard/collision_prediction.hpp"
 #include "hard/collision_rules.hpp"
 #include "hard/event_calendar.hpp"
@@ -152,12 +152,12 @@ public:
     double time = 0.0;
     std::int64_t cycle = 0;
     HardStatistics stats;
-    double work_total = 0.0, diss_total = 0.0, cycle_work = 0.0, cycle_diss = 0.0;
-    std::int64_t top_hits_total = 0, top_hits_cycle = 0;
+    double work_total = 0.0, diss_total = 0.0;
+    std::int64_t top_hits_total = 0;
     std::int64_t window_events = 0;
     double window_start = 0.0;
     bool check_overlaps = false;
-    core::StrataFlow strata;
+    core::CycleObserver observer;
     std::vector<unsigned char> rng_state;
 };
 
@@ -181,8 +181,7 @@ HardEngineImpl::HardEngineImpl(const core::Scene& s)
       v_threshold(scene.hard.velocity_threshold),
       max_rate(scene.hard.max_event_rate),
       horizon_cap(drive.period / 8.0),
-      strata(scene.measure.stratum,
-             static_cast<std::int64_t>(std::ceil((scene.box.height + scene.drive.amplitude) / scene.measure.stratum)) + 1) {
+      observer(scene) {
     if (walton.mu == 0.0) walton.beta0 = -1.0;   // smooth: no tangential impulse at all
     const core::GrainSet grains = core::generate_grains(scene);
     resize(grains.size());
@@ -606,7 +605,7 @@ void HardEngineImpl::handle(std::size_t i, double te) {
         ++stats.wall_reflections;
         if (ev_kind[i] == EventKind::TopWall) {
             ++top_hits_total;
-            ++top_hits_cycle;
+            ++observer.top_wall_hits;
         }
         predict(i);
         return;
@@ -694,7 +693,7 @@ void HardEngineImpl::collide_pair(std::size_t i, std::size_t j, double te) {
     vy[j] = b.vy;
     w[j] = b.omega;
     diss_total += out.dissipated;
-    cycle_diss += out.dissipated;
+    observer.dissipated += out.dissipated;
     ++counter[i];
     ++counter[j];
     last_collision[i] = last_collision[j] = te;
@@ -731,9 +730,9 @@ void HardEngineImpl::collide_base(std::size_t i, double te) {
     vy[i] = a.vy;
     w[i] = a.omega;
     work_total += out.work_base;
-    cycle_work += out.work_base;
+    observer.work_base += out.work_base;
     diss_total += out.dissipated;
-    cycle_diss += out.dissipated;
+    observer.dissipated += out.dissipated;
     ++counter[i];
     last_collision[i] = te;
     ++stats.base_collisions;
@@ -776,30 +775,9 @@ void HardEngineImpl::check_rate(double te) {
 
 // ---- cycles ------------------------------------------------------------------------------------
 
-void HardEngineImpl::begin_cycle() {
-    const std::size_t n = x.size();
-    std::vector<double> z(n);
-    const double offset = has_base ? drive.position(time) : 0.0;
-    for (std::size_t i = 0; i < n; ++i) z[i] = y[i] - offset;
-    strata.begin(z.data(), xu.data(), n);
-    cycle_work = cycle_diss = 0.0;
-    top_hits_cycle = 0;
-}
+void HardEngineImpl::begin_cycle() { observer.begin(y, has_base ? drive.position(time) : 0.0, xu); }
 
-core::CycleRecord HardEngineImpl::end_cycle() {
-    core::CycleRecord r;
-    r.cycle = cycle;
-    r.time_end = time;
-    core::CycleFlow f = strata.end(xu.data(), x.size(), period);
-    r.flow = f.flow;
-    r.stratum_displacement = std::move(f.stratum_displacement);
-    r.stratum_count = std::move(f.stratum_count);
-    r.energy = ledger_now();
-    r.energy.work_base = cycle_work;
-    r.energy.dissipated = cycle_diss;
-    r.top_wall_hits = top_hits_cycle;
-    return r;
-}
+core::CycleRecord HardEngineImpl::end_cycle() { return observer.end(cycle, time, period, xu, ledger_now()); }
 
 // Runs to t, ending every cycle whose lowest point is passed on the way: at each boundary the
 // grains are synchronised, the cycle recorded and the calendar rebuilt.  Unless t is itself a
@@ -1018,10 +996,7 @@ void HardEngine::set_state(const std::vector<double>& x, const std::vector<doubl
                 throw std::invalid_argument("set_state: y[" + std::to_string(i) + "] = " + fmt(trial.y[i]) +
                                             " is above the top wall box.height = " + fmt(trial.height));
     trial.rebuild();
-    trial.begin_cycle();
-    trial.cycle_work = e.cycle_work;
-    trial.cycle_diss = e.cycle_diss;
-    trial.top_hits_cycle = e.top_hits_cycle;
+    trial.observer.reassign(trial.y, trial.has_base ? trial.drive.position(trial.time) : 0.0, trial.xu);
     e = std::move(trial);
 }
 

@@ -6,11 +6,11 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/cycle_observer.hpp"
 #include "core/state_check.hpp"
 #include "core/base_geometry.hpp"
 #include "core/drive.hpp"
 #include "core/grain_set.hpp"
-#include "core/strata_flow.hpp"
 #include "soft/base_bins.hpp"
 #include "soft/contact_laws.hpp"
 #include "soft/neighbour_list.hpp"
@@ -118,9 +118,9 @@ public:
 
     double potential_elastic = 0.0;
     double step_work = 0.0, step_diss = 0.0;   // W_n, D_n of the latest force evaluation
-    double work_total = 0.0, diss_total = 0.0, cycle_work = 0.0, cycle_diss = 0.0;
-    std::int64_t top_hits_total = 0, top_hits_cycle = 0;
-    core::StrataFlow strata;
+    double work_total = 0.0, diss_total = 0.0;
+    std::int64_t top_hits_total = 0;
+    core::CycleObserver observer;
     std::vector<unsigned char> rng_state;
 };
 
@@ -150,8 +150,7 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
       nlist(scene.box.width, scene.box.height, scene.box.periodic_y,
             law_range_factor(scene.contact) * scene.grains.diameter_max + scene.soft.skin),
       kernel(select_force_kernel(scene.contact.repulsion, damping, tangential)),
-      strata(scene.measure.stratum,
-             static_cast<std::int64_t>(std::ceil((scene.box.height + scene.drive.amplitude) / scene.measure.stratum)) + 1) {
+      observer(scene) {
     period = drive.period;
     steps_per_cycle = static_cast<std::int64_t>(std::ceil(period / scene.soft.dt - 1e-9));
     dt = period / static_cast<double>(steps_per_cycle);
@@ -294,8 +293,8 @@ void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate) {
         const double dw = 0.5 * (w_prev + step_work), dd = 0.5 * (d_prev + step_diss);
         work_total += dw;
         diss_total += dd;
-        cycle_work += dw;
-        cycle_diss += dd;
+        observer.work_base += dw;
+        observer.dissipated += dd;
     }
 }
 
@@ -326,7 +325,7 @@ void SoftEngineImpl::step_once() {
             if (yi > top) {   // specular reflection at the top wall, counted
                 yi = 2.0 * top - yi;
                 vyi = -vyi;
-                ++top_hits_cycle;
+                ++observer.top_wall_hits;
                 ++top_hits_total;
             }
             if (bottom_wall) {
@@ -390,31 +389,14 @@ bool SoftEngineImpl::within_skin_of_mean() const {
 }
 
 void SoftEngineImpl::begin_cycle() {
-    const std::size_t n = x.size();
-    std::vector<double> z(n);
-    const double offset = z_offset();
-    for (std::size_t i = 0; i < n; ++i) z[i] = y[i] - offset;
-    strata.begin(z.data(), xu.data(), n);
-    cycle_work = cycle_diss = 0.0;
-    top_hits_cycle = 0;
+    observer.begin(y, z_offset(), xu);
     // The neighbour list is rebuilt at the first step of every cycle, so that the state at a
     // cycle boundary determines the rest of the run (a restart continues bit for bit).
     rebuild_pending = true;
 }
 
 core::CycleRecord SoftEngineImpl::end_cycle() {
-    core::CycleRecord r;
-    r.cycle = cycle;
-    r.time_end = time_at(step);
-    core::CycleFlow f = strata.end(xu.data(), x.size(), period);
-    r.flow = f.flow;
-    r.stratum_displacement = std::move(f.stratum_displacement);
-    r.stratum_count = std::move(f.stratum_count);
-    r.energy = ledger_now();
-    r.energy.work_base = cycle_work;
-    r.energy.dissipated = cycle_diss;
-    r.top_wall_hits = top_hits_cycle;
-    return r;
+    return observer.end(cycle, time_at(step), period, xu, ledger_now());
 }
 
 std::vector<core::CycleRecord> SoftEngineImpl::run_to_step(std::int64_t target) {
@@ -510,12 +492,8 @@ void SoftEngine::set_state(const std::vector<double>& x, const std::vector<doubl
     e.reset_runaway_limit();
     e.forces_of_given_state();
     e.second_kick_and_ledger(false, false);
-    const std::int64_t hits = e.top_hits_cycle;
-    const double cw = e.cycle_work, cd = e.cycle_diss;
-    e.begin_cycle();
-    e.top_hits_cycle = hits;
-    e.cycle_work = cw;
-    e.cycle_diss = cd;
+    e.observer.reassign(e.y, e.z_offset(), e.xu);
+    e.rebuild_pending = true;
 }
 
 SoftCheckpoint SoftEngine::checkpoint() const {
