@@ -22,6 +22,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -101,6 +102,7 @@ public:
     std::size_t cell_index(double xi, double yi) const;
     void cell_insert(std::size_t i, std::size_t c);
     void cell_remove(std::size_t i);
+    void size_cells();   // cell_capacity from the cell size and the smallest grain
     // Largest overlap over all pairs and the base at each grain's own local time (callers
     // synchronise first, or evaluate at an event where every grain is consistent); `where`
     // names the worst pair.
@@ -116,11 +118,12 @@ public:
     double g, width, height, period, t0, tc, v_threshold, max_rate, horizon_cap;
     double point_radius = 0.0;   // base disks: d_b / 2; polyline corners: 0
     double r_max = 0.0;          // largest grain radius
+    double r_min = 0.0;          // smallest grain radius (sizes the cells' capacity)
 
     // Grains: state at their local time tl.
     std::vector<double> x, y, vx, vy, w, xu, tl, radius, mass, inertia, last_collision;
     std::vector<std::uint64_t> counter;
-    std::vector<std::uint32_t> cell, cell_next, cell_prev;
+    std::vector<std::uint32_t> cell;
     // Each grain's next event.
     std::vector<EventKind> ev_kind;
     std::vector<std::uint32_t> ev_partner;
@@ -138,8 +141,20 @@ public:
     // Cells.
     int nx = 0, ny = 0, base_rows = 0;
     double cw = 0.0, ch = 0.0, grid_y0 = 0.0;
-    std::vector<std::uint32_t> head;   // first grain of each cell, kNone if empty
-    static constexpr std::uint32_t kNone = std::numeric_limits<std::uint32_t>::max();
+    // Each cell as a block of cell_capacity + 1 words: its grains, newest first (the scan order,
+    // which decides exact ties between partners), then its grain count.  A prediction gathers
+    // the blocks' slots into one candidate list and scans that: 9 cells of about 0.5 grains each
+    // as linked lists meant a chain of dependent loads and a coin-toss end-of-list branch per
+    // cell; copying the slots in chunks of 4 words and advancing by the count takes neither.  A
+    // chunk may read past the slots into the next block (or the padding after the last), never
+    // used.
+    static constexpr std::size_t kChunk = 4;
+    std::uint32_t cell_capacity = 0;
+    std::size_t cell_chunks = 0;                  // ceil(cell_capacity / kChunk)
+    std::size_t cell_stride = 0;                  // cell_capacity + 1
+    std::size_t cell_total = 0;                   // nx * ny
+    std::vector<std::uint32_t> cell_blocks;
+    std::vector<std::uint32_t> candidates;        // predict's scratch
 
     // Base elements and, per column of cells, the ones a grain in it can touch.
     std::vector<double> point_x, point_y;
@@ -212,8 +227,6 @@ void HardEngineImpl::resize(std::size_t n) {
     last_collision.assign(n, -std::numeric_limits<double>::infinity());
     counter.assign(n, 0);
     cell.assign(n, 0);
-    cell_next.assign(n, kNone);
-    cell_prev.assign(n, kNone);
     ev_kind.assign(n, EventKind::None);
     ev_partner.assign(n, 0);
     ev_counter.assign(n, 0);
@@ -227,11 +240,13 @@ void HardEngineImpl::resize(std::size_t n) {
 
 void HardEngineImpl::set_masses() {
     r_max = 0.0;
+    r_min = std::numeric_limits<double>::infinity();
     for (std::size_t i = 0; i < radius.size(); ++i) {
         const double d = 2.0 * radius[i];
         mass[i] = d * d;                 // 2D: mass scales with area, unit diameter = unit mass
         inertia[i] = mass[i] * d * d / 8.0;   // uniform disk, I = m R^2 / 2
         r_max = std::max(r_max, radius[i]);
+        r_min = std::min(r_min, radius[i]);
     }
 }
 
@@ -259,7 +274,7 @@ void HardEngineImpl::build_cells() {
         ny = std::max(1, static_cast<int>(std::floor((height - grid_y0) / dmax)));
         ch = (height - grid_y0) / ny;
     }
-    head.assign(static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny), kNone);
+    cell_total = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny);
     // Rows whose bottom lies below the highest point a grain touching the base can have.
     base_rows = 0;
     if (has_base) {
@@ -334,19 +349,48 @@ std::size_t HardEngineImpl::cell_index(double xi, double yi) const {
     return static_cast<std::size_t>(cy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(cx);
 }
 
+// The most disks of diameter >= d whose centres lie in a w x h rectangle without overlapping.
+// By Oler's inequality, points at mutual distances >= 1 in a convex region of area A and
+// perimeter P number at most 2 A / sqrt(3) + P / 2 + 1 (N. Oler, Acta Math. 105, 19 (1961));
+// exact for a square of side 1 (4) or 2 (9).  The margins cover centres a rounding outside their
+// cell (a crossing lands on the face) and the 1e-9 overlap the engine tolerates.
+std::uint32_t max_disks_in_cell(double w, double h, double d) {
+    const double a = (w + 1e-6 * d) / (d * (1.0 - 1e-6)), b = (h + 1e-6 * d) / (d * (1.0 - 1e-6));
+    return static_cast<std::uint32_t>(std::floor(2.0 * a * b / std::sqrt(3.0) + (a + b) + 1.0));
+}
+
+// Every cell lies inside the box (the open bottom row's grains stand on the base or the floor,
+// the open top row's under the top wall), so its capacity bounds how many grains it can hold,
+// and no more than all of them.
+void HardEngineImpl::size_cells() {
+    const std::uint32_t n = static_cast<std::uint32_t>(std::max<std::size_t>(x.size(), 1));
+    cell_capacity = std::min(n, max_disks_in_cell(cw, ch, 2.0 * r_min));
+    cell_chunks = (cell_capacity + kChunk - 1) / kChunk;
+    cell_stride = static_cast<std::size_t>(cell_capacity) + 1;
+    cell_blocks.assign(cell_total * cell_stride + kChunk, 0);
+    candidates.assign(8 * static_cast<std::size_t>(cell_capacity) + cell_chunks * kChunk, 0);
+}
+
 void HardEngineImpl::cell_insert(std::size_t i, std::size_t c) {
+    std::uint32_t* block = cell_blocks.data() + c * cell_stride;
+    const std::uint32_t count = block[cell_capacity];
+    if (count == cell_capacity)
+        fail("cell (" + std::to_string(c % static_cast<std::size_t>(nx)) + ", " +
+             std::to_string(c / static_cast<std::size_t>(nx)) + ") would hold more than " +
+             std::to_string(cell_capacity) + " grains, the most that fit in it without overlapping, when grain " +
+             std::to_string(i) + " enters at (" + fmt(x[i]) + ", " + fmt(y[i]) +
+             "): a grain has left the box (through the base?)");
     cell[i] = static_cast<std::uint32_t>(c);
-    cell_prev[i] = kNone;
-    cell_next[i] = head[c];
-    if (head[c] != kNone) cell_prev[head[c]] = static_cast<std::uint32_t>(i);
-    head[c] = static_cast<std::uint32_t>(i);
+    std::copy_backward(block, block + count, block + count + 1);
+    block[0] = static_cast<std::uint32_t>(i);
+    block[cell_capacity] = count + 1;
 }
 
 void HardEngineImpl::cell_remove(std::size_t i) {
-    const std::uint32_t p = cell_prev[i], n = cell_next[i];
-    if (p != kNone) cell_next[p] = n;
-    else head[cell[i]] = n;
-    if (n != kNone) cell_prev[n] = p;
+    std::uint32_t* block = cell_blocks.data() + cell[i] * cell_stride;
+    std::uint32_t* last = block + block[cell_capacity]--;
+    std::uint32_t* at = std::find(block, last, static_cast<std::uint32_t>(i));
+    std::copy(at + 1, last, at);
 }
 
 // ---- motion ------------------------------------------------------------------------------------
@@ -378,7 +422,7 @@ void HardEngineImpl::sync(double t) {
 // index order.  Called at every cycle boundary, so a restart from a checkpoint there follows the
 // same events bit for bit.
 void HardEngineImpl::rebuild() {
-    std::fill(head.begin(), head.end(), kNone);
+    size_cells();
     for (std::size_t i = x.size(); i-- > 0;) cell_insert(i, cell_index(x[i], y[i]));
     for (std::size_t i = 0; i < x.size(); ++i) predict(i);
 }
@@ -417,7 +461,6 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
     // dense gas.  If the partner has collided, the block is scanned in full.
     double pair_best = inf;
     std::uint32_t pair_partner = 0;
-    std::uint64_t pair_counter = 0;
     bool incremental = false;
     if (entered >= 0) {
         const double pt = pend_time[i];
@@ -426,7 +469,6 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
             if (pt < inf) {
                 pair_best = pt - t;
                 pair_partner = pend_partner[i];
-                pair_counter = pend_counter[i];
             }
         }
     }
@@ -441,40 +483,49 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
     };
     const int rows[3] = {row_start(cy - 1), cy * nx, row_start(cy + 1)};
     const double half_width = 0.5 * width, half_height = 0.5 * height;
-    auto scan = [&](int row, int col) {
+    std::uint32_t* cand = candidates.data();
+    std::size_t n_cand = 0;
+    auto gather = [&](int row, int col) {
         if (row < 0) return;
-        for (std::uint32_t j = head[static_cast<std::size_t>(row + col)]; j != kNone; j = cell_next[j]) {
-            if (j == i) continue;
-            const double sj = t - tl[j];
-            const double xj = x[j] + vx[j] * sj;
-            const double yj = y[j] + (vy[j] - 0.5 * g * sj) * sj;
-            double dx = fi.x - xj, dy = fi.y - yj;
-            if (dx > half_width) dx -= width;
-            else if (dx < -half_width) dx += width;
-            if (periodic_y) {
-                if (dy > half_height) dy -= height;
-                else if (dy < -half_height) dy += height;
-            }
-            const double s = disk_disk_time(dx, dy, fi.vx - vx[j], fi.vy - (vy[j] - g * sj), radius[i] + radius[j]);
-            if (s < pair_best) {
-                pair_best = s;
-                pair_partner = j;
-                pair_counter = counter[j];
-            }
-        }
+        const std::uint32_t* block = cell_blocks.data() + static_cast<std::size_t>(row + col) * cell_stride;
+        for (std::size_t q = 0; q < cell_chunks; ++q)
+            std::memcpy(cand + n_cand + q * kChunk, block + q * kChunk, kChunk * sizeof *block);
+        n_cand += block[cell_capacity];
     };
     if (!incremental) {
         for (const int row : rows)
-            for (const int col : cols) scan(row, col);
+            for (const int col : cols) gather(row, col);
     } else {
         // The face crossed is the direction of motion: the new column or row is on the far side.
         switch (entered) {
-        case 0: for (const int row : rows) scan(row, cols[0]); break;
-        case 1: for (const int row : rows) scan(row, cols[2]); break;
-        case 2: for (const int col : cols) scan(rows[0], col); break;
-        default: for (const int col : cols) scan(rows[2], col); break;
+        case 0: for (const int row : rows) gather(row, cols[0]); break;
+        case 1: for (const int row : rows) gather(row, cols[2]); break;
+        case 2: for (const int col : cols) gather(rows[0], col); break;
+        default: for (const int col : cols) gather(rows[2], col); break;
         }
     }
+    // Grain i itself needs no test: with dr = dv = 0 disk_disk_time returns kNever.  The earliest
+    // is kept by selects: whether a candidate beats the best so far is a coin toss.
+    for (std::size_t k = 0; k < n_cand; ++k) {
+        const std::uint32_t j = cand[k];
+        const double sj = t - tl[j];
+        const double xj = x[j] + vx[j] * sj;
+        const double yj = y[j] + (vy[j] - 0.5 * g * sj) * sj;
+        double dx = fi.x - xj, dy = fi.y - yj;
+        if (dx > half_width) dx -= width;
+        else if (dx < -half_width) dx += width;
+        if (periodic_y) {
+            if (dy > half_height) dy -= height;
+            else if (dy < -half_height) dy += height;
+        }
+        const double s = disk_disk_time(dx, dy, fi.vx - vx[j], fi.vy - (vy[j] - g * sj), radius[i] + radius[j]);
+        const bool earlier = s < pair_best;
+        pair_best = detail::select(earlier, s, pair_best);
+        pair_partner = earlier ? j : pair_partner;
+    }
+    // The partner's counter now: nothing has changed since the scan, and a pending event is
+    // kept only while its partner's counter is unchanged (meaningless, and unused, if none).
+    const std::uint64_t pair_counter = counter[pair_partner];
     pend_time[i] = pair_best < inf ? t + pair_best : inf;
     pend_partner[i] = pair_partner;
     pend_counter[i] = pair_counter;
@@ -838,7 +889,7 @@ double HardEngineImpl::overlap_now(double t, std::string* where) const {
     };
     // Grain pairs through a fresh cell assignment (the engine's own may lag at cell faces),
     // sorted into one flat array by counting.
-    const std::size_t ncell = head.size();
+    const std::size_t ncell = cell_total;
     std::vector<std::uint32_t> start(ncell + 1, 0), order(n), cell_of(n);
     for (std::size_t i = 0; i < n; ++i) {
         const double xi = px[i] - width * std::floor(px[i] / width);
