@@ -519,9 +519,8 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
             else if (dy < -half_height) dy += height;
         }
         const double s = disk_disk_time(dx, dy, fi.vx - vx[j], fi.vy - (vy[j] - g * sj), radius[i] + radius[j]);
-        const bool earlier = s < pair_best;
-        pair_best = detail::select(earlier, s, pair_best);
-        pair_partner = earlier ? j : pair_partner;
+        pair_partner = s < pair_best ? j : pair_partner;
+        pair_best = std::min(pair_best, s);   // s < pair_best ? s : pair_best, one minsd
     }
     // The partner's counter now: nothing has changed since the scan, and a pending event is
     // kept only while its partner's counter is unchanged (meaningless, and unused, if none).
