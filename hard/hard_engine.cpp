@@ -146,7 +146,7 @@ public:
     // the blocks' slots into one candidate list and scans that: 9 cells of about 0.5 grains each
     // as linked lists meant a chain of dependent loads and a coin-toss end-of-list branch per
     // cell; copying the slots in chunks of 4 words and advancing by the count takes neither.  A
-    // chunk may read past the slots into the next block (or the padding after the last), never
+    // chunk may read past the slots into the next blocks (or the padding after the last), never
     // used.
     static constexpr std::size_t kChunk = 4;
     std::uint32_t cell_capacity = 0;
@@ -367,7 +367,7 @@ void HardEngineImpl::size_cells() {
     cell_capacity = std::min(n, max_disks_in_cell(cw, ch, 2.0 * r_min));
     cell_chunks = (cell_capacity + kChunk - 1) / kChunk;
     cell_stride = static_cast<std::size_t>(cell_capacity) + 1;
-    cell_blocks.assign(cell_total * cell_stride + kChunk, 0);
+    cell_blocks.assign(cell_total * cell_stride + cell_chunks * kChunk, 0);
     candidates.assign(8 * static_cast<std::size_t>(cell_capacity) + cell_chunks * kChunk, 0);
 }
 
@@ -485,16 +485,33 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
     const double half_width = 0.5 * width, half_height = 0.5 * height;
     std::uint32_t* cand = candidates.data();
     std::size_t n_cand = 0;
+    auto copy_slots = [&](std::uint32_t* to, const std::uint32_t* from) {
+        for (std::size_t q = 0; q < cell_chunks; ++q) std::memcpy(to + q * kChunk, from + q * kChunk, kChunk * sizeof *from);
+    };
     auto gather = [&](int row, int col) {
         if (row < 0) return;
         const std::uint32_t* block = cell_blocks.data() + static_cast<std::size_t>(row + col) * cell_stride;
-        for (std::size_t q = 0; q < cell_chunks; ++q)
-            std::memcpy(cand + n_cand + q * kChunk, block + q * kChunk, kChunk * sizeof *block);
+        copy_slots(cand + n_cand, block);
         n_cand += block[cell_capacity];
     };
     if (!incremental) {
-        for (const int row : rows)
-            for (const int col : cols) gather(row, col);
+        // Grain i's own cell without i (a self pair was a fifth of the pairs of a full scan): the
+        // slots before i's, then those after it copied over i's place.
+        auto gather_others = [&]() {
+            const std::uint32_t* block = cell_blocks.data() + cell[i] * cell_stride;
+            const std::uint32_t count = block[cell_capacity];
+            std::uint32_t at = 0;
+            for (std::uint32_t k = 0; k < cell_capacity; ++k)
+                at += static_cast<std::uint32_t>((k < count) & (block[k] == i)) * k;
+            copy_slots(cand + n_cand, block);
+            copy_slots(cand + n_cand + at, block + at + 1);
+            n_cand += count - 1;
+        };
+        for (const int col : cols) gather(rows[0], col);
+        gather(rows[1], cols[0]);
+        gather_others();
+        gather(rows[1], cols[2]);
+        for (const int col : cols) gather(rows[2], col);
     } else {
         // The face crossed is the direction of motion: the new column or row is on the far side.
         switch (entered) {
@@ -504,8 +521,7 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
         default: for (const int col : cols) gather(rows[2], col); break;
         }
     }
-    // Grain i itself needs no test: with dr = dv = 0 disk_disk_time returns kNever.  The earliest
-    // is kept by selects: whether a candidate beats the best so far is a coin toss.
+    // The earliest is kept by selects: whether a candidate beats the best so far is a coin toss.
     for (std::size_t k = 0; k < n_cand; ++k) {
         const std::uint32_t j = cand[k];
         const double sj = t - tl[j];
