@@ -5,6 +5,7 @@
 #include <cstdlib>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
 #include <gtest/gtest.h>
 
@@ -126,6 +127,40 @@ TEST(HardEngine, OverlappingStateRefused) {
     }
     EXPECT_EQ(e.x(), x_before) << "a refused state must leave the engine as it was";
     EXPECT_LE(e.max_overlap(), 0.0);
+}
+
+// The cells hold a fixed number of grains, sized from the smallest grain present: a set_state
+// with grains far smaller than grains.diameter_min, packed as densely as a triangular lattice
+// allows (about 17 to a cell), runs without overflowing a cell.
+TEST(HardEngine, CellsHoldGrainsSmallerThanDiameterMin) {
+    Scene s;
+    s.gravity = 0.0;
+    s.base.kind = "none";
+    s.box.periodic_y = true;
+    s.box.width = s.box.height = 6.0;
+    s.grains.diameter_min = s.grains.diameter_max = 1.0;
+    s.grains.columns = s.grains.layers = 1;
+    s.hard.restitution = 1.0;
+    s.hard.mu = 0.0;
+    HardEngine e(s);
+    // 23 columns by 26 rows, every other row shifted by half a column: nearest neighbours
+    // 0.2609 apart, for diameters 0.25.
+    const int m = 23, rows = 26;
+    std::vector<double> x, y, vx, vy, w, d;
+    for (int r = 0; r < rows; ++r)
+        for (int c = 0; c < m; ++c) {
+            const int k = r * m + c;
+            x.push_back((c + 0.5 * (r % 2)) * 6.0 / m);
+            y.push_back(r * 6.0 / rows);
+            vx.push_back(std::sin(1.7 * k));
+            vy.push_back(std::cos(2.3 * k));
+            w.push_back(0.0);
+            d.push_back(0.25);
+        }
+    e.set_state(x, y, vx, vy, w, d);
+    e.advance_to(e.time() + 1.0);
+    EXPECT_GT(e.statistics().grain_collisions, 1000);
+    EXPECT_LE(e.max_overlap(), 1e-9);
 }
 
 }  // namespace
