@@ -78,12 +78,13 @@ def comparison_table(results: dict, seconds: dict) -> str:
 def flow_figure(results: dict, path: str) -> None:
     fig = plots.new_figure(figsize=(6.5, 4.5), layout="constrained")
     ax = fig.add_subplot()
-    for h in sorted({k[0] for k in results}):
+    # One colour per thickness; solid circles the soft engine, dashed squares the hard one.
+    for n, h in enumerate(sorted({k[0] for k in results})):
         teeth = sorted({k[1] for k in results if k[0] == h})
         for engine, style in (("soft", "o-"), ("hard", "s--")):
             rs = [results[(h, s, engine)] for s in teeth]
             ax.errorbar(teeth, [r.flow for r in rs], yerr=[r.flow_err for r in rs], fmt=style,
-                        capsize=3, label=f"h = {h}, {engine}")
+                        color=f"C{n}", capsize=3, label=f"h = {h}, {engine}")
     ax.axhline(0.0, color="0.6", lw=0.8)
     ax.set_xlabel("teeth s")
     ax.set_ylabel("overall flow")
@@ -99,7 +100,16 @@ def main(argv=None) -> int:
     p.add_argument("--cycles", type=int, default=300)
     p.add_argument("--jobs", type=int, default=1, help="runs at once (a local process pool)")
     p.add_argument("-o", "--output", default="validation-runs/cross-engine")
+    p.add_argument("--replot", action="store_true",
+                   help="only redraw the figure and the table from the run files in --output")
     args = p.parse_args(argv)
+    if args.replot:
+        results = {(h, s, e): sawflow.load(os.path.join(args.output, f"h{h}_s{s}_{e}.h5"))
+                   for h in args.layers for s in args.teeth for e in ENGINES}
+        seconds = {k: r.wall_seconds for k, r in results.items()}
+        flow_figure(results, os.path.join(args.output, "flows.png"))
+        print(comparison_table(results, seconds))
+        return 0
     results, seconds = run_all(args.layers, args.teeth, args.frequency, args.cycles, args.output,
                                args.jobs)
     flow_figure(results, os.path.join(args.output, "flows.png"))

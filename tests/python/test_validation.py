@@ -51,6 +51,12 @@ def test_cross_engine_script_writes_runs_figure_and_table(tmp_path, capsys):
     assert hard.statistics["base_collisions"] > 0
     out = capsys.readouterr().out
     assert "soft flow" in out and "hard flow" in out and "  1 | 10 |" in out
+    # --replot redraws from the run files alone, with the same table
+    (tmp_path / "flows.png").unlink()
+    assert script.main(["--layers", "1", "--teeth", "10", "-o", str(tmp_path), "--replot"]) == 0
+    assert (tmp_path / "flows.png").stat().st_size > 0
+    replotted = capsys.readouterr().out
+    assert replotted.splitlines()[-1].split("|")[:4] == out.splitlines()[-1].split("|")[:4]
 
 
 def test_hard_regularisation_script_prints_every_variant(capsys):
