@@ -66,14 +66,7 @@ TEST(HardEngine, LedgerClosesToRounding) {
 
 // One unit disk on a flat plate that cannot throw it: Gamma = A (2 pi f)^2 / g = 0.079.
 Scene ball_on_plate() {
-    Scene s;
-    s.box.width = 4.0;
-    s.box.height = 10.0;
-    s.grains.columns = 1;
-    s.grains.layers = 1;
-    s.grains.diameter_min = 1.0;
-    s.base.kind = "flat";
-    s.base.surface = "segments";
+    Scene s = sawflow::test::one_disk_on_flat_plate(4.0, 10.0);
     s.drive.frequency = 0.1;
     s.hard.restitution = 0.5;
     s.hard.mu = 0.0;

@@ -284,16 +284,8 @@ TEST(HardPhysics, HomogeneousCoolingFollowsHaff) {
 constexpr double kBallG = 5.0, kBallA = 1.0;
 
 Scene ball_scene(double e, double gamma) {
-    Scene s;
+    Scene s = sawflow::test::one_disk_on_flat_plate(3.0, 40.0);
     s.gravity = kBallG;
-    s.box.width = 3.0;
-    s.box.height = 40.0;
-    s.grains.columns = 1;
-    s.grains.layers = 1;
-    s.grains.diameter_min = 1.0;
-    s.grains.diameter_max = 1.0;
-    s.base.kind = "flat";
-    s.base.surface = "segments";
     s.drive.amplitude = kBallA;
     // Gamma = A w^2 / g.
     s.drive.frequency = std::sqrt(gamma * kBallG / kBallA) / (2.0 * M_PI);
@@ -524,16 +516,8 @@ TEST(HardPhysics, BallComesToRestBelowGammaOne) {
 //     omega_f = L / (I + m R^2),  v_x,f = -R omega_f,
 // and in general, with a residual slip s = v_x + R omega, v_x = (I s - L R) / (I + m R^2).
 TEST(HardPhysics, WaltonRollingOnAPlate) {
-    Scene s;
+    Scene s = sawflow::test::one_disk_on_flat_plate(3.0, 20.0);
     s.gravity = 5.0;
-    s.box.width = 3.0;
-    s.box.height = 20.0;
-    s.grains.columns = 1;
-    s.grains.layers = 1;
-    s.grains.diameter_min = 1.0;
-    s.grains.diameter_max = 1.0;
-    s.base.kind = "flat";
-    s.base.surface = "segments";
     s.drive.amplitude = 0.0;   // a fixed plate (scene validation allows A = 0)
     s.hard.restitution_law = "constant";
     s.hard.restitution = 0.5;

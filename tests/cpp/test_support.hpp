@@ -6,7 +6,24 @@
 #include <string>
 #include <vector>
 
+#include "core/scene.hpp"
+
 namespace sawflow::test {
+
+// One unit disk above a flat plate of exact segments (the bouncing ball, a disk rolling on a
+// plate, a ball at rest); the drive, gravity and collision model are the caller's.
+inline core::Scene one_disk_on_flat_plate(double width, double height) {
+    core::Scene s;
+    s.box.width = width;
+    s.box.height = height;
+    s.grains.columns = 1;
+    s.grains.layers = 1;
+    s.grains.diameter_min = 1.0;
+    s.grains.diameter_max = 1.0;
+    s.base.kind = "flat";
+    s.base.surface = "segments";
+    return s;
+}
 
 // SAWFLOW_LONG_TESTS=1 selects the long variants of the tests that have one (>= 10^6 events,
 // longer averages); the default run stays short.
