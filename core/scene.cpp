@@ -1,7 +1,6 @@
 // Validation of the scene tables (shared/DESIGN.md, "Conventions" 2 and 10): every check throws
 // std::invalid_argument with one sentence that names the dotted TOML field, its value and what
 // is allowed, so that a physicist can fix the input without reading this file.
-#include "core/format.hpp"
 #include "core/scene.hpp"
 
 #include <cmath>
@@ -10,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/format.hpp"
 #include "core/grain_set.hpp"
 
 namespace sawflow::core {

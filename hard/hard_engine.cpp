@@ -16,8 +16,6 @@
 // only from the rows the base can reach, with the base elements near its column, over a
 // horizon that ends at the earlier of its other events and period / 8 (then a horizon event
 // predicts it again), so the transcendental searches stay short.
-#include "core/state_check.hpp"
-#include "core/format.hpp"
 #include "hard/hard_engine.hpp"
 
 #include <algorithm>
@@ -28,9 +26,11 @@
 #include <string>
 
 #include "core/base_geometry.hpp"
-#include "core/drive.hpp"
-#include "core/grain_set.hpp"
 #include "core/cycle_observer.hpp"
+#include "core/drive.hpp"
+#include "core/format.hpp"
+#include "core/grain_set.hpp"
+#include "core/state_check.hpp"
 #include "hard/collision_prediction.hpp"
 #include "hard/collision_rules.hpp"
 #include "hard/event_calendar.hpp"
@@ -90,6 +90,25 @@ public:
     // leaves its flight unchanged), or -1 for a full prediction.
     void predict(std::size_t i, int entered = -1);
     void handle(std::size_t i, double te);
+    // The nearest periodic image of a separation (x always periodic, y in a bulk box); in the
+    // class so that it inlines into predict's candidate loop.
+    void minimum_image(double& dx, double& dy) const {
+        if (dx > 0.5 * width) dx -= width;
+        else if (dx < -0.5 * width) dx += width;
+        if (periodic_y) {
+            if (dy > 0.5 * height) dy -= height;
+            else if (dy < -0.5 * height) dy += height;
+        }
+    }
+    // e_n and Walton's parameters of a collision: elastic and smooth (and counted) when a partner
+    // collided within tc or the approach is slower than the threshold, else the law's value.
+    struct CollisionModel {
+        double e;
+        WaltonParams rule;
+    };
+    CollisionModel collision_model(bool within_tc, double normal_speed,
+                                   double (RestitutionLaw::*law)(double) const);
+    double base_offset() const { return has_base ? drive.position(time) : 0.0; }
     void collide_pair(std::size_t i, std::size_t j, double te);
     void collide_base(std::size_t i, double te);
     void move_cell(std::size_t i, int face);
@@ -438,7 +457,7 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
     const double xlo = cx * cw, xhi = (cx + 1 == nx) ? width : (cx + 1) * cw;
     // The last column and row end exactly at the box (no rounding gap before the wrap); in a
     // box open in y the bottom row is open downwards and the top row upwards.
-    double ylo = grid_y0 + cy * ch, yhi = (cy + 1 == ny) ? grid_y0 + ny * ch : grid_y0 + (cy + 1) * ch;
+    double ylo = grid_y0 + cy * ch, yhi = grid_y0 + (cy + 1) * ch;
     if (periodic_y) {
         if (cy + 1 == ny) yhi = height;
     } else {
@@ -482,7 +501,6 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
         return ry * nx;
     };
     const int rows[3] = {row_start(cy - 1), cy * nx, row_start(cy + 1)};
-    const double half_width = 0.5 * width, half_height = 0.5 * height;
     std::uint32_t* cand = candidates.data();
     std::size_t n_cand = 0;
     auto copy_slots = [&](std::uint32_t* to, const std::uint32_t* from) {
@@ -528,12 +546,7 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
         const double xj = x[j] + vx[j] * sj;
         const double yj = y[j] + (vy[j] - 0.5 * g * sj) * sj;
         double dx = fi.x - xj, dy = fi.y - yj;
-        if (dx > half_width) dx -= width;
-        else if (dx < -half_width) dx += width;
-        if (periodic_y) {
-            if (dy > half_height) dy -= height;
-            else if (dy < -half_height) dy += height;
-        }
+        minimum_image(dx, dy);
         const double s = disk_disk_time(dx, dy, fi.vx - vx[j], fi.vy - (vy[j] - g * sj), radius[i] + radius[j]);
         pair_partner = s < pair_best ? j : pair_partner;
         pair_best = std::min(pair_best, s);   // s < pair_best ? s : pair_best, one minsd
@@ -593,8 +606,7 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
                 const double ddx = x[i] - cpx[k], ddy = yrel - cpy[k];
                 if (ddx * ddx + ddy * ddy > limit2) continue;
                 const BaseItem& it = items[k];
-                const double s = disk_base_point_time(fi, clock, g, point_x[it.index] + it.shift, point_y[it.index],
-                                                      sigma_b, found);
+                const double s = disk_base_point_time(fi, clock, g, cpx[k], cpy[k], sigma_b, found);
                 if (s < found) {
                     found = s;
                     best = s;
@@ -727,30 +739,29 @@ void HardEngineImpl::move_cell(std::size_t i, int face) {
     cell_insert(i, static_cast<std::size_t>(cy) * nx + cx);
 }
 
+HardEngineImpl::CollisionModel HardEngineImpl::collision_model(bool within_tc, double normal_speed,
+                                                               double (RestitutionLaw::*law)(double) const) {
+    if (within_tc) {
+        ++stats.tc_elastic;
+        return {1.0, {0.0, -1.0}};
+    }
+    if (normal_speed < v_threshold) {
+        ++stats.threshold_elastic;
+        return {1.0, {0.0, -1.0}};
+    }
+    return {(restitution.*law)(normal_speed), walton};
+}
+
 void HardEngineImpl::collide_pair(std::size_t i, std::size_t j, double te) {
     double dx = x[i] - x[j], dy = y[i] - y[j];
-    if (dx > 0.5 * width) dx -= width;
-    else if (dx < -0.5 * width) dx += width;
-    if (periodic_y) {
-        if (dy > 0.5 * height) dy -= height;
-        else if (dy < -0.5 * height) dy += height;
-    }
+    minimum_image(dx, dy);
     const double r = std::hypot(dx, dy);
     const double nxv = dx / r, nyv = dy / r;
     GrainKinematics a{vx[i], vy[i], w[i], mass[i], inertia[i], radius[i]};
     GrainKinematics b{vx[j], vy[j], w[j], mass[j], inertia[j], radius[j]};
-    const double vn = approach_speed(a, b, nxv, nyv);
-    double e = 1.0;
-    WaltonParams rule{0.0, -1.0};
-    if (te - last_collision[i] < tc || te - last_collision[j] < tc) {
-        ++stats.tc_elastic;
-    } else if (vn < v_threshold) {
-        ++stats.threshold_elastic;
-    } else {
-        e = restitution.grain_grain(vn);
-        rule = walton;
-    }
-    const CollisionOutcome out = collide_grains(a, b, nxv, nyv, e, rule);
+    const CollisionModel model = collision_model(te - last_collision[i] < tc || te - last_collision[j] < tc,
+                                                 approach_speed(a, b, nxv, nyv), &RestitutionLaw::grain_grain);
+    const CollisionOutcome out = collide_grains(a, b, nxv, nyv, model.e, model.rule);
     stats.collision_virial += mass[i] * (dx * (a.vx - vx[i]) + dy * (a.vy - vy[i]));
     vx[i] = a.vx;
     vy[i] = a.vy;
@@ -780,18 +791,9 @@ void HardEngineImpl::collide_base(std::size_t i, double te) {
         nyv = base_segments[ev_partner[i]].ny;
     }
     GrainKinematics a{vx[i], vy[i], w[i], mass[i], inertia[i], radius[i]};
-    const double vn = approach_speed_base(a, nxv, nyv, ub);
-    double e = 1.0;
-    WaltonParams rule{0.0, -1.0};
-    if (te - last_collision[i] < tc) {
-        ++stats.tc_elastic;
-    } else if (vn < v_threshold) {
-        ++stats.threshold_elastic;
-    } else {
-        e = restitution.grain_base(vn);
-        rule = walton;
-    }
-    const CollisionOutcome out = collide_with_base(a, nxv, nyv, ub, e, rule);
+    const CollisionModel model = collision_model(te - last_collision[i] < tc, approach_speed_base(a, nxv, nyv, ub),
+                                                 &RestitutionLaw::grain_base);
+    const CollisionOutcome out = collide_with_base(a, nxv, nyv, ub, model.e, model.rule);
     vx[i] = a.vx;
     vy[i] = a.vy;
     w[i] = a.omega;
@@ -841,7 +843,7 @@ void HardEngineImpl::check_rate(double te) {
 
 // ---- cycles ------------------------------------------------------------------------------------
 
-void HardEngineImpl::begin_cycle() { observer.begin(y, has_base ? drive.position(time) : 0.0, xu); }
+void HardEngineImpl::begin_cycle() { observer.begin(y, base_offset(), xu); }
 
 core::CycleRecord HardEngineImpl::end_cycle() { return observer.end(cycle, time, period, xu, ledger_now()); }
 
@@ -1012,7 +1014,7 @@ std::vector<double> HardEngine::diameter() const {
 }
 std::vector<double> HardEngine::mass() const { return impl_->mass; }
 std::vector<double> HardEngine::x_unwrapped() const { return impl_->xu; }
-double HardEngine::base_offset() const { return impl_->has_base ? impl_->drive.position(impl_->time) : 0.0; }
+double HardEngine::base_offset() const { return impl_->base_offset(); }
 core::EnergyLedger HardEngine::energy() const { return impl_->ledger_now(); }
 std::int64_t HardEngine::top_wall_hits() const { return impl_->top_hits_total; }
 const HardStatistics& HardEngine::statistics() const { return impl_->stats; }
@@ -1062,7 +1064,7 @@ void HardEngine::set_state(const std::vector<double>& x, const std::vector<doubl
                 throw std::invalid_argument("set_state: y[" + std::to_string(i) + "] = " + fmt(trial.y[i]) +
                                             " is above the top wall box.height = " + fmt(trial.height));
     trial.rebuild();
-    trial.observer.reassign(trial.y, trial.has_base ? trial.drive.position(trial.time) : 0.0, trial.xu);
+    trial.observer.reassign(trial.y, trial.base_offset(), trial.xu);
     e = std::move(trial);
 }
 

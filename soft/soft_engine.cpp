@@ -6,11 +6,11 @@
 #include <stdexcept>
 #include <string>
 
-#include "core/cycle_observer.hpp"
-#include "core/state_check.hpp"
 #include "core/base_geometry.hpp"
+#include "core/cycle_observer.hpp"
 #include "core/drive.hpp"
 #include "core/grain_set.hpp"
+#include "core/state_check.hpp"
 #include "soft/base_bins.hpp"
 #include "soft/contact_laws.hpp"
 #include "soft/neighbour_list.hpp"
