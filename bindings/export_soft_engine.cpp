@@ -29,6 +29,7 @@ py::dict to_dict(const SoftCheckpoint& c) {
     d["work_base_total"] = c.work_base_total;
     d["dissipated_total"] = c.dissipated_total;
     d["top_wall_hits_total"] = c.top_wall_hits_total;
+    d["neighbour_rebuilds"] = c.neighbour_rebuilds;
     d["rng_state"] = to_array(c.rng_state);
     return d;
 }
@@ -51,6 +52,9 @@ SoftCheckpoint from_dict(const py::dict& d) {
     c.work_base_total = item<double>(d, "work_base_total");
     c.dissipated_total = item<double>(d, "dissipated_total");
     c.top_wall_hits_total = item<std::int64_t>(d, "top_wall_hits_total");
+    // Checkpoints written before the count was carried have none: it then starts afresh (a
+    // statistic; the trajectory does not depend on it).
+    c.neighbour_rebuilds = d.contains("neighbour_rebuilds") ? item<std::int64_t>(d, "neighbour_rebuilds") : 0;
     c.rng_state = vec<unsigned char>(d, "rng_state");
     return c;
 }

@@ -24,6 +24,8 @@ public:
     // owners()[k] is the grain i whose pair partners()[k] is: the pair loop runs over k alone.
     const std::vector<std::int32_t>& owners() const { return owners_; }
     std::int64_t builds() const { return builds_; }
+    // The count carried over from a checkpoint (the list itself is rebuilt from the state).
+    void set_builds(std::int64_t n) { builds_ = n; }
     double list_range() const { return range_; }
 
 private:

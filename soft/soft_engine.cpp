@@ -518,6 +518,7 @@ SoftCheckpoint SoftEngine::checkpoint() const {
     c.work_base_total = e.work_total;
     c.dissipated_total = e.diss_total;
     c.top_wall_hits_total = e.top_hits_total;
+    c.neighbour_rebuilds = e.nlist.builds();
     c.rng_state = e.rng_state;
     return c;
 }
@@ -568,6 +569,9 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
         std::fill(e.fdy.begin(), e.fdy.end(), 0.0);
     }
     e.begin_cycle();
+    // After the build above, which the original run did not make at this boundary (it rebuilds
+    // at the first step of the cycle, as the restored engine will too).
+    e.nlist.set_builds(c.neighbour_rebuilds);
 }
 
 double SoftEngine::max_stable_dt(const core::Scene& scene) {

@@ -35,6 +35,7 @@ struct SoftCheckpoint {
     std::vector<double> boundary_power;   // {work_base, dissipated} of the boundary step (full weight)
     double work_base_total = 0.0, dissipated_total = 0.0;
     std::int64_t top_wall_hits_total = 0;
+    std::int64_t neighbour_rebuilds = 0;   // builds so far, so a resumed run reports the same count
     std::vector<unsigned char> rng_state;
 };
 

@@ -152,13 +152,6 @@ class SoftEngine(_Engine):
 
     _core_class = "SoftEngine"
 
-    def __init__(self, scene: Scene):
-        super().__init__(scene)
-        # Neighbour-list builds before the checkpoint this engine was restored from, less the
-        # builds of the restored engine itself: the C++ checkpoint does not hold the count, so
-        # the wrapper carries it, and a resumed run reports what an uninterrupted one does.
-        self._builds_offset = 0
-
     @property
     def dt(self) -> float:
         """The step in use: soft.dt adjusted down to a whole number of steps per period."""
@@ -171,26 +164,13 @@ class SoftEngine(_Engine):
     @property
     def neighbour_rebuilds(self) -> int:
         """Neighbour-list builds since the engine was created (continued across restore)."""
-        return self._builds_offset + self._engine.neighbour_rebuilds
+        return self._engine.neighbour_rebuilds
 
     @property
     def statistics(self) -> dict[str, int]:
         """Time steps, neighbour-list builds and top-wall reflections so far."""
         return {"steps": self.step, "neighbour_rebuilds": self.neighbour_rebuilds,
                 "top_wall_hits": self.top_wall_hits}
-
-    def checkpoint(self) -> dict[str, Any]:
-        """Everything needed to continue bit for bit (only at a cycle boundary), plus the
-        neighbour-list build count."""
-        return {**self._engine.checkpoint(), "neighbour_rebuilds": self.neighbour_rebuilds}
-
-    def restore(self, checkpoint: dict[str, Any]) -> None:
-        state = dict(checkpoint)
-        # A checkpoint written before the count was carried has none: the count then starts
-        # afresh at the resume (it is a statistic; the trajectory does not depend on it).
-        builds = state.pop("neighbour_rebuilds", None)
-        self._engine.restore(state)
-        self._builds_offset = 0 if builds is None else builds - self._engine.neighbour_rebuilds
 
     @staticmethod
     def max_stable_dt(scene: Scene) -> float:

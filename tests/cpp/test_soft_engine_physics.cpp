@@ -737,6 +737,7 @@ TEST(SoftEnginePhysics, SameSeedSameBitsAndCheckpointContinues) {
     EXPECT_EQ(c.cycle(), 7);
     const auto rc2 = c.advance_cycles(13);
     expect_bitwise_equal(a, c);
+    EXPECT_EQ(c.neighbour_rebuilds(), a.neighbour_rebuilds()) << "the count continues across a restore";
     ASSERT_EQ(rc2.size(), ra2.size());
     for (std::size_t k = 0; k < ra2.size(); ++k) {
         EXPECT_EQ(rc2[k].cycle, ra2[k].cycle);

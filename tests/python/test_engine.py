@@ -99,7 +99,7 @@ def test_checkpoint_restore_bit_for_bit():
     assert [r.flow for r in b.advance_cycles(2)] == later
     np.testing.assert_array_equal(a.positions, b.positions)
     np.testing.assert_array_equal(a.velocities, b.velocities)
-    # the wrapper carries the neighbour-list build count, which the C++ checkpoint lacks
+    # the checkpoint carries the neighbour-list build count, so the statistics continue too
     assert b.statistics == a.statistics
     # an older checkpoint without the count still resumes the same trajectory; the count restarts
     del ck["neighbour_rebuilds"]
