@@ -18,8 +18,10 @@ if [ ${#missing[@]} -gt 0 ]; then
 fi
 
 PYTHON=${PYTHON:-python3}
-PY_PACKAGES=(numpy h5py matplotlib tqdm tomli_w pytest pybind11 scikit_build_core)
-PIP_NAMES=(numpy h5py matplotlib tqdm tomli-w pytest pybind11 scikit-build-core)
+PY_PACKAGES=(numpy h5py matplotlib tqdm tomli_w pytest pybind11 scikit_build_core dask distributed
+             xarray h5netcdf)
+PIP_NAMES=(numpy h5py matplotlib tqdm tomli-w pytest pybind11 scikit-build-core dask distributed
+           xarray h5netcdf)
 need=()
 for i in "${!PY_PACKAGES[@]}"; do
   "$PYTHON" -c "import ${PY_PACKAGES[$i]}" >/dev/null 2>&1 || need+=("${PIP_NAMES[$i]}")

@@ -21,5 +21,7 @@ from sawflow.io import load
 from sawflow.result import Result
 from sawflow.run import run
 from sawflow.scene import Scene
+from sawflow.sweeps import Sweep, load_sweep, sweep
 
-__all__ = ["Scene", "run", "load", "Result", "SoftEngine", "HardEngine", "__version__"]
+__all__ = ["Scene", "run", "load", "Result", "SoftEngine", "HardEngine", "Sweep", "sweep",
+           "load_sweep", "__version__"]

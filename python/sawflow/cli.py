@@ -4,14 +4,17 @@
                 [--checkpoint-every N] [--resume] [--frames-every N] [--no-progress]
     sawflow plot RUN.h5 -o FIG.png [--kind profile|snapshot|energy]
     sawflow demo [-o DIR] [--cycles N]
+    sawflow sweep SWEEP.toml -d DIR [--set key=value ...] [--scheduler ADDRESS] [--no-progress]
 
 Errors print ``sawflow: error: <message>`` and exit with status 2 for bad input (scene, options,
-files) or 1 when a run fails (e.g. a numerical blow-up); nothing is written then.
+files) or 1 when a run fails (e.g. a numerical blow-up); nothing is written then. A sweep
+whose points partly failed writes its dataset, lists the failures and exits with status 1.
 """
 
 import argparse
 import os
 import sys
+import time
 
 __all__ = ["main"]
 
@@ -28,7 +31,7 @@ def _parser() -> argparse.ArgumentParser:
         prog="sawflow",
         description="Granular layers on a vertically vibrated sawtooth base "
                     "(Levanon & Rapaport, PRE 64, 011304 (2001)).")
-    sub = p.add_subparsers(dest="command", required=True, metavar="{run,plot,demo}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="{run,plot,demo,sweep}")
 
     r = sub.add_parser("run", help="run a scene and write its HDF5 run file")
     r.add_argument("scene", help="scene TOML file")
@@ -53,11 +56,37 @@ def _parser() -> argparse.ArgumentParser:
                    help="directory for demo.h5 and the figures (default ./sawflow-demo)")
     d.add_argument("--cycles", type=int, default=200, help="measured cycles (default 200)")
     d.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    w = sub.add_parser("sweep", help="run a parameter sweep on Dask (one run file per point)")
+    w.add_argument("spec", help="sweep TOML file ([sweep] with engine and [sweep.axes] or "
+                                "[[sweep.points]], and the base scene)")
+    w.add_argument("-d", "--directory", required=True, metavar="DIR",
+                   help="sweep directory: run files of the points, sweep.toml, sweep.nc")
+    w.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a field of the base scene, e.g. --set grains.layers=8")
+    w.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="a running Dask scheduler (e.g. tcp://host:8786); default: a local "
+                        "cluster of one single-threaded worker per core")
+    w.add_argument("--no-progress", action="store_true",
+                   help="no progress bar and no per-point lines")
     return p
 
 
+def _overrides(texts) -> dict:
+    from sawflow.scene import parse_assignment
+
+    changes = {}
+    for text in texts:
+        try:
+            key, value = parse_assignment(text)
+        except ValueError as exc:
+            raise _InputError(str(exc)) from None
+        changes[key] = value
+    return changes
+
+
 def _scene_for_run(args):
-    from sawflow.scene import Scene, parse_assignment
+    from sawflow.scene import Scene
 
     try:
         scene = Scene.from_toml(args.scene)
@@ -67,15 +96,8 @@ def _scene_for_run(args):
         raise _InputError(f"{args.scene}: {exc.strerror or exc}") from None
     except ValueError as exc:   # includes tomllib.TOMLDecodeError
         raise _InputError(f"{args.scene}: {exc}") from None
-    changes = {}
-    for text in args.overrides:
-        try:
-            key, value = parse_assignment(text)
-        except ValueError as exc:
-            raise _InputError(str(exc)) from None
-        changes[key] = value
     try:
-        return scene.replace(**changes).validate()
+        return scene.replace(**_overrides(args.overrides)).validate()
     except ValueError as exc:
         raise _InputError(str(exc)) from None
 
@@ -167,9 +189,42 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def _cmd_sweep(args) -> int:
+    from sawflow.sweeps import Sweep, sweep
+
+    try:
+        spec = Sweep.from_toml(args.spec)
+    except FileNotFoundError:
+        raise _InputError(f"{args.spec}: no such sweep file") from None
+    except OSError as exc:
+        raise _InputError(f"{args.spec}: {exc.strerror or exc}") from None
+    except ValueError as exc:   # includes tomllib.TOMLDecodeError
+        raise _InputError(f"{args.spec}: {exc}") from None
+    try:
+        spec = spec.replace_scene(**_overrides(args.overrides))
+    except ValueError as exc:
+        raise _InputError(str(exc)) from None
+    if os.path.exists(args.directory) and not os.path.isdir(args.directory):
+        raise _InputError(f"{args.directory} exists and is not a directory")
+    started = time.perf_counter()
+    ds = sweep(spec, args.directory, client=args.scheduler, progress=not args.no_progress)
+    errors = ds["error"].values.ravel()
+    failed = [i for i, e in enumerate(errors) if e]
+    print(f"{len(errors)} points ({spec.engine} engine), {len(failed)} failed, "
+          f"{time.perf_counter() - started:.1f} s; wrote "
+          f"{os.path.join(args.directory, 'sweep.nc')}")
+    if failed:
+        points = spec.expand()
+        for i in failed:
+            print(f"  failed: {points[i].label()}: {errors[i]}", file=sys.stderr)
+        return RUN_FAILED
+    return 0
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    command = {"run": _cmd_run, "plot": _cmd_plot, "demo": _cmd_demo}[args.command]
+    command = {"run": _cmd_run, "plot": _cmd_plot, "demo": _cmd_demo,
+               "sweep": _cmd_sweep}[args.command]
     try:
         return command(args)
     except _InputError as exc:
