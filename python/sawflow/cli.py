@@ -4,7 +4,8 @@
                 [--checkpoint-every N] [--resume] [--frames-every N] [--no-progress]
     sawflow plot RUN.h5 -o FIG.png [--kind profile|snapshot|energy]
     sawflow demo [-o DIR] [--cycles N]
-    sawflow sweep SWEEP.toml -d DIR [--set key=value ...] [--scheduler ADDRESS] [--no-progress]
+    sawflow sweep SWEEP.toml -d DIR [--set key=value ...] [--scheduler ADDRESS]
+                  [--checkpoint-seconds S] [--no-progress]
 
 Errors print ``sawflow: error: <message>`` and exit with status 2 for bad input (scene, options,
 files) or 1 when a run fails (e.g. a numerical blow-up); nothing is written then. A sweep
@@ -67,6 +68,9 @@ def _parser() -> argparse.ArgumentParser:
     w.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="a running Dask scheduler (e.g. tcp://host:8786); default: a local "
                         "cluster of one single-threaded worker per core")
+    w.add_argument("--checkpoint-seconds", type=float, default=None, metavar="S",
+                   help="each running point writes its checkpoint every S seconds of wall "
+                        "time (default 60; 0: after every cycle)")
     w.add_argument("--no-progress", action="store_true",
                    help="no progress bar and no per-point lines")
     return p
@@ -190,7 +194,7 @@ def _cmd_demo(args) -> int:
 
 
 def _cmd_sweep(args) -> int:
-    from sawflow.sweeps import Sweep, sweep
+    from sawflow.sweeps import CHECKPOINT_SECONDS, Sweep, sweep
 
     try:
         spec = Sweep.from_toml(args.spec)
@@ -206,8 +210,12 @@ def _cmd_sweep(args) -> int:
         raise _InputError(str(exc)) from None
     if os.path.exists(args.directory) and not os.path.isdir(args.directory):
         raise _InputError(f"{args.directory} exists and is not a directory")
+    seconds = CHECKPOINT_SECONDS if args.checkpoint_seconds is None else args.checkpoint_seconds
+    if not seconds >= 0:
+        raise _InputError(f"--checkpoint-seconds = {seconds}: expected a number of seconds >= 0")
     started = time.perf_counter()
-    ds = sweep(spec, args.directory, client=args.scheduler, progress=not args.no_progress)
+    ds = sweep(spec, args.directory, client=args.scheduler, progress=not args.no_progress,
+               checkpoint_seconds=seconds)
     errors = ds["error"].values.ravel()
     failed = [i for i, e in enumerate(errors) if e]
     print(f"{len(errors)} points ({spec.engine} engine), {len(failed)} failed, "

@@ -171,7 +171,8 @@ def summarize(scene: Scene, engine: str, records: _Records, n_grains: int, perio
 
 def run(scene: Scene | str | os.PathLike, engine: str = "soft", output: str | os.PathLike | None = None,
         progress: bool = True, checkpoint_every: int = 0, resume: bool = False,
-        frames_every: int = 0, callback: Callable[[int, Any], None] | None = None) -> Result:
+        frames_every: int = 0, callback: Callable[[int, Any], None] | None = None,
+        checkpoint_seconds: float | None = None) -> Result:
     """Run a scene and return its :class:`~sawflow.result.Result`.
 
     The scene is validated first: nothing is written for an invalid scene. The engine runs
@@ -198,12 +199,16 @@ def run(scene: Scene | str | os.PathLike, engine: str = "soft", output: str | os
     ``output``: write the run file there (sawflow.io). ``checkpoint_every = n`` writes
     ``output + ".part"`` every n measured cycles; ``resume=True`` continues from that file
     (its scene must equal this one) and ends with the same bits as an uninterrupted run.
+    ``checkpoint_seconds = s`` (alone or with checkpoint_every) also writes one after the
+    first cycle that ends s seconds of wall time or more after the last one (or the start),
+    so long runs lose at most about s seconds when killed, whatever a cycle costs. Either
+    option stores the final engine checkpoint in the run file.
     ``frames_every = n`` stores a configuration every n measured cycles; the final state is
     always stored. If the engine fails (a blow-up), its exception propagates and no run file
     is written.
     """
     return _execute(_prepare(scene, engine, output, progress, checkpoint_every, resume,
-                             frames_every, callback))
+                             frames_every, callback, checkpoint_seconds))
 
 
 class _Plan:
@@ -211,7 +216,7 @@ class _Plan:
 
 
 def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_every,
-             callback) -> _Plan:
+             callback, checkpoint_seconds=None) -> _Plan:
     """Every check that can fail on bad input, before anything runs or is written
     (ValueError); the CLI reports these as bad input and later failures as run failures."""
     plan = _Plan()
@@ -223,6 +228,13 @@ def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_e
         raise ValueError(f"engine = {engine!r}: expected one of {', '.join(map(repr, ENGINES))}")
     checkpoint_every = _check_count("checkpoint_every", checkpoint_every)
     frames_every = _check_count("frames_every", frames_every)
+    if checkpoint_seconds is not None:
+        if isinstance(checkpoint_seconds, bool) or not isinstance(
+                checkpoint_seconds, (int, float, np.integer, np.floating)) or \
+                not checkpoint_seconds >= 0 or not np.isfinite(checkpoint_seconds):
+            raise ValueError(f"checkpoint_seconds = {checkpoint_seconds!r}: expected a finite "
+                             "number of seconds >= 0 (or None: no time-based checkpoints)")
+        checkpoint_seconds = float(checkpoint_seconds)
     part = None
     if output is not None:
         output = os.fspath(output)
@@ -230,8 +242,9 @@ def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_e
         if not os.path.isdir(parent):
             raise ValueError(f"output {output}: directory {parent} does not exist")
         part = output + ".part"
-    if (checkpoint_every or resume) and output is None:
-        raise ValueError("checkpoint_every and resume need an output path (the checkpoint is "
+    if (checkpoint_every or resume or checkpoint_seconds is not None) and output is None:
+        raise ValueError("checkpoint_every, checkpoint_seconds and resume need an output path "
+                         "(the checkpoint is "
                          "written next to it as OUTPUT.part)")
     saved = None
     if resume:
@@ -257,6 +270,7 @@ def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_e
         scene, engine, eng, output, part)
     plan.progress, plan.checkpoint_every, plan.frames_every, plan.callback = (
         progress, checkpoint_every, frames_every, callback)
+    plan.checkpoint_seconds = checkpoint_seconds
     return plan
 
 
@@ -265,6 +279,7 @@ def _execute(plan: _Plan) -> Result:
                                         plan.part)
     progress, checkpoint_every, frames_every, callback = (
         plan.progress, plan.checkpoint_every, plan.frames_every, plan.callback)
+    checkpoint_seconds = plan.checkpoint_seconds
     started, wall_before = plan.started, plan.wall_before
     n_grains = eng.size
     total = scene.measure.cycles
@@ -278,6 +293,7 @@ def _execute(plan: _Plan) -> Result:
         e0 = eng.energy()
         records.energy_initial = {k: e0[k] for k in ENERGY_STATE_KEYS}
 
+    last_checkpoint = _time.perf_counter()
     with _progress(total, len(records), progress, "measure") as bar:
         while len(records) < total:
             i = len(records)
@@ -286,9 +302,13 @@ def _execute(plan: _Plan) -> Result:
             done = len(records)
             if frames_every and done % frames_every == 0:
                 records.add_frame(eng)
-            if checkpoint_every and done % checkpoint_every == 0 and done < total:
+            now = _time.perf_counter()
+            due = (checkpoint_every and done % checkpoint_every == 0) or (
+                checkpoint_seconds is not None and now - last_checkpoint >= checkpoint_seconds)
+            if due and done < total:
                 _write_checkpoint(part, scene, engine, eng, records, n_grains,
-                                  wall_before + _time.perf_counter() - started)
+                                  wall_before + now - started)
+                last_checkpoint = _time.perf_counter()
             bar.update(1)
             if progress:
                 bar.set_postfix(flow=f"{np.mean(records.flow):+.4f}", refresh=False)
@@ -297,7 +317,8 @@ def _execute(plan: _Plan) -> Result:
 
     if not (frames_every and total % frames_every == 0):
         records.add_frame(eng)   # the final state is always the last frame
-    final_checkpoint = eng.checkpoint() if checkpoint_every else None
+    checkpointed = checkpoint_every or checkpoint_seconds is not None
+    final_checkpoint = eng.checkpoint() if checkpointed else None
     result = summarize(scene, engine, records, n_grains, eng.period,
                        wall_before + _time.perf_counter() - started, final_checkpoint,
                        eng.statistics)

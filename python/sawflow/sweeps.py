@@ -23,7 +23,8 @@ given. Directory layout::
     DIR/sweep.toml                the spec (written when the sweep starts)
     DIR/sweep.nc                  the dataset (netCDF4/HDF5 via h5netcdf), written at the end
     DIR/points/<digest>.h5        one finished run file per point (sawflow.load reads it)
-    DIR/points/<digest>.h5.part   the checkpoint of an interrupted point (resumed bit for bit)
+    DIR/points/<digest>.h5.part   the checkpoint of a running or interrupted point (written
+                                  every CHECKPOINT_SECONDS of wall time; resumed bit for bit)
     DIR/points/<digest>.error     the message of a point whose run failed (not run again)
     DIR/points/<digest>.lock      held while a process runs the point
 
@@ -354,12 +355,14 @@ def _paths(points_dir: str, digest: str) -> dict[str, str]:
             "lock": stem + ".lock"}
 
 
-def _checkpoint_interval(scene: Scene) -> int:
-    """Checkpoint about ten times per point: a killed sweep loses at most a tenth of a point."""
-    return max(1, math.ceil(scene.measure.cycles / 10))
+# A point writes a checkpoint after the first cycle that ends this long after the last one: a
+# killed sweep loses at most about a minute of each running point, and checkpoints cost
+# nothing measurable (one HDF5 write a minute).
+CHECKPOINT_SECONDS = 60.0
 
 
-def run_point(scene_toml: str, engine: str, points_dir: str) -> str:
+def run_point(scene_toml: str, engine: str, points_dir: str,
+              checkpoint_seconds: float = CHECKPOINT_SECONDS) -> str:
     """Run one point unless its file exists (resuming its checkpoint if there is one); returns
     "done", "ran" or "failed". A run that fails (ValueError or RuntimeError from sawflow.run)
     leaves its message in ``<digest>.error``. Module-level, so Dask can ship it to workers."""
@@ -381,7 +384,7 @@ def run_point(scene_toml: str, engine: str, points_dir: str) -> str:
                 resume = False
         try:
             run(scene, engine=engine, output=p["run"], progress=False,
-                checkpoint_every=_checkpoint_interval(scene), resume=resume)
+                checkpoint_seconds=checkpoint_seconds, resume=resume)
         except (ValueError, RuntimeError) as exc:
             message = f"{type(exc).__name__}: {exc}"
             _io.replace_atomically(p["error"], lambda tmp: _write_text(tmp, message))
@@ -425,12 +428,14 @@ def _dask_client(client: Any) -> Iterator[Any]:
 
 
 def sweep(spec: Sweep | str | os.PathLike, directory: str | os.PathLike, client: Any = None,
-          progress: bool = True) -> "xarray.Dataset":  # noqa: F821
+          progress: bool = True,
+          checkpoint_seconds: float = CHECKPOINT_SECONDS) -> "xarray.Dataset":  # noqa: F821
     """Run (or finish) a sweep in ``directory`` and return its dataset (also written there as
     ``sweep.nc``; :func:`load_sweep` reads it back). ``client``: a ``distributed.Client``, a
     scheduler address, or None for a LocalCluster of one single-threaded worker per core.
     ``progress``: a progress bar over points (stderr) and one summary line per finished point
-    (stdout). The module docstring has the contract."""
+    (stdout). ``checkpoint_seconds``: each running point writes its checkpoint this often (wall
+    time; 0: after every cycle). The module docstring has the contract."""
     if not isinstance(spec, Sweep):
         spec = Sweep.from_toml(spec)
     directory = os.path.abspath(os.fspath(directory))
@@ -449,7 +454,8 @@ def sweep(spec: Sweep | str | os.PathLike, directory: str | os.PathLike, client:
     try:
         if todo:
             with _dask_client(client) as c:
-                _submit_all(c, spec.engine, todo, points_dir, bar, progress, lost)
+                _submit_all(c, spec.engine, todo, points_dir, checkpoint_seconds, bar, progress,
+                            lost)
     finally:
         bar.close()
     ds = _assemble(spec, points, points_dir, lost)
@@ -458,14 +464,14 @@ def sweep(spec: Sweep | str | os.PathLike, directory: str | os.PathLike, client:
     return load_sweep(directory)
 
 
-def _submit_all(client, engine: str, todo: list[SweepPoint], points_dir: str, bar,
-                progress: bool, lost: dict[str, str]) -> None:
+def _submit_all(client, engine: str, todo: list[SweepPoint], points_dir: str,
+                checkpoint_seconds: float, bar, progress: bool, lost: dict[str, str]) -> None:
     from distributed import as_completed
 
     by_key = {}
     futures = []
     for pt in todo:
-        fut = client.submit(run_point, pt.scene.to_toml(), engine, points_dir,
+        fut = client.submit(run_point, pt.scene.to_toml(), engine, points_dir, checkpoint_seconds,
                             key=f"sawflow-point-{engine}-{pt.digest}", pure=False, retries=0)
         by_key[fut.key] = pt
         futures.append(fut)

@@ -8,7 +8,8 @@ import pytest
 
 import sawflow
 from sawflow import _core
-from sawflow.result import ENERGY_KEYS
+from sawflow.io import read_partial
+from sawflow.result import ENERGY_KEYS, same_values
 from conftest import small_scene
 
 
@@ -225,3 +226,22 @@ def test_run_from_toml_path(tmp_path, scene):
     p.write_text(scene.replace(**{"measure.cycles": 4, "measure.blocks": 2}).to_toml())
     r = sawflow.run(p, progress=False)
     assert len(r.cycles["flow"]) == 4
+
+
+def test_time_based_checkpoints_leave_the_result_unchanged(tmp_path):
+    scene = small_scene(**{"measure.cycles": 6, "measure.blocks": 3})
+    plain = sawflow.run(scene, progress=False)
+    seen = []
+    part = tmp_path / "run.h5.part"
+    # checkpoint_seconds = 0: a checkpoint after every cycle but the last
+    r = sawflow.run(scene, output=tmp_path / "run.h5", progress=False, checkpoint_seconds=0,
+                    callback=lambda i, rec: seen.append(read_partial(part)["measured_cycles"]))
+    assert seen == [1, 2, 3, 4, 5, 5] and not part.exists()
+    for name in ("flow", "flow_err", "profile", "energy", "cycles", "strata", "statistics"):
+        assert same_values(getattr(r, name), getattr(plain, name)), name
+    assert r.checkpoint is not None and plain.checkpoint is None
+    for bad in (-1.0, float("nan"), "60", True):
+        with pytest.raises(ValueError, match="checkpoint_seconds"):
+            sawflow.run(scene, output=tmp_path / "x.h5", progress=False, checkpoint_seconds=bad)
+    with pytest.raises(ValueError, match="need an output path"):
+        sawflow.run(scene, progress=False, checkpoint_seconds=60)

@@ -273,7 +273,7 @@ def test_cli_sweep_with_a_failed_point_exits_1_after_writing(tmp_path):
 
 
 def test_sweep_killed_and_run_again_gives_the_uninterrupted_dataset(tmp_path, client):
-    # Points of 40 cycles, checkpointed every 4: the sweep is killed (the whole process group,
+    # Points of 40 cycles, checkpointed after every cycle: the sweep is killed (the whole process group,
     # workers included, as a crash would) once some point has a checkpoint, then run again.
     spec = Sweep(tiny_hard_scene(**{"measure.cycles": 40, "measure.blocks": 4}),
                  axes={"base.teeth": [2, 3, 5], "drive.frequency": [0.5, 0.6]})
@@ -281,7 +281,8 @@ def test_sweep_killed_and_run_again_gives_the_uninterrupted_dataset(tmp_path, cl
     (tmp_path / "s.toml").write_text(spec.to_toml())
     points = tmp_path / "killed" / POINTS_DIR
     proc = subprocess.Popen([sys.executable, "-m", "sawflow", "sweep", str(tmp_path / "s.toml"),
-                             "-d", str(tmp_path / "killed"), "--no-progress"],
+                             "-d", str(tmp_path / "killed"), "--checkpoint-seconds", "0",
+                             "--no-progress"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                             start_new_session=True)
     deadline = time.monotonic() + 120

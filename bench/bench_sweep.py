@@ -1,0 +1,102 @@
+"""What a sweep costs beyond its simulations: Dask, the run files, checkpoints and the dataset.
+
+    python3 bench/bench_sweep.py [--points 6] [--cycles 100] [--layers 4] [--repeats 3]
+
+Points are the paper's scene (h layers on s teeth, f = 0.5; the s values differ so that every
+point is a different run). For each repeat it times, in this one process:
+
+- ``plain``: each point as ``sawflow.run(scene, progress=False)``, one after the other, no file:
+  the engine's own cost (the sum over points);
+- ``sweep/1``: the same points as ``sawflow.sweep`` on an already started LocalCluster of ONE
+  worker, into a new directory (task shipping, run files, checkpoints every tenth of a point,
+  the dataset): ``sweep/1 / plain - 1`` is the per-point overhead of the sweep machinery; the
+  cluster's start, paid once per sweep, is timed apart;
+- ``sweep/N``: the same on the default cluster, one worker per core, its start included
+  (throughput, points/s).
+
+Medians [min, max] over the repeats. The overhead target of the sweeps issue: under 5 % for
+points of 100 cycles and more. Machines are noisy: quote the medians and ratios.
+"""
+
+import argparse
+import os
+import statistics
+import sys
+import tempfile
+import time
+
+import sawflow
+from sawflow.sweeps import _worker_count
+
+
+def _spec(points: int, cycles: int, layers: int) -> sawflow.Sweep:
+    scene = sawflow.Scene().replace(**{"grains.layers": layers, "drive.frequency": 0.5,
+                                       "measure.cycles": cycles, "measure.blocks": 10})
+    return sawflow.Sweep(scene, axes={"base.teeth": [10 + 5 * i for i in range(points)]})
+
+
+def _plain(spec: sawflow.Sweep) -> float:
+    start = time.perf_counter()
+    for pt in spec.expand():
+        sawflow.run(pt.scene, engine=spec.engine, progress=False)
+    return time.perf_counter() - start
+
+
+def _swept(spec: sawflow.Sweep, workers: int) -> tuple[float, float]:
+    """(seconds to start the cluster, seconds of the sweep on it); workers = 0: the default
+    LocalCluster that sawflow.sweep starts itself, its start included in the sweep's time."""
+    from distributed import Client, LocalCluster
+
+    with tempfile.TemporaryDirectory() as directory:
+        if workers == 0:
+            start = time.perf_counter()
+            sawflow.sweep(spec, directory, progress=False)
+            return 0.0, time.perf_counter() - start
+        start = time.perf_counter()
+        with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                          dashboard_address=":0", silence_logs=40) as cluster, \
+                Client(cluster) as client:
+            client.wait_for_workers(workers)
+            up = time.perf_counter()
+            sawflow.sweep(spec, directory, client=client, progress=False)
+            return up - start, time.perf_counter() - up
+
+
+def _fmt(values: list[float]) -> str:
+    return f"{statistics.median(values):8.2f} [{min(values):.2f}, {max(values):.2f}]"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--points", type=int, default=6)
+    p.add_argument("--cycles", type=int, default=100)
+    p.add_argument("--layers", type=int, default=4)
+    p.add_argument("--repeats", type=int, default=3)
+    args = p.parse_args(argv)
+    spec = _spec(args.points, args.cycles, args.layers)
+    cores = _worker_count()
+    print(f"{args.points} points, h = {args.layers}, {args.cycles} cycles each, soft engine, "
+          f"{cores} cores; {args.repeats} repeats")
+    plain, startup, one, many = [], [], [], []
+    for _ in range(args.repeats):
+        plain.append(_plain(spec))
+        up, t = _swept(spec, 1)
+        startup.append(up)
+        one.append(t)
+        many.append(_swept(spec, 0)[1])
+    overhead = [o / q - 1.0 for o, q in zip(one, plain)]
+    print(f"plain runs, serial, in process      s: {_fmt(plain)}")
+    print(f"LocalCluster start (1 worker)       s: {_fmt(startup)}")
+    print(f"sweep on it (1 worker, started)     s: {_fmt(one)}")
+    print(f"sweep, default cluster ({cores} workers) s: {_fmt(many)}  (cluster start included)")
+    print(f"overhead per point, sweep/1 vs plain : {100 * statistics.median(overhead):+.1f} % "
+          f"[{100 * min(overhead):+.1f}, {100 * max(overhead):+.1f}]")
+    speedup = [q / m for q, m in zip(plain, many)]
+    print(f"throughput, {cores} workers vs plain    : {statistics.median(speedup):.2f}x "
+          f"({args.points / statistics.median(many):.3f} points/s against "
+          f"{args.points / statistics.median(plain):.3f} on one core)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
