@@ -4,19 +4,17 @@
 
 runs every (h, s) at one frequency (f = 0.6 by default) with the soft engine (the paper's model)
 and the hard engine with ``hard.restitution = "soft"`` (e_n(v_n) tabulated from the same soft
-contact law, so both dissipate alike in head-on collisions), writes one run file per run
-(``h2_s10_soft.h5``, ...), a figure of flow against s per h (``flows.png``), and prints a table
-of the two flows ± their block errors, their difference in units of the combined error, and
-the wall time of each run.  Runs go to a local process pool (``--jobs``); nothing is tuned and
-the agreement or disagreement is reported as it is.
+contact law, so both dissipate alike in head-on collisions) as two sweeps (``sawflow.sweep`` on
+Dask: ``OUT/soft`` and ``OUT/hard``, a run file per point, finished points reused), writes a
+figure of flow against s per h (``flows.png``), and prints a table of the two flows ± their
+block errors, their difference in units of the combined error, and the wall time of each run.
+Nothing is tuned and the agreement or disagreement is reported as it is.
 """
 
 import argparse
-import concurrent.futures
 import math
 import os
 import sys
-import time
 
 import sawflow
 from sawflow import plots
@@ -24,40 +22,38 @@ from sawflow import plots
 ENGINES = ("soft", "hard")
 
 
-def scene_for(layers: int, teeth: int, frequency: float, cycles: int, engine: str) -> sawflow.Scene:
-    changes = {"grains.layers": layers, "base.teeth": teeth, "drive.frequency": frequency,
-               "measure.cycles": cycles}
+def sweep_for(layers: list[int], teeth: list[int], frequency: float, cycles: int,
+              engine: str) -> sawflow.Sweep:
+    changes = {"drive.frequency": frequency, "measure.cycles": cycles}
     if engine == "hard":
         changes["hard.restitution"] = "soft"
-    return sawflow.Scene().replace(**changes)
+    return sawflow.Sweep(sawflow.Scene().replace(**changes),
+                         axes={"grains.layers": layers, "base.teeth": teeth}, engine=engine)
 
 
-def _one(args) -> tuple[tuple[int, int, str], str, float]:
-    layers, teeth, frequency, cycles, engine, out = args
-    path = os.path.join(out, f"h{layers}_s{teeth}_{engine}.h5")
-    start = time.perf_counter()
-    sawflow.run(scene_for(layers, teeth, frequency, cycles, engine), engine=engine, output=path,
-                progress=False)
-    return (layers, teeth, engine), path, time.perf_counter() - start
+def _table_of(datasets: dict) -> tuple[dict, dict]:
+    """{(h, s, engine): (flow, flow_err)} and {(h, s, engine): wall seconds} of the datasets."""
+    flows, seconds = {}, {}
+    for engine, ds in datasets.items():
+        for h in ds["grains.layers"].values:
+            for s in ds["base.teeth"].values:
+                point = ds.sel({"grains.layers": h, "base.teeth": s})
+                if str(point["error"].values):
+                    raise RuntimeError(f"h = {h}, s = {s}, {engine} engine failed: "
+                                       f"{point['error'].values}")
+                key = (int(h), int(s), engine)
+                flows[key] = (float(point["flow"]), float(point["flow_err"]))
+                seconds[key] = float(point["wall_seconds"])
+    return flows, seconds
 
 
 def run_all(layers: list[int], teeth: list[int], frequency: float, cycles: int, out: str,
-            jobs: int = 1) -> tuple[dict, dict]:
-    """Runs every (h, s, engine); returns {(h, s, engine): Result} and {(h, s, engine): seconds}."""
-    os.makedirs(out, exist_ok=True)
-    tasks = [(h, s, frequency, cycles, e, out) for h in layers for s in teeth for e in ENGINES]
-    results, seconds = {}, {}
-    if jobs <= 1:
-        done = map(_one, tasks)
-    else:
-        pool = concurrent.futures.ProcessPoolExecutor(max_workers=jobs)
-        done = pool.map(_one, tasks)
-    for key, path, wall in done:
-        results[key] = sawflow.load(path)
-        seconds[key] = wall
-    if jobs > 1:
-        pool.shutdown()
-    return results, seconds
+            client=None, progress: bool = False) -> tuple[dict, dict]:
+    """Both sweeps; returns {(h, s, engine): (flow, flow_err)} and {(h, s, engine): seconds}."""
+    datasets = {e: sawflow.sweep(sweep_for(layers, teeth, frequency, cycles, e),
+                                 os.path.join(out, e), client=client, progress=progress)
+                for e in ENGINES}
+    return _table_of(datasets)
 
 
 def comparison_table(results: dict, seconds: dict) -> str:
@@ -65,12 +61,12 @@ def comparison_table(results: dict, seconds: dict) -> str:
             " | soft s | hard s")
     lines = [head, "-" * len(head)]
     for h, s in sorted({(k[0], k[1]) for k in results}):
-        a, b = results[(h, s, "soft")], results[(h, s, "hard")]
-        err = math.hypot(a.flow_err, b.flow_err)
-        z = (b.flow - a.flow) / err if err > 0 else float("inf")
-        same = "yes" if (a.flow > 0) == (b.flow > 0) else "no"
-        lines.append(f"{h:3d} | {s:2d} | {a.flow:+9.4f} ± {a.flow_err:.4f} | {b.flow:+9.4f} ± "
-                     f"{b.flow_err:.4f} | {z:+15.1f} | {same:>9} | {seconds[(h, s, 'soft')]:6.1f} | "
+        (a, a_err), (b, b_err) = results[(h, s, "soft")], results[(h, s, "hard")]
+        err = math.hypot(a_err, b_err)
+        z = (b - a) / err if err > 0 else float("inf")
+        same = "yes" if (a > 0) == (b > 0) else "no"
+        lines.append(f"{h:3d} | {s:2d} | {a:+9.4f} ± {a_err:.4f} | {b:+9.4f} ± "
+                     f"{b_err:.4f} | {z:+15.1f} | {same:>9} | {seconds[(h, s, 'soft')]:6.1f} | "
                      f"{seconds[(h, s, 'hard')]:6.1f}")
     return "\n".join(lines)
 
@@ -83,7 +79,7 @@ def flow_figure(results: dict, path: str) -> None:
         teeth = sorted({k[1] for k in results if k[0] == h})
         for engine, style in (("soft", "o-"), ("hard", "s--")):
             rs = [results[(h, s, engine)] for s in teeth]
-            ax.errorbar(teeth, [r.flow for r in rs], yerr=[r.flow_err for r in rs], fmt=style,
+            ax.errorbar(teeth, [r[0] for r in rs], yerr=[r[1] for r in rs], fmt=style,
                         color=f"C{n}", capsize=3, label=f"h = {h}, {engine}")
     ax.axhline(0.0, color="0.6", lw=0.8)
     ax.set_xlabel("teeth s")
@@ -98,20 +94,21 @@ def main(argv=None) -> int:
     p.add_argument("--teeth", type=int, nargs="+", default=[10, 20, 30])
     p.add_argument("--frequency", type=float, default=0.6)
     p.add_argument("--cycles", type=int, default=300)
-    p.add_argument("--jobs", type=int, default=1, help="runs at once (a local process pool)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="a running Dask scheduler (default: a local cluster, one worker per core)")
     p.add_argument("-o", "--output", default="validation-runs/cross-engine")
     p.add_argument("--replot", action="store_true",
-                   help="only redraw the figure and the table from the run files in --output")
+                   help="only redraw the figure and the table from the sweeps in --output")
+    p.add_argument("--progress", action="store_true", help="progress bars over the points")
     args = p.parse_args(argv)
     if args.replot:
-        results = {(h, s, e): sawflow.load(os.path.join(args.output, f"h{h}_s{s}_{e}.h5"))
-                   for h in args.layers for s in args.teeth for e in ENGINES}
-        seconds = {k: r.wall_seconds for k, r in results.items()}
+        results, seconds = _table_of({e: sawflow.load_sweep(os.path.join(args.output, e))
+                                      for e in ENGINES})
         flow_figure(results, os.path.join(args.output, "flows.png"))
         print(comparison_table(results, seconds))
         return 0
     results, seconds = run_all(args.layers, args.teeth, args.frequency, args.cycles, args.output,
-                               args.jobs)
+                               args.scheduler, args.progress)
     flow_figure(results, os.path.join(args.output, "flows.png"))
     print(f"f = {args.frequency:g}, {args.cycles} cycles; hard engine with hard.restitution = 'soft'")
     print(comparison_table(results, seconds))

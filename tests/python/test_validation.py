@@ -44,14 +44,19 @@ def test_paper_fig5_profiles_h8(tmp_path):
 def test_cross_engine_script_writes_runs_figure_and_table(tmp_path, capsys):
     script = _load("cross_engine")
     assert script.main(["--layers", "1", "--teeth", "10", "--cycles", "10", "-o", str(tmp_path)]) == 0
-    for name in ("h1_s10_soft.h5", "h1_s10_hard.h5", "flows.png"):
-        assert (tmp_path / name).stat().st_size > 0
-    hard = sawflow.load(tmp_path / "h1_s10_hard.h5")
-    assert hard.engine == "hard" and hard.scene.hard.restitution == "soft"
-    assert hard.statistics["base_collisions"] > 0
+    assert (tmp_path / "flows.png").stat().st_size > 0
+    soft, hard = (sawflow.load_sweep(tmp_path / e) for e in ("soft", "hard"))
+    assert soft.attrs["engine"] == "soft" and hard.attrs["engine"] == "hard"
+    run = sawflow.load(tmp_path / "hard" / str(hard["run_file"].values.ravel()[0]))
+    assert run.engine == "hard" and run.scene.hard.restitution == "soft"
+    assert run.statistics["base_collisions"] > 0
     out = capsys.readouterr().out
     assert "soft flow" in out and "hard flow" in out and "  1 | 10 |" in out
-    # --replot redraws from the run files alone, with the same table
+    row = out.splitlines()[-1].split("|")
+    for column, ds in ((2, soft), (3, hard)):   # the table prints 4 decimals
+        assert float(row[column].split("±")[0]) == pytest.approx(float(ds["flow"].values.ravel()[0]),
+                                                                 abs=5e-5)
+    # --replot redraws from the sweeps alone, with the same table
     (tmp_path / "flows.png").unlink()
     assert script.main(["--layers", "1", "--teeth", "10", "-o", str(tmp_path), "--replot"]) == 0
     assert (tmp_path / "flows.png").stat().st_size > 0
