@@ -89,17 +89,23 @@ def _overrides(texts) -> dict:
     return changes
 
 
+def _read_toml(loader, path: str, what: str):
+    """``loader(path)`` (Scene.from_toml, Sweep.from_toml), its failures as bad input naming the
+    file."""
+    try:
+        return loader(path)
+    except FileNotFoundError:
+        raise _InputError(f"{path}: no such {what} file") from None
+    except OSError as exc:
+        raise _InputError(f"{path}: {exc.strerror or exc}") from None
+    except ValueError as exc:   # includes tomllib.TOMLDecodeError
+        raise _InputError(f"{path}: {exc}") from None
+
+
 def _scene_for_run(args):
     from sawflow.scene import Scene
 
-    try:
-        scene = Scene.from_toml(args.scene)
-    except FileNotFoundError:
-        raise _InputError(f"{args.scene}: no such scene file") from None
-    except OSError as exc:
-        raise _InputError(f"{args.scene}: {exc.strerror or exc}") from None
-    except ValueError as exc:   # includes tomllib.TOMLDecodeError
-        raise _InputError(f"{args.scene}: {exc}") from None
+    scene = _read_toml(Scene.from_toml, args.scene, "scene")
     try:
         return scene.replace(**_overrides(args.overrides)).validate()
     except ValueError as exc:
@@ -196,14 +202,7 @@ def _cmd_demo(args) -> int:
 def _cmd_sweep(args) -> int:
     from sawflow.sweeps import CHECKPOINT_SECONDS, Sweep, sweep
 
-    try:
-        spec = Sweep.from_toml(args.spec)
-    except FileNotFoundError:
-        raise _InputError(f"{args.spec}: no such sweep file") from None
-    except OSError as exc:
-        raise _InputError(f"{args.spec}: {exc.strerror or exc}") from None
-    except ValueError as exc:   # includes tomllib.TOMLDecodeError
-        raise _InputError(f"{args.spec}: {exc}") from None
+    spec = _read_toml(Sweep.from_toml, args.spec, "sweep")
     try:
         spec = spec.replace_scene(**_overrides(args.overrides))
     except ValueError as exc:
