@@ -52,21 +52,30 @@ def plot_profile(result: Result, ax=None):
     return fig
 
 
-def _circles(ax, x, y, d, **kw) -> None:
-    ax.add_collection(EllipseCollection(d, d, np.zeros_like(d), units="xy",
-                                        offsets=np.column_stack([x, y]),
-                                        offset_transform=ax.transData, **kw))
+def _circles(ax, x, y, d, clip_path=None, **kw) -> None:
+    c = ax.add_collection(EllipseCollection(d, d, np.zeros_like(d), units="xy",
+                                            offsets=np.column_stack([x, y]),
+                                            offset_transform=ax.transData, **kw))
+    if clip_path is not None:   # after add_collection, which sets the axes' patch otherwise
+        c.set_clip_path(clip_path)
 
 
-def plot_snapshot(result: Result, ax=None):
+def plot_snapshot(result: Result, ax=None, portion: tuple[float, float] | None = None):
     """The final configuration: grains as circles of their diameters (x wrapped into the
     periodic width), the base disks (or the exact profile) at the stored base offset, and one
     arrow per profile stratum at its height, its length and direction showing the stratum's
-    mean flow. Returns the figure."""
+    mean flow. ``portion = (x0, x1)`` draws only that horizontal part of the system (grains
+    and base clipped at its edges; the paper's Fig. 1 shows a portion); the arrows are the
+    whole system's strata either way. Returns the figure."""
+    from matplotlib.patches import Rectangle
+
     from sawflow import _core
 
     s = result.scene
     width = s.box.width
+    left, right = (0.0, width) if portion is None else (float(portion[0]), float(portion[1]))
+    if not 0.0 <= left < right <= width:
+        raise ValueError(f"portion = {portion!r}: expected 0 <= x0 < x1 <= box.width = {width:g}")
     pos = result.positions
     d = result.diameters
     offset = result.base_offset
@@ -74,22 +83,33 @@ def plot_snapshot(result: Result, ax=None):
     y = pos[:, 1]
     top = float(np.max(y + 0.5 * d)) if len(d) else offset + 1.0
     bottom = offset - 1.0
-    margin = 0.16 * width   # room for the arrows on the right
-    aspect = (top + 1.0 - bottom) / (width + margin)
+    span = right - left
+    margin = 0.16 * span    # room for the arrows on the right
+    aspect = (top + 1.0 - bottom) / (span + margin)
     if ax is None:
-        fig = new_figure(figsize=(12.0, max(2.5, 12.0 * aspect + 1.0)), layout="constrained")
+        fig = new_figure(figsize=(12.0, max(2.5, 11.0 * aspect + 1.2)), layout="constrained")
         ax = fig.add_subplot()
     else:
         fig = ax.figure
 
-    _circles(ax, x, y, d, facecolors="tab:orange", edgecolors="0.3", linewidths=0.3)
+    # Everything drawn inside the system is clipped to [left, right] (the arrows' margin stays
+    # clear); a grain straddling the periodic edge is drawn on both sides when the portion
+    # reaches that edge.
+    clip = Rectangle((left, bottom - 10.0), span, top - bottom + 20.0, transform=ax.transData,
+                     facecolor="none", edgecolor="none")
+    shown = np.concatenate([x, x - width, x + width])
+    keep = (shown + 0.5 * np.tile(d, 3) > left) & (shown - 0.5 * np.tile(d, 3) < right)
+    _circles(ax, shown[keep], np.tile(y, 3)[keep], np.tile(d, 3)[keep],
+             facecolors="tab:orange", edgecolors="0.3", linewidths=0.3, clip_path=clip)
     if s.base.kind != "none":
         g = _core.build_base_geometry(s.to_core().base, width)
         if s.base.surface == "disks" and len(g.disk_x):
             dd = np.full(len(g.disk_x), g.disk_diameter)
-            _circles(ax, g.disk_x, g.disk_y + offset, dd, facecolors="0.35", edgecolors="none")
+            _circles(ax, g.disk_x, g.disk_y + offset, dd, facecolors="0.35", edgecolors="none",
+                     clip_path=clip)
         else:
-            ax.plot(g.vertex_x, g.vertex_y + offset, color="0.25", lw=1.5)
+            (line,) = ax.plot(g.vertex_x, g.vertex_y + offset, color="0.25", lw=1.5)
+            line.set_clip_path(clip)
 
     p = result.profile
     populated = p.count > 0
@@ -98,13 +118,13 @@ def plot_snapshot(result: Result, ax=None):
         zs = p.z[populated] + offset
         vmax = float(np.max(np.abs(v))) or 1.0
         length = 0.4 * margin * v / vmax          # the largest |v| spans 40 % of the margin
-        x0 = width + 0.5 * margin
+        x0 = right + 0.5 * margin
         ax.quiver(np.full(len(v), x0) - 0.5 * length, zs, length, np.zeros_like(length),
                   angles="xy", scale_units="xy", scale=1.0, width=0.003,
                   color=np.where(v >= 0, "tab:blue", "tab:red"))
         ax.text(x0, top + 0.3, f"|v| max {vmax:.3g}", ha="center", va="bottom", fontsize=8)
-    ax.axvline(width, color="0.8", lw=0.8)
-    ax.set_xlim(0.0, width + margin)
+    ax.axvline(right, color="0.8", lw=0.8)
+    ax.set_xlim(left, right + margin)
     ax.set_ylim(bottom, top + 1.0)
     ax.set_aspect("equal")
     ax.set_xlabel("x")

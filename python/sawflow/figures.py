@@ -1,0 +1,558 @@
+"""The figures of Levanon & Rapaport, PRE 64, 011304 (2001), each from the sweep it needs.
+
+    sawflow figure fig2 -d DIR [--preset paper|quick] [-o FIG.png]
+
+runs (or reuses: a finished point is never run again) the figure's sweep in ``DIR/<name>/`` and
+draws it (default ``DIR/<name>.png``). In Python: ``make_figure(name, directory, preset)``,
+``figure_sweep(name, preset)`` (the :class:`sawflow.Sweep`), ``draw(name, dataset, directory)``.
+
+fig1  snapshot of part of an s = 40 system (h = 8, f = 0.5) at the base's lowest point (the
+      final frame of a run: cycles end at lowest points), one arrow per stratum
+fig2  contour map of the overall flow over f and s, h = 4
+fig3  the same, h = 10
+fig4  contour map over h and s, f = 0.5
+fig5  stratified profiles v(z), h = 8, for several (f, s)
+fig6  the same, h = 12
+
+Maps: solid contours for v > 0, dashed for v < 0, a thick zero contour, interval 0.013 (the
+paper's), the sampled points drawn (filled where |v| > 2 standard errors), failed points
+marked with a red cross and masked (never contoured over). Profiles: error bars are the
+standard errors of the block means. Every title names the engine, the scene, the cycles and
+blocks per point. Nothing is tuned: the model's defaults are the paper's values.
+
+Presets (the scene is the paper's apart from the keys below; L = 90, 90 grains a layer):
+
+========  ==========================================================  ==========================
+figure    paper (1000 cycles, 10 blocks: the paper's protocol)         quick (200 cycles, 10 blocks)
+========  ==========================================================  ==========================
+fig1      h = 8, f = 0.5, s = 40                       (1 point)        the same      (1 point)
+fig2      h = 4, f = 0.30 ... 0.70 step 0.05 x s = 5 ... 60 step 5     f = 0.3 ... 0.7 step 0.1 x
+          (9 x 12 = 108 points)                                        s = 5 10 20 30 40 60 (30)
+fig3      h = 10, the same grid                        (108 points)     the same          (30)
+fig4      f = 0.5, h = 1 ... 16 step 1 x s = 5 ... 60 step 5 (192)     h = 1 2 4 8 12 16 x
+                                                                       s = 5 10 20 30 40 60 (36)
+fig5      h = 8, f = 0.4 0.5 0.6 x s = 10 20 30 40      (12 points)     f = 0.4 0.6 x
+                                                                       s = 10 25 40 (6 points)
+fig6      h = 12, the same                              (12 points)     the same       (6 points)
+========  ==========================================================  ==========================
+
+Estimated cost (``estimated_cpu_seconds``: grains x steps x 50 ns, a soft-engine grain-step
+with the base's disks; a cycle holds 1/(f dt) steps, 400 at f = 0.5) in CPU seconds, wall time
+about half of it on two cores:
+
+========  =======  ======
+figure    paper    quick
+========  =======  ======
+fig1         14       3
+fig2        840      47
+fig3       2090     118
+fig4       2940      93
+fig5        180      18
+fig6        270      27
+all        6330     306   (paper: about 53 min on two cores; quick: about 2.6 min)
+========  =======  ======
+
+Measured on this project's two-core machine (``sawflow figure figN -d DIR --preset quick``
+for N = 1 ... 6 one after the other, LocalCluster with two workers): see the README section
+"The paper's figures".
+
+The ``tiny`` preset (10 grains a layer in a box 10 wide, 4 cycles, 2 blocks, 2 x 2 grids) is
+for tests only: it exercises every drawing path in seconds and measures nothing.
+"""
+
+import os
+import tomllib
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from sawflow.plots import new_figure, plot_snapshot, save_figure
+from sawflow.scene import Scene
+
+__all__ = ["FIGURES", "PRESETS", "CONTOUR_INTERVAL", "FigureDef", "figure_sweep",
+           "figure_directory", "make_figure", "draw", "load_figure_sweep", "preset_of",
+           "estimated_cpu_seconds", "axis_label", "significant_sign"]
+
+PRESETS = ("paper", "quick", "tiny")
+CONTOUR_INTERVAL = 0.013        # the paper's contour interval (Fig. 2 caption), in sigma/tau
+NS_PER_GRAIN_STEP = 50.0        # soft engine, sawtooth base of disks (bench/bench_soft)
+
+# measure.cycles, measure.blocks per preset; tiny also shrinks the box (10 grains a layer).
+_PROTOCOL = {"paper": {"measure.cycles": 1000, "measure.blocks": 10},
+             "quick": {"measure.cycles": 200, "measure.blocks": 10},
+             "tiny": {"measure.cycles": 4, "measure.blocks": 2,
+                      "box.width": 10.0, "grains.columns": 10}}
+
+F = "drive.frequency"
+S = "base.teeth"
+H = "grains.layers"
+
+# Axis labels in the paper's reduced units: length sigma (the largest grain diameter), time
+# tau = sqrt(m sigma^2 / epsilon) with m the mass of a unit-diameter grain.
+_LABELS = {F: "f  (base frequency, 1/τ)",
+           S: "s  (number of teeth across the width)",
+           H: "h  (nominal layer thickness, grain layers)",
+           "z": "z  (height above the tooth valleys, σ)"}
+FLOW_LABEL = "overall flow v  (σ/τ)"
+PROFILE_LABEL = "stratum flow v  (σ/τ)"
+
+
+def axis_label(key: str) -> str:
+    return _LABELS.get(key, key)
+
+
+def _steps(values, lo, hi, step):
+    n = int(round((hi - lo) / step)) + 1
+    return [round(lo + i * step, 10) for i in range(n)] if values is None else values
+
+
+@dataclass(frozen=True)
+class FigureDef:
+    """One figure: its kind, the scene keys it fixes, and its sweep axes per preset (for maps
+    the first axis is the horizontal one, the second the vertical one)."""
+    name: str
+    kind: str                       # "map" | "profiles" | "snapshot"
+    subject: str                    # what it shows, for titles and the report
+    fixed: dict[str, Any]
+    grids: dict[str, dict[str, list]]
+    portion: float = 1.0 / 3.0      # snapshot: the share of the width shown
+    tiny_fixed: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def number(self) -> int:
+        return int(self.name[3:])
+
+    def scene(self, preset: str) -> Scene:
+        _check_preset(preset)
+        fixed = {**self.fixed, **(self.tiny_fixed if preset == "tiny" else {})}
+        return Scene().replace(**{**_PROTOCOL[preset], **fixed})
+
+    def axes(self, preset: str) -> dict[str, list]:
+        _check_preset(preset)
+        return {k: list(v) for k, v in self.grids[preset].items()}
+
+
+def _check_preset(preset: str) -> None:
+    if preset not in PRESETS:
+        raise ValueError(f"preset {preset!r}: expected one of {', '.join(PRESETS)}")
+
+
+_PAPER_F = _steps(None, 0.30, 0.70, 0.05)
+_PAPER_S = list(range(5, 61, 5))
+_QUICK_F = [0.3, 0.4, 0.5, 0.6, 0.7]
+_QUICK_S = [5, 10, 20, 30, 40, 60]
+_TINY_F = [0.4, 0.6]
+_TINY_S = [2, 5]        # in a box 10 wide: teeth 5 and 2 grains wide
+
+FIGURES: dict[str, FigureDef] = {
+    "fig1": FigureDef("fig1", "snapshot", "snapshot at the base's lowest point",
+                      {H: 8, F: 0.5},
+                      {"paper": {S: [40]}, "quick": {S: [40]}, "tiny": {S: [5]}}),
+    "fig2": FigureDef("fig2", "map", "overall flow over f and s", {H: 4},
+                      {"paper": {F: _PAPER_F, S: _PAPER_S}, "quick": {F: _QUICK_F, S: _QUICK_S},
+                       "tiny": {F: _TINY_F, S: _TINY_S}}),
+    "fig3": FigureDef("fig3", "map", "overall flow over f and s", {H: 10},
+                      {"paper": {F: _PAPER_F, S: _PAPER_S}, "quick": {F: _QUICK_F, S: _QUICK_S},
+                       "tiny": {F: _TINY_F, S: _TINY_S}}),
+    "fig4": FigureDef("fig4", "map", "overall flow over h and s", {F: 0.5},
+                      {"paper": {H: list(range(1, 17)), S: _PAPER_S},
+                       "quick": {H: [1, 2, 4, 8, 12, 16], S: _QUICK_S},
+                       "tiny": {H: [1, 2], S: _TINY_S}}),
+    "fig5": FigureDef("fig5", "profiles", "stratified flow profiles", {H: 8},
+                      {"paper": {F: [0.4, 0.5, 0.6], S: [10, 20, 30, 40]},
+                       "quick": {F: [0.4, 0.6], S: [10, 25, 40]},
+                       "tiny": {F: _TINY_F, S: [2, 3, 5]}}),
+    "fig6": FigureDef("fig6", "profiles", "stratified flow profiles", {H: 12},
+                      {"paper": {F: [0.4, 0.5, 0.6], S: [10, 20, 30, 40]},
+                       "quick": {F: [0.4, 0.6], S: [10, 25, 40]},
+                       "tiny": {F: _TINY_F, S: [2, 3, 5]}}),
+}
+
+
+def _definition(name: str) -> FigureDef:
+    if name not in FIGURES:
+        raise ValueError(f"figure {name!r}: expected one of {', '.join(FIGURES)}")
+    return FIGURES[name]
+
+
+def figure_sweep(name: str, preset: str = "quick"):
+    """The :class:`sawflow.Sweep` that figure ``name`` draws, for ``preset``."""
+    import sawflow
+
+    d = _definition(name)
+    return sawflow.Sweep(d.scene(preset), axes=d.axes(preset), engine="soft")
+
+
+def figure_directory(directory: str | os.PathLike, name: str) -> str:
+    """Where figure ``name``'s sweep lives: ``DIR/<name>``, one sweep per figure."""
+    _definition(name)
+    return os.path.join(os.fspath(directory), name)
+
+
+def estimated_cpu_seconds(name: str, preset: str,
+                          ns_per_grain_step: float = NS_PER_GRAIN_STEP) -> float:
+    """Grains x steps x cost of a grain-step, summed over the figure's points (equilibration
+    included); a cycle at frequency f holds 1/(f dt) steps."""
+    import itertools
+
+    d = _definition(name)
+    base = d.scene(preset)
+    axes = d.axes(preset)
+    total = 0.0
+    for values in itertools.product(*axes.values()):
+        sc = base.replace(**dict(zip(axes, values)))
+        steps = 1.0 / (sc.drive.frequency * sc.soft.dt)
+        cycles = sc.measure.cycles + sc.measure.equilibration
+        total += sc.grains.columns * sc.grains.layers * steps * cycles
+    return total * ns_per_grain_step * 1e-9
+
+
+def load_figure_sweep(name: str, directory: str | os.PathLike):
+    """The dataset of figure ``name``'s sweep in ``DIR/<name>`` (``sawflow.load_sweep``)."""
+    import sawflow
+
+    return sawflow.load_sweep(figure_directory(directory, name))
+
+
+def preset_of(name: str, ds) -> str:
+    """Which preset produced this dataset ("custom" when its sweep is none of them)."""
+    toml = ds.attrs.get("sweep_toml", "")
+    for preset in PRESETS:
+        try:
+            if figure_sweep(name, preset).to_toml() == toml:
+                return preset
+        except ValueError:
+            continue
+    return "custom"
+
+
+def make_figure(name: str, directory: str | os.PathLike, preset: str = "quick",
+                output: str | os.PathLike | None = None, client=None,
+                progress: bool = True) -> str:
+    """Run (or reuse) figure ``name``'s sweep in ``DIR/<name>`` and draw it to ``output``
+    (default ``DIR/<name>.png``). Returns the path written."""
+    import sawflow
+
+    spec = figure_sweep(name, preset)
+    directory = os.fspath(directory)
+    where = figure_directory(directory, name)
+    ds = sawflow.sweep(spec, where, client=client, progress=progress)
+    output = os.fspath(output) if output is not None else os.path.join(directory, f"{name}.png")
+    save_figure(draw(name, ds, where), output)
+    return output
+
+
+# -- what the drawings and the report share -----------------------------------------------
+
+def significant_sign(flow, err, k: float = 2.0):
+    """+1 where flow - k err > 0, -1 where flow + k err < 0, 0 otherwise (and for NaN)."""
+    flow = np.asarray(flow, dtype=np.float64)
+    err = np.asarray(err, dtype=np.float64)
+    with np.errstate(invalid="ignore"):
+        out = np.where(flow - k * err > 0, 1, np.where(flow + k * err < 0, -1, 0))
+    return np.where(np.isfinite(flow) & np.isfinite(err), out, 0)
+
+
+def failed_mask(ds) -> np.ndarray:
+    """True where a point failed (its error message is not empty, or its flow is not finite);
+    shaped like ``ds["flow"]``."""
+    err = np.asarray(ds["error"].values).astype(str)
+    return (err != "") | ~np.isfinite(np.asarray(ds["flow"].values, dtype=np.float64))
+
+
+def point_scene(ds, directory: str | os.PathLike | None) -> Scene | None:
+    """The full scene of the first successful point (from its run file), or None."""
+    if directory is None or "run_file" not in ds:
+        return None
+    failed = failed_mask(ds).ravel()
+    files = np.asarray(ds["run_file"].values).astype(str).ravel()
+    from sawflow.io import load
+
+    for rel, bad in zip(files, failed):
+        path = os.path.join(os.fspath(directory), rel)
+        if not bad and rel and os.path.exists(path):
+            return load(path).scene
+    return None
+
+
+def _toml_value(ds, key: str):
+    """A scene key's value from the dataset's sweep TOML (its base scene), if present."""
+    try:
+        doc = tomllib.loads(ds.attrs.get("sweep_toml", ""))
+    except tomllib.TOMLDecodeError:
+        return None
+    for table in (doc, doc.get("sweep", {}).get("scene", {}), doc.get("scene", {})):
+        node = table
+        for part in key.split("."):
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is not None and not isinstance(node, dict):
+            return node
+    return None
+
+
+def scene_value(ds, key: str, scene: Scene | None):
+    """A fixed scene key of a sweep: from a point's scene, else the sweep TOML, else the
+    paper's default."""
+    if scene is not None:
+        node = scene
+    else:
+        found = _toml_value(ds, key)
+        if found is not None:
+            return found
+        node = Scene()
+    for part in key.split("."):
+        node = getattr(node, part)
+    return node
+
+
+def protocol_text(ds, scene: Scene | None) -> str:
+    """'soft engine, 200 cycles per point in 10 blocks' from the data."""
+    engine = ds.attrs.get("engine", "?")
+    ok = ~failed_mask(ds)
+    cycles = _uniform(ds["cycles"].values[ok]) if "cycles" in ds and ok.any() else None
+    if cycles is None:
+        cycles = scene_value(ds, "measure.cycles", scene)
+    blocks = _uniform(ds["blocks_used"].values[ok]) if "blocks_used" in ds and ok.any() else None
+    if blocks is None:
+        blocks = scene_value(ds, "measure.blocks", scene)
+    return f"{engine} engine, {cycles} cycles per point in {blocks} blocks"
+
+
+def _uniform(values):
+    """The common value of an array (as an int where integral), or a 'a-b' range string."""
+    v = np.asarray(values, dtype=np.float64)
+    v = v[np.isfinite(v)]
+    if not len(v):
+        return None
+    lo, hi = float(v.min()), float(v.max())
+    fmt = (lambda x: f"{int(x)}") if np.all(v == np.round(v)) else (lambda x: f"{x:g}")
+    return fmt(lo) if lo == hi else f"{fmt(lo)}-{fmt(hi)}"
+
+
+def _fmt(key: str, value) -> str:
+    short = {F: "f", S: "s", H: "h"}.get(key, key)
+    return f"{short} = {value:g}" if isinstance(value, (int, float, np.number)) else \
+        f"{short} = {value}"
+
+
+def draw(name: str, ds, directory: str | os.PathLike | None = None):
+    """Figure ``name`` from its sweep's dataset. ``directory`` is the sweep's directory (its
+    ``run_file`` paths are relative to it): fig1 needs it, the others read the exact scene
+    from a point's run file when it is given.
+    Returns a matplotlib Figure (Agg canvas)."""
+    d = _definition(name)
+    return {"map": _draw_map, "profiles": _draw_profiles, "snapshot": _draw_snapshot}[d.kind](
+        d, ds, directory)
+
+
+# -- maps (Figs. 2-4) ---------------------------------------------------------------------
+
+def map_arrays(ds, xkey: str, ykey: str):
+    """x, y coordinates and (y, x) arrays flow, err, failed of a two-axis sweep."""
+    for key in (xkey, ykey):
+        if key not in ds["flow"].dims:
+            raise ValueError(f"the sweep has no axis {key!r} (its axes: "
+                             f"{', '.join(map(str, ds['flow'].dims))})")
+    if len(ds["flow"].dims) != 2:
+        raise ValueError(f"a map needs a sweep over exactly two axes, not {ds['flow'].dims}")
+    sub = ds[["flow", "flow_err", "error"]].transpose(ykey, xkey)
+    x = np.asarray(ds[xkey].values, dtype=np.float64)
+    y = np.asarray(ds[ykey].values, dtype=np.float64)
+    flow = np.asarray(sub["flow"].values, dtype=np.float64)
+    err = np.asarray(sub["flow_err"].values, dtype=np.float64)
+    failed = failed_mask(sub)
+    # the axes sorted (a sweep's axis may be given in any order)
+    ix, iy = np.argsort(x), np.argsort(y)
+    return x[ix], y[iy], flow[np.ix_(iy, ix)], err[np.ix_(iy, ix)], failed[np.ix_(iy, ix)]
+
+
+def contour_levels(lo: float, hi: float, interval: float = CONTOUR_INTERVAL) -> np.ndarray:
+    """Multiples of the interval strictly inside (lo, hi) (zero included when inside)."""
+    k = np.arange(np.floor(lo / interval), np.ceil(hi / interval) + 1)
+    levels = k * interval
+    return levels[(levels > lo) & (levels < hi)]
+
+
+def _draw_map(d: FigureDef, ds, directory):
+    from matplotlib.lines import Line2D
+
+    xkey, ykey = list(d.grids["paper"])
+    x, y, flow, err, failed = map_arrays(ds, xkey, ykey)
+    scene = point_scene(ds, directory)
+    fixed = ", ".join(_fmt(k, scene_value(ds, k, scene)) for k in d.fixed)
+    z = np.ma.masked_array(flow, mask=failed)
+
+    fig = new_figure(figsize=(7.2, 6.4), layout="constrained")
+    ax = fig.add_subplot()
+    notes = []
+    ok = ~failed
+    can_contour = (len(x) >= 2 and len(y) >= 2 and ok.sum() >= 4
+                   and np.ptp(flow[ok]) > 0)
+    if can_contour:
+        lo, hi = float(flow[ok].min()), float(flow[ok].max())
+        X, Y = np.meshgrid(x, y)
+        top = CONTOUR_INTERVAL * max(np.ceil(abs(lo) / CONTOUR_INTERVAL),
+                                     np.ceil(abs(hi) / CONTOUR_INTERVAL), 1.0)
+        bands = np.arange(np.floor(lo / CONTOUR_INTERVAL),
+                          np.ceil(hi / CONTOUR_INTERVAL) + 1) * CONTOUR_INTERVAL
+        if len(bands) >= 2:
+            filled = ax.contourf(X, Y, z, levels=bands, cmap="RdBu_r", vmin=-top, vmax=top,
+                                 alpha=0.55)
+            cb = fig.colorbar(filled, ax=ax, shrink=0.85)
+            cb.set_label(FLOW_LABEL)
+        levels = contour_levels(lo, hi)
+        neg, pos = levels[levels < 0], levels[levels > 0]
+        if len(neg):
+            ax.contour(X, Y, z, levels=neg, colors="k", linewidths=0.9, linestyles="dashed")
+        if len(pos):
+            ax.contour(X, Y, z, levels=pos, colors="k", linewidths=0.9, linestyles="solid")
+        if lo < 0.0 < hi:
+            ax.contour(X, Y, z, levels=[0.0], colors="k", linewidths=2.4, linestyles="solid")
+        else:
+            notes.append("no zero contour: every measured flow has the same sign")
+    else:
+        notes.append("too few successful points to draw contours")
+
+    sign = significant_sign(flow, err)
+    X, Y = np.meshgrid(x, y)
+    sig = ok & (sign != 0)
+    weak = ok & (sign == 0)
+    ax.plot(X[sig], Y[sig], ls="none", marker="o", ms=4.5, color="k")
+    ax.plot(X[weak], Y[weak], ls="none", marker="o", ms=4.5, mfc="white", mec="k", mew=0.9)
+    if failed.any():
+        ax.plot(X[failed], Y[failed], ls="none", marker="x", ms=9, mew=2.2, color="tab:red")
+    ax.set_xlabel(axis_label(xkey))
+    ax.set_ylabel(axis_label(ykey))
+    pad_x = 0.03 * (np.ptp(x) or 1.0)
+    pad_y = 0.03 * (np.ptp(y) or 1.0)
+    ax.set_xlim(x.min() - pad_x, x.max() + pad_x)
+    ax.set_ylim(y.min() - pad_y, y.max() + pad_y)
+
+    proxies = [Line2D([], [], color="k", lw=0.9, ls="solid", label="v > 0"),
+               Line2D([], [], color="k", lw=0.9, ls="dashed", label="v < 0"),
+               Line2D([], [], color="k", lw=2.4, label="v = 0"),
+               Line2D([], [], color="k", ls="none", marker="o", ms=4.5,
+                      label="point, |v| > 2 s.e."),
+               Line2D([], [], ls="none", marker="o", ms=4.5, mfc="white", mec="k",
+                      label="point, |v| ≤ 2 s.e.")]
+    if failed.any():
+        proxies.append(Line2D([], [], ls="none", marker="x", ms=8, mew=2, color="tab:red",
+                              label=f"failed ({int(failed.sum())}, masked)"))
+    ax.legend(handles=proxies, loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=3,
+              fontsize=8, frameon=False)
+    title = (f"Fig. {d.number}: {d.subject}, {fixed}\n{protocol_text(ds, scene)}\n"
+             f"contour interval {CONTOUR_INTERVAL:g} σ/τ; s.e. = standard error of the block means")
+    if notes:
+        title += "\n(" + "; ".join(notes) + ")"
+    ax.set_title(title, fontsize=9)
+    return fig
+
+
+# -- profiles (Figs. 5, 6) ----------------------------------------------------------------
+
+def profile_points(ds):
+    """[(f, s, z, v, err, flow, flow_err, error message)] for every point of a profile sweep,
+    z cut at the point's top stratum."""
+    out = []
+    zc = np.asarray(ds["z"].values, dtype=np.float64)
+    for f in sorted(np.asarray(ds[F].values)):
+        for s in sorted(np.asarray(ds[S].values)):
+            point = ds.sel({F: f, S: s})
+            bad = bool(failed_mask(point))
+            v = np.asarray(point["profile_velocity"].values, dtype=np.float64)
+            e = np.asarray(point["profile_error"].values, dtype=np.float64)
+            keep = np.isfinite(v) & (not bad)
+            msg = (str(point["error"].values) or "no result") if bad else ""
+            out.append((float(f), int(s), zc[keep], v[keep], e[keep],
+                        float(point["flow"]), float(point["flow_err"]), msg))
+    return out
+
+
+def _draw_profiles(d: FigureDef, ds, directory):
+    import matplotlib
+
+    points = profile_points(ds)
+    freqs = sorted({p[0] for p in points})
+    teeth = sorted({p[1] for p in points})
+    scene = point_scene(ds, directory)
+    fixed = ", ".join(_fmt(k, scene_value(ds, k, scene)) for k in d.fixed)
+    stratum = scene_value(ds, "measure.stratum", scene)
+    cmap = matplotlib.colormaps["viridis"]
+    colours = {s: cmap(0.9 * i / max(len(teeth) - 1, 1)) for i, s in enumerate(teeth)}
+    markers = "osD^v<>p"
+
+    fig = new_figure(figsize=(4.2 * len(freqs) + 0.6, 5.0), layout="constrained")
+    axes = fig.subplots(1, len(freqs), sharey=True, squeeze=False)[0]
+    zmax = 0.0
+    for ax, f in zip(axes, freqs):
+        ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
+        for i, (pf, s, zc, v, e, flow, flow_err, msg) in enumerate(
+                [p for p in points if p[0] == f]):
+            if msg:
+                ax.plot([], [], ls="none", marker="x", color="tab:red", mew=2,
+                        label=f"s = {s}: FAILED ({msg[:40]})")
+                continue
+            zmax = max(zmax, float(zc.max()) if len(zc) else 0.0)
+            ax.errorbar(zc, v, yerr=e, marker=markers[teeth.index(s) % len(markers)], ms=4,
+                        capsize=2.5, lw=1.3, color=colours[s],
+                        label=f"s = {s}  (flow {flow:+.3f} ± {flow_err:.3f})")
+        ax.set_title(f"f = {f:g}", fontsize=10)
+        ax.set_xlabel(axis_label("z"))
+        ax.legend(fontsize=7.5, loc="best")
+    for ax in axes:
+        ax.set_xlim(0.0, zmax + 0.5 * stratum)
+    axes[0].set_ylabel(PROFILE_LABEL)
+    fig.suptitle(f"Fig. {d.number}: {d.subject} v(z), {fixed}; strata {stratum:g} thick\n"
+                 f"{protocol_text(ds, scene)}; error bars: standard error of the block means",
+                 fontsize=9.5)
+    return fig
+
+
+# -- snapshot (Fig. 1) --------------------------------------------------------------------
+
+def _draw_snapshot(d: FigureDef, ds, directory):
+    from sawflow.io import load
+
+    if directory is None:
+        raise ValueError("fig1 draws a run file: give the figures' directory")
+    failed = failed_mask(ds).ravel()
+    files = np.asarray(ds["run_file"].values).astype(str).ravel()
+    if failed[0]:
+        raise RuntimeError(f"fig1: its run failed ({np.asarray(ds['error'].values).ravel()[0]})")
+    result = load(os.path.join(os.fspath(directory), files[0]))
+    sc = result.scene
+    width = sc.box.width
+    fig = plot_snapshot(result, portion=(0.0, d.portion * width))
+    ax = fig.axes[0]
+    ax.set_title("")
+    # a figure as tall as the equal-aspect axes need (constrained layout leaves wide bands)
+    (x0, x1), (y0, y1) = ax.get_xlim(), ax.get_ylim()
+    fig.set_layout_engine(None)
+    inches, left, right = 12.0, 0.7, 0.15          # figure width and margins
+    height = (inches - left - right) * (y1 - y0) / (x1 - x0) + 1.35
+    fig.set_size_inches(inches, height)
+    fig.subplots_adjust(left=left / inches, right=1 - right / inches, bottom=0.55 / height,
+                        top=1 - 0.8 / height)
+    ax.set_xlabel("x  (σ)")
+    ax.set_ylabel("y  (σ)")
+    lowest = abs(result.base_offset + sc.drive.amplitude) <= 1e-9 * max(sc.drive.amplitude, 1.0)
+    where = ("the base at its lowest point" if lowest else "the base NOT at its lowest point")
+    fig.suptitle(
+        f"Fig. 1: part (x < {d.portion * width:g} of the width {width:g}) of an s = "
+        f"{sc.base.teeth} system, h = {sc.grains.layers}, f = {sc.drive.frequency:g}; final "
+        f"frame, t = {result.time:.5g}, {where} (y_b = {result.base_offset:+.3f}, A = "
+        f"{sc.drive.amplitude:g})\narrows: stratum flow v over the run, one per stratum "
+        f"{sc.measure.stratum:g} thick (blue > 0, red < 0)\n{result.engine} engine, "
+        f"{len(result.cycles['flow'])} cycles in {result.blocks_used} blocks; overall flow "
+        f"{result.flow:+.4f} ± {result.flow_err:.4f} σ/τ (standard error of the block means)",
+        fontsize=9, y=0.995, va="top")
+    return fig
+
+
+def snapshot_result(ds, directory):
+    """fig1's run (a :class:`sawflow.Result`), for the report."""
+    from sawflow.io import load
+
+    files = np.asarray(ds["run_file"].values).astype(str).ravel()
+    return load(os.path.join(os.fspath(directory), files[0]))
