@@ -5,6 +5,9 @@
     sawflow plot RUN.h5 -o FIG.png [--kind profile|snapshot|energy]
     sawflow demo [-o DIR] [--cycles N]
     sawflow sweep SWEEP.toml -d DIR [--set key=value ...] [--scheduler ADDRESS] [--no-progress]
+    sawflow figure fig1..fig6 -d DIR [--preset paper|quick] [-o FIG.png] [--scheduler ADDRESS]
+                   [--no-progress]
+    sawflow report -d DIR [-o REPORT.md]
 
 Errors print ``sawflow: error: <message>`` and exit with status 2 for bad input (scene, options,
 files) or 1 when a run fails (e.g. a numerical blow-up); nothing is written then. A sweep
@@ -31,7 +34,8 @@ def _parser() -> argparse.ArgumentParser:
         prog="sawflow",
         description="Granular layers on a vertically vibrated sawtooth base "
                     "(Levanon & Rapaport, PRE 64, 011304 (2001)).")
-    sub = p.add_subparsers(dest="command", required=True, metavar="{run,plot,demo,sweep}")
+    sub = p.add_subparsers(dest="command", required=True,
+                           metavar="{run,plot,demo,sweep,figure,report}")
 
     r = sub.add_parser("run", help="run a scene and write its HDF5 run file")
     r.add_argument("scene", help="scene TOML file")
@@ -69,6 +73,7 @@ def _parser() -> argparse.ArgumentParser:
                         "cluster of one single-threaded worker per core")
     w.add_argument("--no-progress", action="store_true",
                    help="no progress bar and no per-point lines")
+    _figure_parsers(sub)
     return p
 
 
@@ -221,10 +226,75 @@ def _cmd_sweep(args) -> int:
     return 0
 
 
+# -- sawflow figure / sawflow report (the paper's figures: sawflow.figures, sawflow.report) --
+
+def _figure_parsers(sub) -> None:
+    g = sub.add_parser("figure", help="run (or reuse) a figure's sweep in DIR/NAME and draw it")
+    g.add_argument("name", metavar="NAME", help="fig1 ... fig6 (Levanon & Rapaport 2001)")
+    g.add_argument("-d", "--directory", required=True, metavar="DIR",
+                   help="figures directory: the sweep goes to DIR/NAME, the figure to DIR/NAME.png")
+    g.add_argument("--preset", default="quick", metavar="PRESET",
+                   help="paper (1000 cycles, 10 blocks, fine grids) or quick (coarse, a few "
+                        "minutes for all six; default); tiny is for tests")
+    g.add_argument("-o", "--output", default=None, metavar="FIG.png",
+                   help="figure file (png, pdf, svg; default DIR/NAME.png)")
+    g.add_argument("--scheduler", metavar="ADDRESS", default=None,
+                   help="a running Dask scheduler; default: a local cluster, one worker per core")
+    g.add_argument("--no-progress", action="store_true",
+                   help="no progress bar and no per-point lines")
+
+    t = sub.add_parser("report", help="the validation report of the figures' sweeps in DIR")
+    t.add_argument("-d", "--directory", required=True, metavar="DIR", help="figures directory")
+    t.add_argument("-o", "--output", default=None, metavar="REPORT.md",
+                   help="Markdown report (default DIR/report.md); its PNGs are written beside it")
+
+
+def _cmd_figure(args) -> int:
+    from sawflow import figures
+
+    if args.name not in figures.FIGURES:
+        raise _InputError(f"figure {args.name!r}: expected one of {', '.join(figures.FIGURES)}")
+    if args.preset not in figures.PRESETS:
+        raise _InputError(f"--preset {args.preset!r}: expected one of "
+                          f"{', '.join(figures.PRESETS)}")
+    if os.path.exists(args.directory) and not os.path.isdir(args.directory):
+        raise _InputError(f"{args.directory} exists and is not a directory")
+    if args.output is not None:
+        _check_parent(args.output)
+    started = time.perf_counter()
+    output = figures.make_figure(args.name, args.directory, preset=args.preset,
+                                 output=args.output, client=args.scheduler,
+                                 progress=not args.no_progress)
+    ds = figures.load_figure_sweep(args.name, args.directory)
+    errors = [str(e) for e in ds["error"].values.ravel()]
+    failed = [e for e in errors if e]
+    print(f"{args.name}: {len(errors)} points ({ds.attrs.get('engine', '?')} engine, "
+          f"{args.preset} preset), {len(failed)} failed, {time.perf_counter() - started:.1f} s; "
+          f"wrote {output}")
+    for e in failed:
+        print(f"  failed point: {e}", file=sys.stderr)
+    return RUN_FAILED if failed else 0
+
+
+def _cmd_report(args) -> int:
+    from sawflow import report
+
+    if not os.path.isdir(args.directory):
+        raise _InputError(f"{args.directory}: no such directory")
+    if args.output is not None:
+        _check_parent(args.output)
+    try:
+        path = report.build_report(args.directory, args.output)
+    except ValueError as exc:
+        raise _InputError(str(exc)) from None
+    print(f"wrote {path}")
+    return 0
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
     command = {"run": _cmd_run, "plot": _cmd_plot, "demo": _cmd_demo,
-               "sweep": _cmd_sweep}[args.command]
+               "sweep": _cmd_sweep, "figure": _cmd_figure, "report": _cmd_report}[args.command]
     try:
         return command(args)
     except _InputError as exc:
