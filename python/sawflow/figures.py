@@ -53,8 +53,8 @@ all        6330     306   (paper: about 53 min on two cores; quick: about 2.6 mi
 ========  =======  ======
 
 Measured on this project's two-core machine (``sawflow figure figN -d DIR --preset quick``
-for N = 1 ... 6 one after the other, LocalCluster with two workers): see the README section
-"The paper's figures".
+for N = 1 ... 6 one after the other, LocalCluster with two workers, the cores shared with a
+test run): 394 s of wall time in all (fig1 9, fig2 35, fig3 169, fig4 94, fig5 29, fig6 57 s).
 
 The ``tiny`` preset (10 grains a layer in a box 10 wide, 4 cycles, 2 blocks, 2 x 2 grids) is
 for tests only: it exercises every drawing path in seconds and measures nothing.

@@ -58,6 +58,7 @@ def _circles(ax, x, y, d, clip_path=None, **kw) -> None:
                                             offset_transform=ax.transData, **kw))
     if clip_path is not None:   # after add_collection, which sets the axes' patch otherwise
         c.set_clip_path(clip_path)
+        c.set_in_layout(False)
 
 
 def plot_snapshot(result: Result, ax=None, portion: tuple[float, float] | None = None):
@@ -87,7 +88,7 @@ def plot_snapshot(result: Result, ax=None, portion: tuple[float, float] | None =
     margin = 0.16 * span    # room for the arrows on the right
     aspect = (top + 1.0 - bottom) / (span + margin)
     if ax is None:
-        fig = new_figure(figsize=(12.0, max(2.5, 11.0 * aspect + 1.2)), layout="constrained")
+        fig = new_figure(figsize=(12.0, max(2.5, 12.0 * aspect + 1.0)), layout="constrained")
         ax = fig.add_subplot()
     else:
         fig = ax.figure
@@ -95,12 +96,15 @@ def plot_snapshot(result: Result, ax=None, portion: tuple[float, float] | None =
     # Everything drawn inside the system is clipped to [left, right] (the arrows' margin stays
     # clear); a grain straddling the periodic edge is drawn on both sides when the portion
     # reaches that edge.
-    clip = Rectangle((left, bottom - 10.0), span, top - bottom + 20.0, transform=ax.transData,
-                     facecolor="none", edgecolor="none")
-    shown = np.concatenate([x, x - width, x + width])
-    keep = (shown + 0.5 * np.tile(d, 3) > left) & (shown - 0.5 * np.tile(d, 3) < right)
-    _circles(ax, shown[keep], np.tile(y, 3)[keep], np.tile(d, 3)[keep],
-             facecolors="tab:orange", edgecolors="0.3", linewidths=0.3, clip_path=clip)
+    clip = None
+    if portion is not None:
+        clip = Rectangle((left, bottom - 10.0), span, top - bottom + 20.0,
+                         transform=ax.transData, facecolor="none", edgecolor="none")
+        shown = np.concatenate([x, x - width, x + width])
+        keep = (shown + 0.5 * np.tile(d, 3) > left) & (shown - 0.5 * np.tile(d, 3) < right)
+        x, y, d = shown[keep], np.tile(y, 3)[keep], np.tile(d, 3)[keep]
+    _circles(ax, x, y, d, facecolors="tab:orange", edgecolors="0.3", linewidths=0.3,
+             clip_path=clip)
     if s.base.kind != "none":
         g = _core.build_base_geometry(s.to_core().base, width)
         if s.base.surface == "disks" and len(g.disk_x):
@@ -109,7 +113,9 @@ def plot_snapshot(result: Result, ax=None, portion: tuple[float, float] | None =
                      clip_path=clip)
         else:
             (line,) = ax.plot(g.vertex_x, g.vertex_y + offset, color="0.25", lw=1.5)
-            line.set_clip_path(clip)
+            if clip is not None:
+                line.set_clip_path(clip)
+                line.set_in_layout(False)
 
     p = result.profile
     populated = p.count > 0
