@@ -24,7 +24,8 @@ if(SAWFLOW_NATIVE)
   add_compile_options(-march=native)
 endif()
 
-# sawflow::core — shared by both engines: scene, geometry, grains, observers.
+# sawflow::core — shared by both engines: scene, geometry, grains, the contact model (laws and the
+# exact binary soft collision), observers.
 file(GLOB SAWFLOW_CORE_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/core/*.cpp)
 add_library(sawflow_core STATIC ${SAWFLOW_CORE_SOURCES})
 add_library(sawflow::core ALIAS sawflow_core)
@@ -41,7 +42,8 @@ target_link_libraries(sawflow_soft PUBLIC sawflow::core)
 # can be vectorised; results stay IEEE (a negative argument still gives NaN).
 target_compile_options(sawflow_soft PRIVATE ${SAWFLOW_WARNINGS} -fno-math-errno)
 
-# sawflow::hard — the event-driven engine (its restitution tables use the soft contact laws).
+# sawflow::hard — the event-driven engine (its "soft" restitution tables come from core's contact
+# model; it includes nothing of soft/).
 file(GLOB SAWFLOW_HARD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/hard/*.cpp)
 add_library(sawflow_hard STATIC ${SAWFLOW_HARD_SOURCES})
 add_library(sawflow::hard ALIAS sawflow_hard)

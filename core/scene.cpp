@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string>
 
+#include "core/contact_laws.hpp"
 #include "core/format.hpp"
 #include "core/grain_set.hpp"
 
@@ -108,7 +109,7 @@ void Drive::validate() const {
 }
 
 void Contact::validate() const {
-    require_choice("contact.repulsion", repulsion, {"wca", "linear"});
+    contact_law_kind(repulsion);   // the one parser of the law names (core/contact_laws.hpp)
     require_non_negative("contact.gamma_n", gamma_n);
     require_non_negative("contact.gamma_s", gamma_s);
     require_non_negative("contact.mu", mu);

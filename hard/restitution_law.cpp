@@ -5,8 +5,8 @@
 #include <cstdio>
 #include <stdexcept>
 
-#include "hard/soft_collision.hpp"
-#include "soft/contact_laws.hpp"
+#include "core/contact_laws.hpp"
+#include "core/soft_collision.hpp"
 
 namespace sawflow::hard {
 namespace {
@@ -27,7 +27,7 @@ struct SoftPair {
 };
 
 // Refuses a contact whose low-speed limit barely rebounds.  At low speed every contact law is
-// the linear spring k = U''(range) (soft::*Law::stiffness); the spring-dashpot restitution is
+// the linear spring k = U''(range) (core::*Law::stiffness); the spring-dashpot restitution is
 // e = exp(-pi eta / omega), eta = gamma_n / (2 m_red), omega = sqrt(k / m_red - eta^2)
 // (shared/DESIGN.md, "References"), and WCA only stiffens (rebounds better) at higher speed.
 void require_rebound(const SoftPair& pair, double k, double gamma_n) {
@@ -63,7 +63,7 @@ std::vector<double> tabulate(const Law& law, const SoftPair& pair, double gamma_
     std::vector<double> e(speeds.size());
     for (std::size_t n = 0; n < speeds.size(); ++n) {
         try {
-            const CollisionResult r = reference_collision(law, pair.sigma, pair.m_red, gamma_n,
+            const core::CollisionResult r = core::reference_collision(law, pair.sigma, pair.m_red, gamma_n,
                                                           speeds[n], RestitutionLaw::kSoftTolerance);
             e[n] = std::min(r.restitution, 1.0);
         } catch (const std::runtime_error& err) {
@@ -129,10 +129,7 @@ RestitutionLaw::RestitutionLaw(const core::Scene& scene) : law_(scene.hard.resti
         grain_grain_ = tabulate(law, pairs[0], gamma_n, speeds_);
         if (has_base) grain_base_ = tabulate(law, pairs[1], gamma_n, speeds_);
     };
-    if (scene.contact.repulsion == "linear")
-        build(soft::LinearLaw{scene.contact.k});
-    else
-        build(soft::WcaLaw{});
+    core::visit_contact_law(scene.contact, build);
 }
 
 double RestitutionLaw::grain_grain(double normal_speed) const {

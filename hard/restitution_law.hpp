@@ -4,7 +4,7 @@
 //   table:    linear interpolation in v_n through the user's points, constant beyond the ends;
 //   soft:     tabulated at construction from binary head-on collisions of the scene's soft
 //             contact law ([contact] repulsion, gamma_n, k) integrated with GSL's adaptive ODE
-//             solver (hard/soft_collision.hpp), on a grid of speeds uniform in log v_n, and
+//             solver (core/soft_collision.hpp), on a grid of speeds uniform in log v_n, and
 //             interpolated linearly in log v_n (constant beyond the ends).  Grain-grain: two
 //             grains of the mean diameter (diameter_min + diameter_max) / 2, m_red = m / 2;
 //             grain-base: a mean grain against an infinitely massive base disk of

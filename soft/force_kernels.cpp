@@ -1,7 +1,6 @@
 // Every combination of contact law and model flags, instantiated in one place
 // (shared/DESIGN.md, convention 3).
-#include <stdexcept>
-#include <string>
+#include <type_traits>
 
 #include "soft/pair_forces.hpp"
 
@@ -15,10 +14,11 @@ ForceKernel kernel_for(bool damping, bool tangential) {
 }
 }  // namespace
 
-ForceKernel select_force_kernel(const std::string& repulsion, bool damping, bool tangential) {
-    if (repulsion == "wca") return kernel_for<WcaLaw>(damping, tangential);
-    if (repulsion == "linear") return kernel_for<LinearLaw>(damping, tangential);
-    throw std::invalid_argument("contact.repulsion = '" + repulsion + "' is not a known law: use 'wca' or 'linear'");
+ForceKernel select_force_kernel(core::ContactLawKind law, bool damping, bool tangential) {
+    // The kernel builds its own evaluator from ForceContext::k (make_law), so k is not needed here.
+    return core::visit_contact_law(law, 0.0, [&](const auto& evaluator) {
+        return kernel_for<std::decay_t<decltype(evaluator)>>(damping, tangential);
+    });
 }
 
 }  // namespace sawflow::soft

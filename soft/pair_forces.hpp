@@ -1,5 +1,5 @@
 // The contact force loop of the soft engine, written once as a template over the repulsive law
-// (soft/contact_laws.hpp) and two flags: Damping (gamma_n > 0) and Tangential (gamma_s > 0 and
+// (core/contact_laws.hpp) and two flags: Damping (gamma_n > 0) and Tangential (gamma_s > 0 and
 // mu > 0: transverse force, torques and rotation).  Instantiations are in force_kernels.cpp.
 //
 // Forces on grain i from partner j (Levanon & Rapaport 2001; shared/DESIGN.md "The model"),
@@ -21,10 +21,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
-#include <string>
 
+#include "core/contact_laws.hpp"
 #include "soft/base_bins.hpp"
-#include "soft/contact_laws.hpp"
 
 namespace sawflow::soft {
 
@@ -77,9 +76,9 @@ struct PairForceBlock {
 template <class Law>
 inline Law make_law(const ForceContext& c);
 template <>
-inline WcaLaw make_law<WcaLaw>(const ForceContext&) { return WcaLaw{}; }
+inline core::WcaLaw make_law<core::WcaLaw>(const ForceContext&) { return core::WcaLaw{}; }
 template <>
-inline LinearLaw make_law<LinearLaw>(const ForceContext& c) { return LinearLaw{c.k}; }
+inline core::LinearLaw make_law<core::LinearLaw>(const ForceContext& c) { return core::LinearLaw{c.k}; }
 
 // Force on i from j for a pair already known to be within range; returns it in out.
 template <class Law, bool Damping, bool Tangential>
@@ -332,7 +331,7 @@ void compute_contact_forces(ForceContext& c) {
 
 using ForceKernel = void (*)(ForceContext&);
 
-// The kernel for a law name ("wca" | "linear") and the two flags.
-ForceKernel select_force_kernel(const std::string& repulsion, bool damping, bool tangential);
+// The kernel for a contact law (parsed once from contact.repulsion) and the two flags.
+ForceKernel select_force_kernel(core::ContactLawKind law, bool damping, bool tangential);
 
 }  // namespace sawflow::soft

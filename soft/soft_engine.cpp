@@ -7,12 +7,12 @@
 #include <string>
 
 #include "core/base_geometry.hpp"
+#include "core/contact_laws.hpp"
 #include "core/cycle_observer.hpp"
 #include "core/drive.hpp"
 #include "core/grain_set.hpp"
 #include "core/state_check.hpp"
 #include "soft/base_bins.hpp"
-#include "soft/contact_laws.hpp"
 #include "soft/neighbour_list.hpp"
 #include "soft/pair_forces.hpp"
 
@@ -27,16 +27,18 @@ std::string fmt(double v) {
     return s.str();
 }
 
-double law_range_factor(const core::Contact& c) {
-    return c.repulsion == "wca" ? WcaLaw::kRangeFactor : 1.0;
+// The law's range and blow-up limit in units of sigma (range(1) and min_distance(1) are the
+// factors exactly), and its stiffness at a gentle contact.
+double law_range_factor(core::ContactLawKind kind, double k) {
+    return core::visit_contact_law(kind, k, [](const auto& law) { return law.range(1.0); });
 }
 
-double law_min_factor(const core::Contact& c) {
-    return c.repulsion == "wca" ? WcaLaw::kMinDistanceFactor : LinearLaw::kMinDistanceFactor;
+double law_min_factor(core::ContactLawKind kind, double k) {
+    return core::visit_contact_law(kind, k, [](const auto& law) { return law.min_distance(1.0); });
 }
 
-double law_stiffness(const core::Contact& c, double sigma) {
-    return c.repulsion == "wca" ? WcaLaw{}.stiffness(sigma) : LinearLaw{c.k}.stiffness(sigma);
+double law_stiffness(core::ContactLawKind kind, double k, double sigma) {
+    return core::visit_contact_law(kind, k, [sigma](const auto& law) { return law.stiffness(sigma); });
 }
 
 struct StepLimit {
@@ -57,10 +59,11 @@ StepLimit step_limit(const core::Scene& s) {
     };
     std::vector<Pair> pairs{{"grain-grain", dmin, 0.5 * m}};
     if (s.base.kind != "none") pairs.push_back({"grain-base", 0.5 * (dmin + s.base.disk_diameter), m});
+    const core::ContactLawKind law = core::contact_law_kind(s.contact.repulsion);
     StepLimit best{1e300, ""};
     const double gamma = std::max(s.contact.gamma_n, s.contact.gamma_s);
     for (const Pair& p : pairs) {
-        const double k = law_stiffness(s.contact, p.sigma);
+        const double k = law_stiffness(law, s.contact.k, p.sigma);
         const double contact_time = M_PI / std::sqrt(k / p.m_red);
         const double elastic = contact_time / 10.0;
         if (elastic < best.dt)
@@ -99,6 +102,7 @@ public:
     [[noreturn]] void fail(const std::string& what) const;
 
     core::Scene scene;
+    core::ContactLawKind contact_law;   // contact.repulsion, parsed once
     core::DriveMotion drive;
     core::BaseGeometry geometry;
     BaseBins bins;
@@ -138,6 +142,7 @@ static core::Scene validated(const core::Scene& s) {
 
 SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
     : scene(validated(s)),
+      contact_law(core::contact_law_kind(scene.contact.repulsion)),
       drive(scene.drive),
       geometry(core::build_base_geometry(scene.base, scene.box.width)),
       has_base(scene.base.kind != "none"),
@@ -148,8 +153,8 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
       g(scene.gravity),
       skin(scene.soft.skin),
       nlist(scene.box.width, scene.box.height, scene.box.periodic_y,
-            law_range_factor(scene.contact) * scene.grains.diameter_max + scene.soft.skin),
-      kernel(select_force_kernel(scene.contact.repulsion, damping, tangential)),
+            law_range_factor(contact_law, scene.contact.k) * scene.grains.diameter_max + scene.soft.skin),
+      kernel(select_force_kernel(contact_law, damping, tangential)),
       observer(scene) {
     period = drive.period;
     steps_per_cycle = static_cast<std::int64_t>(std::ceil(period / scene.soft.dt - 1e-9));
@@ -157,7 +162,7 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
     t0 = drive.lowest_time(0);
     if (has_base)
         bins = BaseBins(geometry, scene.box.width,
-                        law_range_factor(scene.contact) * 0.5 * (scene.grains.diameter_max + scene.base.disk_diameter));
+                        law_range_factor(contact_law, scene.contact.k) * 0.5 * (scene.grains.diameter_max + scene.base.disk_diameter));
 
     const core::GrainSet grains = core::generate_grains(scene);
     resize(grains.size());
@@ -258,11 +263,11 @@ void SoftEngineImpl::compute_forces() {
         const std::string partner = ctx.overlap_j >= 0 ? "grain " + std::to_string(ctx.overlap_j)
                                                        : "base disk " + std::to_string(-1 - ctx.overlap_j);
         fail("grain " + std::to_string(ctx.overlap_i) + " and " + partner + " overlap to r = " +
-             fmt(ctx.overlap_ratio) + " sigma, deeper than the '" + scene.contact.repulsion +
-             "' law can hold (limit " + fmt(law_min_factor(scene.contact)) +
+             fmt(ctx.overlap_ratio) + " sigma, deeper than the '" + core::contact_law_name(contact_law) +
+             "' law can hold (limit " + fmt(law_min_factor(contact_law, scene.contact.k)) +
              " sigma). Likely cause: soft.dt = " + fmt(scene.soft.dt) +
              " is too large for these impact speeds" +
-             (scene.contact.repulsion == "linear" ? std::string(", or contact.k = ") + fmt(scene.contact.k) + " is too soft"
+             (contact_law == core::ContactLawKind::linear ? std::string(", or contact.k = ") + fmt(scene.contact.k) + " is too soft"
                                                   : std::string()) +
              "; reduce soft.dt.");
     }

@@ -1,6 +1,6 @@
 // Normal restitution laws of the event-driven engine (hard/restitution_law.hpp), each against an
 // independent reference: hand-computed interpolation for the constant and table laws; direct
-// calls of the ODE reference (hard/soft_collision.hpp), the analytic spring-dashpot restitution
+// calls of the ODE reference (core/soft_collision.hpp), the analytic spring-dashpot restitution
 // and the WCA numbers quoted for the soft model for the "soft" law; and the refusals of input the
 // law cannot serve.  The soft table's construction time and interpolation error are printed.
 #include <gtest/gtest.h>
@@ -12,19 +12,19 @@
 #include <string>
 #include <vector>
 
+#include "core/contact_laws.hpp"
 #include "core/scene.hpp"
+#include "core/soft_collision.hpp"
 #include "hard/restitution_law.hpp"
-#include "hard/soft_collision.hpp"
-#include "soft/contact_laws.hpp"
 
 namespace {
 
+using sawflow::core::LinearLaw;
 using sawflow::core::Scene;
-using sawflow::hard::linear_spring_dashpot;
-using sawflow::hard::reference_collision;
+using sawflow::core::WcaLaw;
+using sawflow::core::linear_spring_dashpot;
+using sawflow::core::reference_collision;
 using sawflow::hard::RestitutionLaw;
-using sawflow::soft::LinearLaw;
-using sawflow::soft::WcaLaw;
 
 Scene soft_scene() {
     Scene s;

@@ -12,9 +12,9 @@
 #include <gtest/gtest.h>
 
 #include "core/base_geometry.hpp"
+#include "core/contact_laws.hpp"
 #include "core/scene.hpp"
 #include "soft/base_bins.hpp"
-#include "soft/contact_laws.hpp"
 
 namespace {
 
@@ -35,7 +35,7 @@ TEST_P(BaseBinsVsBruteForce, CellListsFindExactlyTheContactsInScanOrder) {
     base.teeth = cs.teeth;
     const sawflow::core::BaseGeometry g = sawflow::core::build_base_geometry(base, cs.width);
     const double dmin = 0.9, dmax = 1.0;
-    const double factor = sawflow::soft::WcaLaw::kRangeFactor;
+    const double factor = sawflow::core::WcaLaw::kRangeFactor;
     const double range = factor * 0.5 * (dmax + base.disk_diameter);
     const BaseBins b(g, cs.width, range);
     ASSERT_FALSE(b.empty());

@@ -1,5 +1,5 @@
 // Physics tests of the soft engine (soft/soft_engine.hpp), each against an independent reference:
-// the exact binary collision (hard/soft_collision.hpp, GSL rk8pd), conservation laws (momentum,
+// the exact binary collision (core/soft_collision.hpp, GSL rk8pd), conservation laws (momentum,
 // angular momentum, energy), the sign of dissipation, the energy ledger's closure, bitwise
 // reproducibility, and the error paths.  Scenes are built in code; grains are placed with
 // SoftEngine::set_state.  Tables are printed for the validation report.
@@ -16,9 +16,9 @@
 #include <string>
 #include <vector>
 
+#include "core/contact_laws.hpp"
 #include "core/scene.hpp"
-#include "hard/soft_collision.hpp"
-#include "soft/contact_laws.hpp"
+#include "core/soft_collision.hpp"
 #include "soft/pair_forces.hpp"
 #include "soft/soft_engine.hpp"
 #include "test_support.hpp"
@@ -27,8 +27,8 @@ namespace {
 
 using sawflow::core::EnergyLedger;
 using sawflow::core::Scene;
+using sawflow::core::WcaLaw;
 using sawflow::soft::SoftEngine;
-using sawflow::soft::WcaLaw;
 
 using Rng = std::unique_ptr<gsl_rng, void (*)(gsl_rng*)>;
 Rng make_rng(unsigned long seed) {
@@ -127,7 +127,7 @@ EngineCollision engine_collision(double dt, double gamma_n, double v, double r0)
 // elastic test below.)
 TEST(SoftEnginePhysics, BinaryCollisionRestitutionVsExactReference) {
     const double v = 1.0, gamma = 5.0, m_red = 0.5, rc = WcaLaw{}.range(1.0);
-    const auto ref = sawflow::hard::reference_collision(WcaLaw{}, 1.0, m_red, gamma, v);
+    const auto ref = sawflow::core::reference_collision(WcaLaw{}, 1.0, m_red, gamma, v);
     std::printf("WCA, gamma_n = 5, v = 1: exact e = %.10f, contact time %.6f\n", ref.restitution,
                 ref.contact_time);
     std::printf("%9s %14s %12s %12s %12s %12s %10s\n", "dt", "e(phase 0.5)", "|err| phase", "max|err|",
@@ -809,7 +809,7 @@ TEST(SoftEnginePhysics, TooLargeStepRefusedWithLimit) {
     EXPECT_LT(limit, 0.05);
     // The smallest contact (0.9 grain on a 0.33 base disk, m_red = m) lasts ~0.23 at low speed
     // (reference_collision); a stable step must resolve it with several steps.
-    const double tc = sawflow::hard::reference_collision(WcaLaw{}, 0.5 * (0.9 + 0.33), 0.81, 5.0, 0.01).contact_time;
+    const double tc = sawflow::core::reference_collision(WcaLaw{}, 0.5 * (0.9 + 0.33), 0.81, 5.0, 0.01).contact_time;
     EXPECT_LT(limit, tc / 5.0);
     s.soft.dt = 0.05;
     try {

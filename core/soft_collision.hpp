@@ -1,7 +1,8 @@
 // Exact binary head-on collision of two soft disks (or of a disk with an infinitely massive
 // base/wall disk: pass m_red = m_grain).  It is the reference that validates the soft engine's
 // integrator (shared/DESIGN.md, "References to test against"), and the event-driven engine
-// tabulates its restitution law e_n(v_n) from it (hard/restitution_law.hpp, law "soft").
+// tabulates its restitution law e_n(v_n) from it (hard/restitution_law.hpp, law "soft"): shared
+// by both engines, so it lives in core/ beside the contact laws it integrates.
 //
 // Model (Levanon & Rapaport 2001, normal part only; a head-on collision has no tangential
 // motion): in the relative coordinate r = |r_i - r_j|, with reduced mass
@@ -16,9 +17,9 @@
 
 #include <functional>
 
-#include "soft/contact_laws.hpp"
+#include "core/contact_laws.hpp"
 
-namespace sawflow::hard {
+namespace sawflow::core {
 
 struct CollisionResult {
     double restitution = 0.0;    // v_out / v_in
@@ -48,4 +49,4 @@ CollisionResult reference_collision(const Law& law, double sigma, double m_red, 
 // contact time pi / omega.  Valid for the under-damped case k / m_red > eta^2.
 CollisionResult linear_spring_dashpot(double k, double m_red, double gamma_n, double v_in);
 
-}  // namespace sawflow::hard
+}  // namespace sawflow::core

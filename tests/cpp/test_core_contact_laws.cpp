@@ -1,22 +1,28 @@
-// Contact laws of the soft engine (soft/contact_laws.hpp) and the exact collision reference
-// (hard/soft_collision.hpp), tested against independent references: finite differences of the
+// The shared contact model: the laws (core/contact_laws.hpp), the parsing of contact.repulsion
+// and the dispatch on it, and the exact collision reference (core/soft_collision.hpp), tested
+// against independent references: finite differences of the
 // stated energies, the analytic spring-dashpot collision, and the restitution values quoted in
 // shared/DESIGN.md ("References to test against").
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <cstdio>
+#include <stdexcept>
+#include <string>
+#include <type_traits>
 #include <vector>
 
-#include "hard/soft_collision.hpp"
-#include "soft/contact_laws.hpp"
+#include "core/contact_laws.hpp"
+#include "core/scene.hpp"
+#include "core/soft_collision.hpp"
 
 namespace {
 
-using sawflow::soft::LinearLaw;
-using sawflow::soft::WcaLaw;
-using sawflow::hard::linear_spring_dashpot;
-using sawflow::hard::reference_collision;
+using sawflow::core::ContactLawKind;
+using sawflow::core::LinearLaw;
+using sawflow::core::WcaLaw;
+using sawflow::core::linear_spring_dashpot;
+using sawflow::core::reference_collision;
 
 template <class Law>
 double energy_at(const Law& law, double r, double sigma) {
@@ -78,8 +84,8 @@ void check_vanishes_at_cut(const Law& law, double (*exact_k)(double)) {
     }
 }
 
-TEST(SoftContactLaws, WcaForceIsMinusEnergyGradient) { check_force_is_minus_gradient(WcaLaw{}); }
-TEST(SoftContactLaws, LinearForceIsMinusEnergyGradient) {
+TEST(ContactLaws, WcaForceIsMinusEnergyGradient) { check_force_is_minus_gradient(WcaLaw{}); }
+TEST(ContactLaws, LinearForceIsMinusEnergyGradient) {
     check_force_is_minus_gradient(LinearLaw{});
     check_force_is_minus_gradient(LinearLaw{57.0});
 }
@@ -87,14 +93,14 @@ TEST(SoftContactLaws, LinearForceIsMinusEnergyGradient) {
 double wca_exact_stiffness(double sigma) { return 72.0 / std::cbrt(2.0) / (sigma * sigma); }
 double linear_1000_stiffness(double) { return 1000.0; }
 
-TEST(SoftContactLaws, WcaVanishesContinuouslyAtCut) {
+TEST(ContactLaws, WcaVanishesContinuouslyAtCut) {
     check_vanishes_at_cut(WcaLaw{}, wca_exact_stiffness);
 }
-TEST(SoftContactLaws, LinearVanishesContinuouslyAtCut) {
+TEST(ContactLaws, LinearVanishesContinuouslyAtCut) {
     check_vanishes_at_cut(LinearLaw{}, linear_1000_stiffness);
 }
 
-TEST(SoftContactLaws, RangesAndMinimumDistances) {
+TEST(ContactLaws, RangesAndMinimumDistances) {
     const WcaLaw w;
     const LinearLaw l;
     for (double sigma : kSigmas) {
@@ -107,11 +113,55 @@ TEST(SoftContactLaws, RangesAndMinimumDistances) {
     }
 }
 
+// contact.repulsion is parsed in one place: the two names map to their kinds and back, anything
+// else (case and spelling included) is refused naming the field, and Contact::validate() refuses
+// through the same parser.
+TEST(ContactLaws, RepulsionNamesParseToKinds) {
+    using sawflow::core::contact_law_kind;
+    using sawflow::core::contact_law_name;
+    EXPECT_EQ(contact_law_kind("wca"), ContactLawKind::wca);
+    EXPECT_EQ(contact_law_kind("linear"), ContactLawKind::linear);
+    EXPECT_STREQ(contact_law_name(ContactLawKind::wca), "wca");
+    EXPECT_STREQ(contact_law_name(ContactLawKind::linear), "linear");
+    for (const char* bad : {"", "WCA", "Linear", "hertz", "wca "}) {
+        try {
+            contact_law_kind(bad);
+            ADD_FAILURE() << "'" << bad << "' was accepted";
+        } catch (const std::invalid_argument& e) {
+            EXPECT_EQ(std::string(e.what()),
+                      "contact.repulsion = \"" + std::string(bad) + "\" is not one of \"wca\", \"linear\"");
+        }
+        sawflow::core::Contact c;
+        c.repulsion = bad;
+        EXPECT_THROW(c.validate(), std::invalid_argument) << bad;
+    }
+}
+
+// visit_contact_law hands f the evaluator of the chosen law, with the scene's k for the linear one.
+TEST(ContactLaws, VisitHandsTheChosenEvaluator) {
+    using sawflow::core::visit_contact_law;
+    auto name_of = [](const auto& law) {
+        return std::is_same_v<std::decay_t<decltype(law)>, WcaLaw> ? std::string("wca") : std::string("linear");
+    };
+    EXPECT_EQ(visit_contact_law(ContactLawKind::wca, 123.0, name_of), "wca");
+    EXPECT_EQ(visit_contact_law(ContactLawKind::linear, 123.0, name_of), "linear");
+    auto stiffness = [](const auto& law) { return law.stiffness(1.0); };
+    EXPECT_EQ(visit_contact_law(ContactLawKind::linear, 123.0, stiffness), 123.0);
+    EXPECT_EQ(visit_contact_law(ContactLawKind::wca, 123.0, stiffness), WcaLaw{}.stiffness(1.0));
+    sawflow::core::Contact c;
+    EXPECT_EQ(visit_contact_law(c, name_of), "wca");   // the default
+    c.repulsion = "linear";
+    c.k = 250.0;
+    EXPECT_EQ(visit_contact_law(c, stiffness), 250.0);
+    c.repulsion = "hertz";
+    EXPECT_THROW(visit_contact_law(c, stiffness), std::invalid_argument);
+}
+
 // WcaLaw::stiffness is U''(range).  The WCA formula is analytic across the cut, so the central
 // second difference of the (uncut) formula at the cut and -df/dr by a central difference both
 // measure it; h = 1e-4 sigma gives truncation h^2 U''''/12 ~ 1e-6 relative and rounding
 // eps / h^2 ~ 1e-8 (U ~ 0 there).
-TEST(SoftContactLaws, WcaStiffnessIsSecondDerivativeAtCut) {
+TEST(ContactLaws, WcaStiffnessIsSecondDerivativeAtCut) {
     const WcaLaw law;
     for (double sigma : kSigmas) {
         const double rc = law.range(sigma), h = 1e-4 * sigma;

@@ -1,4 +1,4 @@
-#include "hard/soft_collision.hpp"
+#include "core/soft_collision.hpp"
 
 #include <gsl/gsl_errno.h>
 #include <gsl/gsl_odeiv2.h>
@@ -8,7 +8,7 @@
 #include <stdexcept>
 #include <string>
 
-namespace sawflow::hard {
+namespace sawflow::core {
 namespace {
 
 constexpr double kPi = 3.14159265358979323846;
@@ -128,4 +128,4 @@ CollisionResult linear_spring_dashpot(double k, double m_red, double gamma_n, do
     return res;
 }
 
-}  // namespace sawflow::hard
+}  // namespace sawflow::core

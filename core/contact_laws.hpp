@@ -1,13 +1,23 @@
-// Repulsive contact laws of the soft engine: small stateless evaluators (HOOMD's Evaluator
-// pattern).  The pair loop (soft/pair_forces.hpp) is written once as a template over these.
+// The soft contact model shared by both engines: the repulsive laws as small stateless
+// evaluators (HOOMD's Evaluator pattern), and the one place where the scene's choice of law
+// (contact.repulsion) is turned into an evaluator.  The soft engine's pair loop
+// (soft/pair_forces.hpp) is written once as a template over these; the hard engine tabulates its
+// "soft" restitution from binary collisions under them (core/soft_collision.hpp,
+// hard/restitution_law.hpp).  They live in core/ so that neither engine includes the other.
 // Every quantity is for a pair of effective diameter sigma = (sigma_i + sigma_j) / 2 at centre
 // distance r (inv_r = 1/r, which the pair loop has anyway); magnitude() is the repulsive force
 // along r_hat (positive pushes apart) and stores the pair's potential energy.
 #pragma once
 
 #include <cmath>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <utility>
 
-namespace sawflow::soft {
+#include "core/scene.hpp"
+
+namespace sawflow::core {
 
 // WCA-cut Lennard-Jones (Levanon & Rapaport 2001, eq. for f^r; Weeks, Chandler & Andersen,
 // J. Chem. Phys. 54, 5237 (1971)), epsilon = 1:
@@ -53,4 +63,35 @@ struct LinearLaw {
     double stiffness(double /*sigma*/) const { return k; }
 };
 
-}  // namespace sawflow::soft
+// Which law a scene uses.  The scene keeps contact.repulsion as the TOML/Python string; the
+// engines parse it once, at construction, and dispatch on this enum (through
+// visit_contact_law) instead of comparing strings.
+enum class ContactLawKind : std::uint8_t { wca, linear };
+
+// contact.repulsion as the enum: "wca" or "linear", else std::invalid_argument naming the field,
+// its value and the choices (Contact::validate() calls it, so the strings are compared here
+// only).
+ContactLawKind contact_law_kind(const std::string& repulsion);
+// The TOML name of a law ("wca" | "linear"), for messages.
+const char* contact_law_name(ContactLawKind kind);
+
+// f(law) with the evaluator of the chosen law (WcaLaw{}, or LinearLaw{k} with the scene's
+// contact.k), returning what f returns; f is typically a generic lambda, so the code that depends
+// on the law is written once and instantiated for each.  This switch is the only place that maps
+// a law kind to its evaluator.
+template <class F>
+decltype(auto) visit_contact_law(ContactLawKind kind, double k, F&& f) {
+    switch (kind) {
+    case ContactLawKind::wca: return f(WcaLaw{});
+    case ContactLawKind::linear: return f(LinearLaw{k});
+    }
+    throw std::logic_error("visit_contact_law: unknown ContactLawKind " + std::to_string(static_cast<int>(kind)));
+}
+
+// The same for a scene's [contact] table (parses contact.repulsion; throws as contact_law_kind).
+template <class F>
+decltype(auto) visit_contact_law(const Contact& contact, F&& f) {
+    return visit_contact_law(contact_law_kind(contact.repulsion), contact.k, std::forward<F>(f));
+}
+
+}  // namespace sawflow::core
