@@ -10,17 +10,17 @@
 // Molecular Dynamics Simulation, 2nd ed. (2004), ch. 14; B. D. Lubachevsky, J. Comput. Phys.
 // 94, 255 (1991)).
 //
-// Cells: a grid of cells at least diameter_max wide, periodic in x (and in y for a bulk box);
-// the bottom row is open downwards and the top row upwards.  A grain is predicted against the
-// grains of its 3 x 3 block of cells up to the time it leaves its cell, and against the base
-// only from the rows the base can reach, with the base elements near its column, over a
-// horizon that ends at the earlier of its other events and period / 8 (then a horizon event
-// predicts it again), so the transcendental searches stay short.
+// Cells (hard/cell_grid.hpp): a grid of cells at least diameter_max wide, periodic in x (and in y
+// for a bulk box); the bottom row is open downwards and the top row upwards.  A grain is
+// predicted against the grains of its 3 x 3 block of cells up to the time it leaves its cell,
+// and against the base only from the rows the base can reach, with the base elements near its
+// column (hard/base_candidates.hpp), over a horizon that ends at the earlier of its other events
+// and period / 8 (then a horizon event predicts it again), so the transcendental searches stay
+// short.  The no-overlap invariant is checked apart from all of this (hard/overlap_check.hpp).
 #include "hard/hard_engine.hpp"
 
 #include <algorithm>
 #include <cmath>
-#include <cstring>
 #include <limits>
 #include <stdexcept>
 #include <string>
@@ -31,9 +31,12 @@
 #include "core/format.hpp"
 #include "core/grain_set.hpp"
 #include "core/state_check.hpp"
+#include "hard/base_candidates.hpp"
+#include "hard/cell_grid.hpp"
 #include "hard/collision_prediction.hpp"
 #include "hard/collision_rules.hpp"
 #include "hard/event_calendar.hpp"
+#include "hard/overlap_check.hpp"
 #include "hard/restitution_law.hpp"
 
 namespace sawflow::hard {
@@ -43,16 +46,6 @@ namespace {
 using core::fmt;
 
 enum class EventKind : std::uint8_t { None, Grain, BasePoint, BaseSegment, TopWall, Floor, Cell, Horizon };
-
-// A base element in the base frame, seen from one column of cells through one periodic image.
-struct BaseItem {
-    std::uint32_t index;
-    double shift;   // x offset of the image (-L, 0 or +L)
-};
-
-struct BaseSegment {
-    double ax, ay, bx, by, nx, ny;   // end points (ax < bx) and the unit normal on the grains' side
-};
 
 // Events processed between two checks of the event rate: 64 per grain, within [2^10, 2^16], so
 // that a small system is checked often and a large one does not pay for it.
@@ -81,8 +74,6 @@ public:
 
     void resize(std::size_t n);
     void set_masses();
-    void build_cells();
-    void build_base_lists();
     void rebuild();                      // cells from positions, then every grain predicted
     void sync(double t);                 // every grain advanced to t, positions wrapped
     void advance(std::size_t i, double t);
@@ -118,13 +109,17 @@ public:
     core::CycleRecord end_cycle();
     std::vector<core::CycleRecord> advance_to_time(double t);
     core::EnergyLedger ledger_now() const;
-    std::size_t cell_index(double xi, double yi) const;
-    void cell_insert(std::size_t i, std::size_t c);
-    void cell_remove(std::size_t i);
-    void size_cells();   // cell_capacity from the cell size and the smallest grain
+    // Grain i into cell c of the grid (failing, with the grain named, if the cell is full) and
+    // out of its cell; inline, as they run at every cell crossing.
+    void cell_insert(std::size_t i, std::size_t c) {
+        if (!cells.insert(static_cast<std::uint32_t>(i), c)) cell_full(i, c);
+        cell[i] = static_cast<std::uint32_t>(c);
+    }
+    void cell_remove(std::size_t i) { cells.remove(static_cast<std::uint32_t>(i), cell[i]); }
+    [[noreturn]] void cell_full(std::size_t i, std::size_t c) const;
     // Largest overlap over all pairs and the base at each grain's own local time (callers
     // synchronise first, or evaluate at an event where every grain is consistent); `where`
-    // names the worst pair.
+    // names the worst pair (hard/overlap_check.hpp).
     double overlap_now(double t, std::string* where) const;
     [[noreturn]] void fail(const std::string& what) const;
 
@@ -135,7 +130,6 @@ public:
     WaltonParams walton;
     bool has_base, periodic_y, top_wall, floor_wall, segments;
     double g, width, height, period, t0, tc, v_threshold, max_rate, horizon_cap;
-    double point_radius = 0.0;   // base disks: d_b / 2; polyline corners: 0
     double r_max = 0.0;          // largest grain radius
     double r_min = 0.0;          // smallest grain radius (sizes the cells' capacity)
 
@@ -157,31 +151,12 @@ public:
     std::vector<std::uint64_t> pend_counter;
     EventCalendar calendar;
 
-    // Cells.
-    int nx = 0, ny = 0, base_rows = 0;
-    double cw = 0.0, ch = 0.0, grid_y0 = 0.0;
-    // Each cell as a block of cell_capacity + 1 words: its grains, newest first (the scan order,
-    // which decides exact ties between partners), then its grain count.  A prediction gathers
-    // the blocks' slots into one candidate list and scans that: 9 cells of about 0.5 grains each
-    // as linked lists meant a chain of dependent loads and a coin-toss end-of-list branch per
-    // cell; copying the slots in chunks of 4 words and advancing by the count takes neither.  A
-    // chunk may read past the slots into the next blocks (or the padding after the last), never
-    // used.
-    static constexpr std::size_t kChunk = 4;
-    std::uint32_t cell_capacity = 0;
-    std::size_t cell_chunks = 0;                  // ceil(cell_capacity / kChunk)
-    std::size_t cell_stride = 0;                  // cell_capacity + 1
-    std::size_t cell_total = 0;                   // nx * ny
-    std::vector<std::uint32_t> cell_blocks;
-    std::vector<std::uint32_t> candidates;        // predict's scratch
-
-    // Base elements and, per column of cells, the ones a grain in it can touch.
-    std::vector<double> point_x, point_y;
-    std::vector<BaseSegment> base_segments;
-    std::vector<std::vector<BaseItem>> column_points, column_segments;
-    // The same points as flat arrays per column (x with the image's shift, y), for the
-    // pre-filter in predict.
-    std::vector<std::vector<double>> column_px, column_py;
+    // The cell grid (which grain is in which cell: `cell` above) and predict's scratch list of
+    // the candidates gathered from a block of cells.
+    CellGrid cells;
+    std::vector<std::uint32_t> candidates;
+    // The base elements near each column of cells.
+    BaseCandidates base;
 
     double time = 0.0;
     std::int64_t cycle = 0;
@@ -231,8 +206,10 @@ HardEngineImpl::HardEngineImpl(const core::Scene& s)
     time = t0;
     std::fill(tl.begin(), tl.end(), time);
     window_start = time;
-    build_cells();
-    build_base_lists();
+    // Below the lowest reach of the base (or the floor at y = 0), unless periodic in y.
+    cells = CellGrid(width, height, periodic_y, has_base ? -scene.drive.amplitude - 1.0 : 0.0,
+                     scene.grains.diameter_max);
+    base = BaseCandidates(geometry, segments, cells, width, scene.grains.diameter_max, scene.drive.amplitude);
     std::string where;
     if (overlap_now(time, &where) > 1e-9 * scene.grains.diameter_max)
         throw std::invalid_argument("the initial grains overlap: " + where);
@@ -274,142 +251,14 @@ void HardEngineImpl::fail(const std::string& what) const {
                              "): " + what);
 }
 
-// ---- cells and base lists ----------------------------------------------------------------------
+// ---- cells ------------------------------------------------------------------------------------
 
-void HardEngineImpl::build_cells() {
-    // Cells no narrower than the largest contact distance (diameter_max), so contacts lie within
-    // the 3 x 3 block.
-    const double dmax = scene.grains.diameter_max;
-    nx = std::max(3, static_cast<int>(std::floor(width / dmax)));
-    cw = width / nx;
-    if (periodic_y) {
-        grid_y0 = 0.0;
-        ny = std::max(3, static_cast<int>(std::floor(height / dmax)));
-        ch = height / ny;
-    } else {
-        // Below the lowest reach of the base (or the floor at y = 0); the bottom row is open
-        // downwards anyway.
-        grid_y0 = has_base ? -scene.drive.amplitude - 1.0 : 0.0;
-        ny = std::max(1, static_cast<int>(std::floor((height - grid_y0) / dmax)));
-        ch = (height - grid_y0) / ny;
-    }
-    cell_total = static_cast<std::size_t>(nx) * static_cast<std::size_t>(ny);
-    // Rows whose bottom lies below the highest point a grain touching the base can have.
-    base_rows = 0;
-    if (has_base) {
-        const double reach = scene.drive.amplitude + geometry.max_height + 0.5 * geometry.disk_diameter + dmax / 2.0;
-        while (base_rows < ny && (base_rows == 0 || grid_y0 + base_rows * ch < reach + 1e-9)) ++base_rows;
-    }
-}
-
-void HardEngineImpl::build_base_lists() {
-    column_points.assign(static_cast<std::size_t>(nx), {});
-    column_segments.assign(static_cast<std::size_t>(nx), {});
-    column_px.assign(static_cast<std::size_t>(nx), {});
-    column_py.assign(static_cast<std::size_t>(nx), {});
-    if (!has_base) return;
-    const std::size_t nv = geometry.vertex_x.size();
-    if (segments) {
-        point_radius = 0.0;
-        for (std::size_t k = 0; k + 1 < nv; ++k) {
-            BaseSegment sg{geometry.vertex_x[k], geometry.vertex_y[k], geometry.vertex_x[k + 1], geometry.vertex_y[k + 1],
-                           0.0, 0.0};
-            const double dx = sg.bx - sg.ax, dy = sg.by - sg.ay, len = std::hypot(dx, dy);
-            sg.nx = -dy / len;   // z x (d / len): the left normal, which points up for ax < bx
-            sg.ny = dx / len;
-            base_segments.push_back(sg);
-        }
-        // Convex corners (tooth tips) only: a grain reaches a concave corner or a straight joint
-        // through the segments beside it first.  The polyline is periodic: the first and the
-        // last vertex are the same point.
-        const std::size_t ns = base_segments.size();
-        for (std::size_t k = 0; k < ns; ++k) {
-            const BaseSegment& in = base_segments[(k + ns - 1) % ns];
-            const BaseSegment& out = base_segments[k];
-            const double cross = (in.bx - in.ax) * (out.by - out.ay) - (in.by - in.ay) * (out.bx - out.ax);
-            if (cross < 0.0) {
-                point_x.push_back(geometry.vertex_x[k]);
-                point_y.push_back(geometry.vertex_y[k]);
-            }
-        }
-    } else {
-        point_radius = 0.5 * geometry.disk_diameter;
-        point_x = geometry.disk_x;
-        point_y = geometry.disk_y;
-    }
-    // A grain stays inside its cell over a base search, so its column sees the elements within
-    // a contact distance of the column's x range, through the periodic images.
-    const double reach = 0.5 * scene.grains.diameter_max + point_radius + 1e-9;
-    const double shifts[3] = {-width, 0.0, width};
-    for (int c = 0; c < nx; ++c) {
-        const double lo = c * cw - reach, hi = (c + 1) * cw + reach;
-        auto& pts = column_points[static_cast<std::size_t>(c)];
-        auto& segs = column_segments[static_cast<std::size_t>(c)];
-        for (double shift : shifts) {
-            for (std::size_t k = 0; k < point_x.size(); ++k) {
-                const double px = point_x[k] + shift;
-                if (px >= lo && px <= hi) {
-                    pts.push_back({static_cast<std::uint32_t>(k), shift});
-                    column_px[static_cast<std::size_t>(c)].push_back(px);
-                    column_py[static_cast<std::size_t>(c)].push_back(point_y[k]);
-                }
-            }
-            for (std::size_t k = 0; k < base_segments.size(); ++k) {
-                const double a = base_segments[k].ax + shift, b = base_segments[k].bx + shift;
-                if (b >= lo && a <= hi) segs.push_back({static_cast<std::uint32_t>(k), shift});
-            }
-        }
-    }
-}
-
-std::size_t HardEngineImpl::cell_index(double xi, double yi) const {
-    const int cx = std::clamp(static_cast<int>(std::floor(xi / cw)), 0, nx - 1);
-    const int cy = std::clamp(static_cast<int>(std::floor((yi - grid_y0) / ch)), 0, ny - 1);
-    return static_cast<std::size_t>(cy) * static_cast<std::size_t>(nx) + static_cast<std::size_t>(cx);
-}
-
-// The most disks of diameter >= d whose centres lie in a w x h rectangle without overlapping.
-// By Oler's inequality, points at mutual distances >= 1 in a convex region of area A and
-// perimeter P number at most 2 A / sqrt(3) + P / 2 + 1 (N. Oler, Acta Math. 105, 19 (1961));
-// exact for a square of side 1 (4) or 2 (9).  The margins cover centres a rounding outside their
-// cell (a crossing lands on the face) and the 1e-9 overlap the engine tolerates.
-std::uint32_t max_disks_in_cell(double w, double h, double d) {
-    const double a = (w + 1e-6 * d) / (d * (1.0 - 1e-6)), b = (h + 1e-6 * d) / (d * (1.0 - 1e-6));
-    return static_cast<std::uint32_t>(std::floor(2.0 * a * b / std::sqrt(3.0) + (a + b) + 1.0));
-}
-
-// Every cell lies inside the box (the open bottom row's grains stand on the base or the floor,
-// the open top row's under the top wall), so its capacity bounds how many grains it can hold,
-// and no more than all of them.
-void HardEngineImpl::size_cells() {
-    const std::uint32_t n = static_cast<std::uint32_t>(std::max<std::size_t>(x.size(), 1));
-    cell_capacity = std::min(n, max_disks_in_cell(cw, ch, 2.0 * r_min));
-    cell_chunks = (cell_capacity + kChunk - 1) / kChunk;
-    cell_stride = static_cast<std::size_t>(cell_capacity) + 1;
-    cell_blocks.assign(cell_total * cell_stride + cell_chunks * kChunk, 0);
-    candidates.assign(8 * static_cast<std::size_t>(cell_capacity) + cell_chunks * kChunk, 0);
-}
-
-void HardEngineImpl::cell_insert(std::size_t i, std::size_t c) {
-    std::uint32_t* block = cell_blocks.data() + c * cell_stride;
-    const std::uint32_t count = block[cell_capacity];
-    if (count == cell_capacity)
-        fail("cell (" + std::to_string(c % static_cast<std::size_t>(nx)) + ", " +
-             std::to_string(c / static_cast<std::size_t>(nx)) + ") would hold more than " +
-             std::to_string(cell_capacity) + " grains, the most that fit in it without overlapping, when grain " +
-             std::to_string(i) + " enters at (" + fmt(x[i]) + ", " + fmt(y[i]) +
-             "): a grain has left the box (through the base?)");
-    cell[i] = static_cast<std::uint32_t>(c);
-    std::copy_backward(block, block + count, block + count + 1);
-    block[0] = static_cast<std::uint32_t>(i);
-    block[cell_capacity] = count + 1;
-}
-
-void HardEngineImpl::cell_remove(std::size_t i) {
-    std::uint32_t* block = cell_blocks.data() + cell[i] * cell_stride;
-    std::uint32_t* last = block + block[cell_capacity]--;
-    std::uint32_t* at = std::find(block, last, static_cast<std::uint32_t>(i));
-    std::copy(at + 1, last, at);
+void HardEngineImpl::cell_full(std::size_t i, std::size_t c) const {
+    const auto nx = static_cast<std::size_t>(cells.nx());
+    fail("cell (" + std::to_string(c % nx) + ", " + std::to_string(c / nx) + ") would hold more than " +
+         std::to_string(cells.capacity()) + " grains, the most that fit in it without overlapping, when grain " +
+         std::to_string(i) + " enters at (" + fmt(x[i]) + ", " + fmt(y[i]) +
+         "): a grain has left the box (through the base?)");
 }
 
 // ---- motion ------------------------------------------------------------------------------------
@@ -441,8 +290,9 @@ void HardEngineImpl::sync(double t) {
 // index order.  Called at every cycle boundary, so a restart from a checkpoint there follows the
 // same events bit for bit.
 void HardEngineImpl::rebuild() {
-    size_cells();
-    for (std::size_t i = x.size(); i-- > 0;) cell_insert(i, cell_index(x[i], y[i]));
+    cells.size_for(x.size(), 2.0 * r_min);
+    candidates.assign(cells.candidate_words(), 0);
+    for (std::size_t i = x.size(); i-- > 0;) cell_insert(i, cells.index(x[i], y[i]));
     for (std::size_t i = 0; i < x.size(); ++i) predict(i);
 }
 
@@ -451,6 +301,8 @@ void HardEngineImpl::rebuild() {
 void HardEngineImpl::predict(std::size_t i, int entered) {
     const double t = tl[i];
     const Flight fi{x[i], y[i], vx[i], vy[i]};
+    const int nx = cells.nx(), ny = cells.ny();
+    const double cw = cells.cell_width(), ch = cells.cell_height(), grid_y0 = cells.y0();
     const int cx = static_cast<int>(cell[i] % static_cast<std::uint32_t>(nx));
     const int cy = static_cast<int>(cell[i] / static_cast<std::uint32_t>(nx));
     constexpr double inf = std::numeric_limits<double>::infinity();
@@ -503,26 +355,24 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
     const int rows[3] = {row_start(cy - 1), cy * nx, row_start(cy + 1)};
     std::uint32_t* cand = candidates.data();
     std::size_t n_cand = 0;
-    auto copy_slots = [&](std::uint32_t* to, const std::uint32_t* from) {
-        for (std::size_t q = 0; q < cell_chunks; ++q) std::memcpy(to + q * kChunk, from + q * kChunk, kChunk * sizeof *from);
-    };
+    const std::uint32_t capacity = cells.capacity();
     auto gather = [&](int row, int col) {
         if (row < 0) return;
-        const std::uint32_t* block = cell_blocks.data() + static_cast<std::size_t>(row + col) * cell_stride;
-        copy_slots(cand + n_cand, block);
-        n_cand += block[cell_capacity];
+        const std::uint32_t* block = cells.block(static_cast<std::size_t>(row + col));
+        cells.copy_slots(cand + n_cand, block);
+        n_cand += block[capacity];
     };
     if (!incremental) {
         // Grain i's own cell without i (a self pair was a fifth of the pairs of a full scan): the
         // slots before i's, then those after it copied over i's place.
         auto gather_others = [&]() {
-            const std::uint32_t* block = cell_blocks.data() + cell[i] * cell_stride;
-            const std::uint32_t count = block[cell_capacity];
+            const std::uint32_t* block = cells.block(cell[i]);
+            const std::uint32_t count = block[capacity];
             std::uint32_t at = 0;
-            for (std::uint32_t k = 0; k < cell_capacity; ++k)
+            for (std::uint32_t k = 0; k < capacity; ++k)
                 at += static_cast<std::uint32_t>((k < count) & (block[k] == i)) * k;
-            copy_slots(cand + n_cand, block);
-            copy_slots(cand + n_cand + at, block + at + 1);
+            cells.copy_slots(cand + n_cand, block);
+            cells.copy_slots(cand + n_cand + at, block + at + 1);
             n_cand += count - 1;
         };
         for (const int col : cols) gather(rows[0], col);
@@ -577,7 +427,7 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
             kind = EventKind::Floor;
         }
     }
-    if (has_base && cy < base_rows) {
+    if (has_base && cy < base.rows()) {
         const double horizon = std::min(best, horizon_cap);
         double found = horizon;
         // A flight that starts inside the base means successive base collisions have come
@@ -590,10 +440,10 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
             // is one the search rejects at its first sample, before any step; the margin of 1e-9
             // keeps the filter on the safe side of rounding, so the results are the same bit for
             // bit, without the call for most of the column's points.
-            const std::vector<BaseItem>& items = column_points[static_cast<std::size_t>(cx)];
-            const double* cpx = column_px[static_cast<std::size_t>(cx)].data();
-            const double* cpy = column_py[static_cast<std::size_t>(cx)].data();
-            const double sigma_b = radius[i] + point_radius;
+            const std::vector<BaseItem>& items = base.column_points(static_cast<std::size_t>(cx));
+            const double* cpx = base.column_px(static_cast<std::size_t>(cx));
+            const double* cpy = base.column_py(static_cast<std::size_t>(cx));
+            const double sigma_b = radius[i] + base.point_radius();
             const double yrel = y[i] - clock.amplitude * clock.sin0;
             const double base_speed = std::abs(clock.amplitude) * std::abs(clock.omega);
             auto reach2 = [&](double h) {
@@ -616,8 +466,8 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
                     limit2 = reach2(found);
                 }
             }
-            for (const BaseItem& it : column_segments[static_cast<std::size_t>(cx)]) {
-                const BaseSegment& sg = base_segments[it.index];
+            for (const BaseItem& it : base.column_segments(static_cast<std::size_t>(cx))) {
+                const BaseSegment& sg = base.segment(it.index);
                 const double s = disk_base_segment_time(fi, clock, g, sg.ax + it.shift, sg.ay, sg.bx + it.shift, sg.by,
                                                         radius[i], found);
                 if (s < found) {
@@ -705,6 +555,7 @@ void HardEngineImpl::handle(std::size_t i, double te) {
 }
 
 void HardEngineImpl::move_cell(std::size_t i, int face) {
+    const int nx = cells.nx(), ny = cells.ny();
     int cx = static_cast<int>(cell[i] % static_cast<std::uint32_t>(nx));
     int cy = static_cast<int>(cell[i] / static_cast<std::uint32_t>(nx));
     switch (face) {
@@ -782,13 +633,13 @@ void HardEngineImpl::collide_base(std::size_t i, double te) {
     double nxv, nyv;
     if (ev_kind[i] == EventKind::BasePoint) {
         const std::size_t k = ev_partner[i];
-        const double dx = x[i] - (point_x[k] + ev_shift[i]), dy = y[i] - (point_y[k] + yb);
+        const double dx = x[i] - (base.point_x(k) + ev_shift[i]), dy = y[i] - (base.point_y(k) + yb);
         const double r = std::hypot(dx, dy);
         nxv = dx / r;
         nyv = dy / r;
     } else {
-        nxv = base_segments[ev_partner[i]].nx;
-        nyv = base_segments[ev_partner[i]].ny;
+        nxv = base.segment(ev_partner[i]).nx;
+        nyv = base.segment(ev_partner[i]).ny;
     }
     GrainKinematics a{vx[i], vy[i], w[i], mass[i], inertia[i], radius[i]};
     const CollisionModel model = collision_model(te - last_collision[i] < tc, approach_speed_base(a, nxv, nyv, ub),
@@ -885,98 +736,10 @@ core::EnergyLedger HardEngineImpl::ledger_now() const {
 // ---- the no-overlap invariant --------------------------------------------------------------------
 
 double HardEngineImpl::overlap_now(double t, std::string* where) const {
-    const std::size_t n = x.size();
-    std::vector<double> px(n), py(n);
-    for (std::size_t i = 0; i < n; ++i) {
-        const double s = t - tl[i];
-        px[i] = x[i] + vx[i] * s;
-        py[i] = y[i] + (vy[i] - 0.5 * g * s) * s;
-    }
-    // The worst contact, named only at the end (building names per pair would dominate).
-    double worst = 0.0;
-    int worst_kind = -1;
-    std::size_t worst_a = 0, worst_b = 0;
-    auto note = [&](double ov, int kind, std::size_t a, std::size_t b) {
-        if (ov > worst) {
-            worst = ov;
-            worst_kind = kind;
-            worst_a = a;
-            worst_b = b;
-        }
-    };
-    // Grain pairs through a fresh cell assignment (the engine's own may lag at cell faces),
-    // sorted into one flat array by counting.
-    const std::size_t ncell = cell_total;
-    std::vector<std::uint32_t> start(ncell + 1, 0), order(n), cell_of(n);
-    for (std::size_t i = 0; i < n; ++i) {
-        const double xi = px[i] - width * std::floor(px[i] / width);
-        const double yi = periodic_y ? py[i] - height * std::floor(py[i] / height) : py[i];
-        cell_of[i] = static_cast<std::uint32_t>(cell_index(xi, yi));
-        ++start[cell_of[i] + 1];
-    }
-    for (std::size_t c = 0; c < ncell; ++c) start[c + 1] += start[c];
-    {
-        std::vector<std::uint32_t> fill(start.begin(), start.end() - 1);
-        for (std::size_t i = 0; i < n; ++i) order[fill[cell_of[i]]++] = static_cast<std::uint32_t>(i);
-    }
-    for (std::size_t i = 0; i < n; ++i) {
-        const int cx = static_cast<int>(cell_of[i] % static_cast<std::uint32_t>(nx));
-        const int cy = static_cast<int>(cell_of[i] / static_cast<std::uint32_t>(nx));
-        for (int oy = -1; oy <= 1; ++oy) {
-            int ry = cy + oy;
-            if (periodic_y) ry = (ry + ny) % ny;
-            else if (ry < 0 || ry >= ny) continue;
-            for (int ox = -1; ox <= 1; ++ox) {
-                const std::size_t c = static_cast<std::size_t>(ry) * nx + (cx + ox + nx) % nx;
-                for (std::uint32_t k = start[c]; k < start[c + 1]; ++k) {
-                    const std::size_t j = order[k];
-                    if (j <= i) continue;
-                    double dx = px[i] - px[j], dy = py[i] - py[j];
-                    dx -= width * std::round(dx / width);
-                    if (periodic_y) dy -= height * std::round(dy / height);
-                    note(radius[i] + radius[j] - std::hypot(dx, dy), 0, i, j);
-                }
-            }
-        }
-    }
-    if (has_base) {
-        // Through the column lists: they hold every base element within a contact distance of
-        // a column, for grains up to diameter_max.
-        const double yb = drive.position(t);
-        for (std::size_t i = 0; i < n; ++i) {
-            const double xi = px[i] - width * std::floor(px[i] / width);
-            const auto c = static_cast<std::size_t>(std::clamp(static_cast<int>(std::floor(xi / cw)), 0, nx - 1));
-            for (const BaseItem& it : column_points[c]) {
-                const double dx = xi - (point_x[it.index] + it.shift);
-                note(radius[i] + point_radius - std::hypot(dx, py[i] - point_y[it.index] - yb), 1, i, it.index);
-            }
-            for (const BaseItem& it : column_segments[c]) {
-                const BaseSegment& sg = base_segments[it.index];
-                const double dx = xi - (sg.ax + it.shift);
-                const double ex = sg.bx - sg.ax, ey = sg.by - sg.ay;
-                const double qy = py[i] - yb - sg.ay;
-                const double u = std::clamp((dx * ex + qy * ey) / (ex * ex + ey * ey), 0.0, 1.0);
-                note(radius[i] - std::hypot(dx - u * ex, qy - u * ey), 2, i, it.index);
-            }
-        }
-    }
-    if (top_wall)
-        for (std::size_t i = 0; i < n; ++i)
-            note(py[i] + radius[i] - height, 3, i, 0);
-    if (floor_wall)
-        for (std::size_t i = 0; i < n; ++i)
-            note(radius[i] - py[i], 4, i, 0);
-    if (where && worst_kind >= 0) {
-        const std::string a = "grain " + std::to_string(worst_a), b = std::to_string(worst_b);
-        switch (worst_kind) {
-        case 0: *where = "grains " + std::to_string(worst_a) + " and " + b; break;
-        case 1: *where = a + " and base " + (segments ? "corner " : "disk ") + b; break;
-        case 2: *where = a + " and base segment " + b; break;
-        case 3: *where = a + " and the top wall"; break;
-        default: *where = a + " and the floor"; break;
-        }
-    }
-    return worst;
+    const GrainFlights grains{x, y, vx, vy, tl, radius, g};
+    const OverlapBounds bounds{width, height, periodic_y, top_wall, floor_wall, has_base ? &base : nullptr,
+                               segments, has_base ? drive.position(t) : 0.0};
+    return max_overlap(grains, t, bounds, cells, where);
 }
 
 // ---------------------------------------------------------------------------------------------
