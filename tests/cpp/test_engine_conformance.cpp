@@ -52,7 +52,8 @@ Scene bulk_box() {
 }
 
 // Per-engine differences the bodies need: how closely the ledger closes over a cycle (the soft
-// engine's O(dt^2) quadrature error at the paper's step against the hard engine's rounding).
+// engine's O(dt^2) quadrature error at the paper's step against the hard engine's rounding), and
+// the names: name() in messages, type_name() in the test names.
 template <class Engine>
 struct Traits;
 
@@ -60,19 +61,30 @@ template <>
 struct Traits<sawflow::soft::SoftEngine> {
     static constexpr double kLedgerClosure = 3e-2;   // relative to the cycle's base work
     static const char* name() { return "soft"; }
+    static const char* type_name() { return "SoftEngine"; }
 };
 
 template <>
 struct Traits<sawflow::hard::HardEngine> {
     static constexpr double kLedgerClosure = 1e-10;
     static const char* name() { return "hard"; }
+    static const char* type_name() { return "HardEngine"; }
 };
 
 template <class Engine>
-class EngineConformance : public ::testing::Test {};
+class Conformance : public ::testing::Test {};
+
+// Test names say which engine runs, Conformance/SoftEngine.MomentumConservedInPeriodicBox,
+// instead of googletest's type index (/0, /1).
+struct EngineName {
+    template <class Engine>
+    static std::string GetName(int) {
+        return Traits<Engine>::type_name();
+    }
+};
 
 using Engines = ::testing::Types<sawflow::soft::SoftEngine, sawflow::hard::HardEngine>;
-TYPED_TEST_SUITE(EngineConformance, Engines);
+TYPED_TEST_SUITE(Conformance, Engines, EngineName);
 
 template <class Engine>
 void expect_same_state(const Engine& a, const Engine& b) {
@@ -99,7 +111,7 @@ void expect_same_records(const std::vector<CycleRecord>& a, const std::vector<Cy
     }
 }
 
-TYPED_TEST(EngineConformance, MomentumConservedInPeriodicBox) {
+TYPED_TEST(Conformance, MomentumConservedInPeriodicBox) {
     Scene s = bulk_box();
     s.contact.mu = 0.5;
     s.hard.restitution = 0.8;
@@ -119,7 +131,7 @@ TYPED_TEST(EngineConformance, MomentumConservedInPeriodicBox) {
     EXPECT_GT(led.dissipated, 0.0) << "inelastic, frictional collisions must have dissipated energy";
 }
 
-TYPED_TEST(EngineConformance, CycleRecordsFeedTheObserversConsistently) {
+TYPED_TEST(Conformance, CycleRecordsFeedTheObserversConsistently) {
     const Scene s = thin_layer();
     TypeParam e(s);
     const double period = 1.0 / s.drive.frequency;
@@ -149,7 +161,7 @@ TYPED_TEST(EngineConformance, CycleRecordsFeedTheObserversConsistently) {
     EXPECT_NEAR(e.time(), 0.75 * period + 6 * period, 1e-9);
 }
 
-TYPED_TEST(EngineConformance, SameSceneSameBitsAndCheckpointContinues) {
+TYPED_TEST(Conformance, SameSceneSameBitsAndCheckpointContinues) {
     const Scene s = thin_layer();
     TypeParam a(s), b(s);
     a.advance_cycles(3);
@@ -176,7 +188,7 @@ TYPED_TEST(EngineConformance, SameSceneSameBitsAndCheckpointContinues) {
     EXPECT_NE(d.x(), a1.x()) << "a different seed should give a different run";
 }
 
-TYPED_TEST(EngineConformance, BadInputRefusedWithTheParameterNamed) {
+TYPED_TEST(Conformance, BadInputRefusedWithTheParameterNamed) {
     Scene s = thin_layer();
     s.drive.frequency = -1.0;
     try {
