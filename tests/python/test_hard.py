@@ -1,5 +1,6 @@
-"""The event-driven engine from Python: sawflow.HardEngine, run(engine="hard"), its run files
-and checkpoints (shared/DESIGN.md, "Event-driven engine" and "Interfaces")."""
+"""The event-driven engine from Python: what sawflow.HardEngine has beyond the API both engines
+share (that is tested on both in test_engine.py), run(engine="hard"), its run files and
+checkpoints (shared/DESIGN.md, "Event-driven engine" and "Interfaces")."""
 
 import h5py
 import numpy as np
@@ -31,32 +32,21 @@ def hard_run(tmp_path_factory):
     return path, result
 
 
-def test_state_arrays(engine):
-    n = engine.size
-    assert n == 20 == len(engine)
-    assert engine.positions.shape == engine.velocities.shape == (n, 2)
-    for name in ("omegas", "diameters", "masses", "x_unwrapped"):
-        a = getattr(engine, name)
-        assert a.shape == (n,) and a.dtype == np.float64, name
-    np.testing.assert_allclose(engine.masses, engine.diameters ** 2)
+def test_initial_state(engine):
+    assert engine.size == 20
     # the same grains as the soft engine: the scene, not the engine, makes them
     soft = sawflow.SoftEngine(tiny_hard_scene())
     np.testing.assert_array_equal(engine.positions, soft.positions)
     np.testing.assert_array_equal(engine.diameters, soft.diameters)
-    assert engine.time == pytest.approx(0.75 * engine.period) and engine.cycle == 0
-    assert engine.base_offset == pytest.approx(-1.0)
     assert engine.statistics == dict.fromkeys((*STATISTICS, "events"), 0)
-    assert engine.max_overlap == 0.0 and engine.top_wall_hits == 0
+    assert engine.max_overlap == 0.0
     assert not hasattr(engine, "dt") and not hasattr(engine, "step")   # no time step
     assert "HardEngine N=20" in repr(engine)
 
 
-def test_advance_cycles_and_ledger(engine):
+def test_events_and_ledger_exact_to_rounding(engine):
     e0 = engine.energy()
-    recs = engine.advance_cycles(2)
-    assert [r.cycle for r in recs] == [0, 1] and engine.cycle == 2
-    assert engine.time == pytest.approx(2.75 * engine.period)
-    assert recs[0].stratum_count.sum() == engine.size
+    engine.advance_cycles(2)
     stats = engine.statistics
     assert stats["events"] == processed_events(stats) > 0
     assert stats["base_collisions"] > 0   # the layer fell onto the base
@@ -67,52 +57,19 @@ def test_advance_cycles_and_ledger(engine):
     assert engine.max_overlap < 1e-9
 
 
-def test_advance_to_stops_at_t(engine):
-    t = engine.time + 1.5 * engine.period
-    recs = engine.advance_to(t)
-    assert len(recs) == 1 and engine.time == t and engine.cycle == 1
-
-
-def test_set_state(engine):
-    pos = engine.positions
-    pos[:, 1] += 0.5
-    engine.set_state(positions=pos, velocities=np.zeros_like(pos), omegas=np.full(20, 0.5))
-    np.testing.assert_array_equal(engine.positions, pos)
-    np.testing.assert_array_equal(engine.velocities, 0.0)
-    np.testing.assert_array_equal(engine.omegas, 0.5)
-    n = 4   # fewer grains, by new diameters
-    pos = np.column_stack([np.linspace(1.0, 8.0, n), np.full(n, 6.0)])
-    engine.set_state(positions=pos, velocities=np.zeros((n, 2)), omegas=np.zeros(n),
-                     diameters=np.full(n, 0.95))
-    assert engine.size == n
-    np.testing.assert_allclose(engine.masses, 0.95 ** 2)
-    engine.advance_cycles(1)
-
-
-def test_set_state_refuses_overlaps_and_bad_shapes(engine):
+def test_set_state_refuses_overlaps(engine):
     pos = engine.positions
     pos[1] = pos[0] + [0.3, 0.0]
     with pytest.raises(ValueError):
         engine.set_state(positions=pos)
-    with pytest.raises(ValueError):
-        engine.set_state(velocities=np.zeros((engine.size, 3)))
-    with pytest.raises(ValueError):
-        engine.set_state(omegas=np.zeros(engine.size + 1))
 
 
-def test_checkpoint_restore_bit_for_bit(engine):
+def test_checkpoint_layout(engine):
     engine.advance_cycles(1)
     ck = engine.checkpoint()
     assert tuple(ck) == CHECKPOINT_KEYS
     assert tuple(ck["statistics"]) == STATISTICS
     assert ck["rng_state"].dtype == np.uint8 and ck["cycle"] == 1
-    later = [r.flow for r in engine.advance_cycles(2)]
-    again = sawflow.HardEngine(tiny_hard_scene())
-    again.restore(ck)
-    assert [r.flow for r in again.advance_cycles(2)] == later
-    for name in ("positions", "velocities", "omegas", "x_unwrapped"):
-        np.testing.assert_array_equal(getattr(again, name), getattr(engine, name), name)
-    assert again.statistics == engine.statistics and again.energy() == engine.energy()
 
 
 def test_restore_rejects_incomplete_checkpoint(engine):
@@ -122,17 +79,7 @@ def test_restore_rejects_incomplete_checkpoint(engine):
         engine.restore(ck)
 
 
-def test_same_scene_same_bits():
-    a, b = sawflow.HardEngine(tiny_hard_scene()), sawflow.HardEngine(tiny_hard_scene())
-    a.advance_cycles(2)
-    b.advance_cycles(2)
-    np.testing.assert_array_equal(a.positions, b.positions)
-    assert a.statistics == b.statistics
-
-
 def test_bad_input():
-    with pytest.raises(TypeError, match="sawflow.Scene"):
-        sawflow.HardEngine({"grains": {"layers": 2}})
     with pytest.raises(ValueError, match="hard.beta0"):
         sawflow.HardEngine(tiny_hard_scene(**{"hard.beta0": 2.0}))
     with pytest.raises(ValueError, match=r"hard\.restitution\[1\] speed"):
