@@ -39,10 +39,11 @@ BaseGeometry build_base_geometry(const Base& base, double width) {
     if (!(std::isfinite(width) && width > 0.0))
         throw std::invalid_argument("build_base_geometry: the box width must be a finite number > 0");
     base.validate();
+    const BaseKind kind = base_kind(base);
     BaseGeometry g;
-    if (base.kind == "none") return g;
+    if (kind == BaseKind::none) return g;
 
-    if (base.kind == "flat") {
+    if (kind == BaseKind::flat) {
         g.vertex_x = {0.0, width};
         g.vertex_y = {0.0, 0.0};
         g.max_height = 0.0;
@@ -66,7 +67,7 @@ BaseGeometry build_base_geometry(const Base& base, double width) {
 
     // surface = "segments" is the exact polyline: no disks (an engine must not simulate the disk
     // base by mistake), and the surface has no thickness, so disk_diameter is 0.
-    if (base.surface == "segments") return g;
+    if (base_surface(base) == BaseSurface::segments) return g;
 
     g.disk_diameter = base.disk_diameter;
     for (std::size_t i = 0; i + 1 < g.vertex_x.size(); ++i)

@@ -11,12 +11,15 @@
 
 #include <gsl/gsl_rng.h>
 
+#include "core/contact_laws.hpp"
+
 namespace sawflow::core {
 
 double grid_first_row_y(const Scene& scene) {
     const double d_max = scene.grains.diameter_max;
     // No base: the bottom row touches y = 0, the bottom of a periodic or walled box.
-    if (scene.base.kind == "none") return 0.5 * d_max;
+    const BaseKind kind = base_kind(scene.base);
+    if (kind == BaseKind::none) return 0.5 * d_max;
 
     // Highest reach of the base (lab frame): the drive lifts the tooth tips (height H, 0 for a
     // flat base) by the amplitude A.  A grain is out of reach of a base disk of diameter d_b when
@@ -26,8 +29,8 @@ double grid_first_row_y(const Scene& scene) {
     // d_b = 0.33).  For disks larger than about 0.65 the margin is widened so that the grid
     // still clears the true cut by 0.01; for the paper's base the result is
     // A + H + d_b/2 + 2^(1/6) d_max/2 + 0.05.
-    constexpr double kWcaRange = 1.122462048309373;   // 2^(1/6)
-    const double height = scene.base.kind == "sawtooth" ? scene.base.height : 0.0;
+    constexpr double kWcaRange = WcaLaw::kRangeFactor;   // 2^(1/6)
+    const double height = kind == BaseKind::sawtooth ? scene.base.height : 0.0;
     const double d_b = scene.base.disk_diameter;
     const double margin = std::max(0.05, (kWcaRange - 1.0) * 0.5 * d_b + 0.01);
     return scene.drive.amplitude + height + 0.5 * d_b + kWcaRange * 0.5 * d_max + margin;

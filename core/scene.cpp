@@ -79,13 +79,23 @@ void Grains::validate() const {
                      "an integer in [0, 4294967295] (GSL's mt19937 uses 32 bits of the seed)");
 }
 
+BaseKind base_kind(const Base& base) {
+    require_choice("base.kind", base.kind, {"sawtooth", "flat", "none"});
+    return base.kind == "sawtooth" ? BaseKind::sawtooth : base.kind == "flat" ? BaseKind::flat : BaseKind::none;
+}
+
+BaseSurface base_surface(const Base& base) {
+    require_choice("base.surface", base.surface, {"disks", "segments"});
+    return base.surface == "disks" ? BaseSurface::disks : BaseSurface::segments;
+}
+
 void Base::validate() const {
-    require_choice("base.kind", kind, {"sawtooth", "flat", "none"});
-    require_choice("base.surface", surface, {"disks", "segments"});
+    const BaseKind shape = base_kind(*this);
+    base_surface(*this);
     require_int_at_least("base.teeth", teeth, 1);
     // The tooth height only shapes a sawtooth; for flat and none it is ignored, but a non-finite
     // value is still a typo worth reporting.
-    if (kind == "sawtooth")
+    if (shape == BaseKind::sawtooth)
         require_positive("base.height", height, "the tooth height of a sawtooth base");
     else
         require_finite("base.height", height);
@@ -182,7 +192,7 @@ void Scene::validate() const {
     hard.validate();
     measure.validate();
 
-    if (box.periodic_y && base.kind != "none")
+    if (box.periodic_y && base_kind(base) != BaseKind::none)
         fail("box.periodic_y = true requires base.kind = \"none\" (a bulk periodic box has no base), "
              "but base.kind = \"" + base.kind + "\"");
     if (box.periodic_y && gravity != 0.0)

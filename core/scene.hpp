@@ -29,6 +29,11 @@ struct Grains {
     std::int64_t count() const { return columns * layers; }
 };
 
+// base.kind and base.surface as enums: the scene keeps the TOML/Python strings, the code that
+// acts on them parses them once (base_kind, base_surface) and compares enums.
+enum class BaseKind : std::uint8_t { sawtooth, flat, none };
+enum class BaseSurface : std::uint8_t { disks, segments };
+
 struct Base {
     std::string kind = "sawtooth";   // sawtooth | flat | none
     std::int64_t teeth = 10;         // s
@@ -39,6 +44,11 @@ struct Base {
     double disk_spacing = 0.165;     // largest distance between neighbouring disk centres along the profile
     void validate() const;
 };
+
+// base.kind / base.surface parsed, or std::invalid_argument naming the field, its value and the
+// choices (Base::validate() refuses through these, so the strings are compared here only).
+BaseKind base_kind(const Base& base);
+BaseSurface base_surface(const Base& base);
 
 struct Drive {
     double amplitude = 1.0;   // A in y_b(t) = A sin(2 pi f t)

@@ -98,7 +98,7 @@ RestitutionLaw::RestitutionLaw(const core::Scene& scene) : law_(scene.hard.resti
     const double sigma = 0.5 * (scene.grains.diameter_min + scene.grains.diameter_max);
     const double m = sigma * sigma;
     std::vector<SoftPair> pairs{{"two grains of the mean diameter", sigma, 0.5 * m}};
-    const bool has_base = scene.base.kind != "none";
+    const bool has_base = core::base_kind(scene.base) != core::BaseKind::none;
     if (has_base) {
         scene.base.validate();
         pairs.push_back({"a grain of the mean diameter and a base disk",

@@ -58,7 +58,7 @@ StepLimit step_limit(const core::Scene& s) {
         double sigma, m_red;
     };
     std::vector<Pair> pairs{{"grain-grain", dmin, 0.5 * m}};
-    if (s.base.kind != "none") pairs.push_back({"grain-base", 0.5 * (dmin + s.base.disk_diameter), m});
+    if (core::base_kind(s.base) != core::BaseKind::none) pairs.push_back({"grain-base", 0.5 * (dmin + s.base.disk_diameter), m});
     const core::ContactLawKind law = core::contact_law_kind(s.contact.repulsion);
     StepLimit best{1e300, ""};
     const double gamma = std::max(s.contact.gamma_n, s.contact.gamma_s);
@@ -130,7 +130,7 @@ public:
 
 static core::Scene validated(const core::Scene& s) {
     s.validate();
-    if (s.base.kind != "none" && s.base.surface != "disks")
+    if (core::base_kind(s.base) != core::BaseKind::none && core::base_surface(s.base) != core::BaseSurface::disks)
         throw std::invalid_argument("base.surface = '" + s.base.surface +
                                     "' is not supported by the soft engine yet: use base.surface = 'disks'");
     const StepLimit lim = step_limit(s);
@@ -145,11 +145,11 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
       contact_law(core::contact_law_kind(scene.contact.repulsion)),
       drive(scene.drive),
       geometry(core::build_base_geometry(scene.base, scene.box.width)),
-      has_base(scene.base.kind != "none"),
+      has_base(core::base_kind(scene.base) != core::BaseKind::none),
       damping(scene.contact.gamma_n > 0.0),
       tangential(scene.contact.gamma_s > 0.0 && scene.contact.mu > 0.0),
       periodic_y(scene.box.periodic_y),
-      bottom_wall(scene.base.kind == "none" && !scene.box.periodic_y),
+      bottom_wall(!has_base && !scene.box.periodic_y),
       g(scene.gravity),
       skin(scene.soft.skin),
       nlist(scene.box.width, scene.box.height, scene.box.periodic_y,

@@ -286,6 +286,33 @@ TEST(CoreScene, RestitutionLaws) {
               "hard.restitution_law = \"elastic\" is not one of \"constant\", \"table\", \"soft\"");
 }
 
+// base.kind and base.surface are parsed in one place each; anything else is refused naming the
+// field, as Base::validate() refuses it.
+TEST(CoreScene, BaseChoicesParseToEnums) {
+    using sawflow::core::BaseKind;
+    using sawflow::core::BaseSurface;
+    sawflow::core::Base b;
+    EXPECT_EQ(sawflow::core::base_kind(b), BaseKind::sawtooth);
+    EXPECT_EQ(sawflow::core::base_surface(b), BaseSurface::disks);
+    b.kind = "flat";
+    EXPECT_EQ(sawflow::core::base_kind(b), BaseKind::flat);
+    b.kind = "none";
+    b.surface = "segments";
+    EXPECT_EQ(sawflow::core::base_kind(b), BaseKind::none);
+    EXPECT_EQ(sawflow::core::base_surface(b), BaseSurface::segments);
+    b.kind = "Flat";
+    try {
+        sawflow::core::base_kind(b);
+        ADD_FAILURE() << "base.kind = Flat accepted";
+    } catch (const std::invalid_argument& e) {
+        EXPECT_STREQ(e.what(), "base.kind = \"Flat\" is not one of \"sawtooth\", \"flat\", \"none\"");
+    }
+    b.kind = "flat";
+    b.surface = "polyline";
+    EXPECT_THROW(sawflow::core::base_surface(b), std::invalid_argument);
+    EXPECT_THROW(b.validate(), std::invalid_argument);
+}
+
 TEST(CoreScene, HeightOnlyMattersForSawtooth) {
     Scene s;
     s.base.kind = "flat";
