@@ -9,8 +9,11 @@ point is a different run). For each repeat it times, in this one process:
   the engine's own cost (the sum over points);
 - ``sweep/1``: the same points as ``sawflow.sweep`` on an already started LocalCluster of ONE
   worker, into a new directory (task shipping, run files, checkpoints every tenth of a point,
-  the dataset): ``sweep/1 / plain - 1`` is the per-point overhead of the sweep machinery; the
-  cluster's start, paid once per sweep, is timed apart;
+  the dataset). The sweep machinery's cost is the sweep's time beyond the sum of its points'
+  own ``run()`` wall times (``wall_seconds`` in the dataset), relative to that sum; the
+  cluster's start and each worker's first import of sawflow, paid once per sweep, are timed
+  apart. How much slower a point's run is in a
+  worker process than in this one is printed too (on a loaded two-core machine mostly noise);
 - ``sweep/N``: the same on the default cluster, one worker per core, its start included
   (throughput, points/s).
 
@@ -42,24 +45,36 @@ def _plain(spec: sawflow.Sweep) -> float:
     return time.perf_counter() - start
 
 
-def _swept(spec: sawflow.Sweep, workers: int) -> tuple[float, float]:
-    """(seconds to start the cluster, seconds of the sweep on it); workers = 0: the default
-    LocalCluster that sawflow.sweep starts itself, its start included in the sweep's time."""
+def _import_sawflow() -> None:
+    import sawflow.run  # noqa: F401
+    import sawflow.sweeps  # noqa: F401
+
+
+def _swept(spec: sawflow.Sweep, workers: int) -> tuple[float, float, float]:
+    """(seconds to start the cluster, seconds of the sweep on it, the sum of its points'
+    simulation wall times); workers = 0: the default LocalCluster that sawflow.sweep starts
+    itself, its start included in the sweep's time."""
     from distributed import Client, LocalCluster
 
     with tempfile.TemporaryDirectory() as directory:
         if workers == 0:
             start = time.perf_counter()
-            sawflow.sweep(spec, directory, progress=False)
-            return 0.0, time.perf_counter() - start
+            ds = sawflow.sweep(spec, directory, progress=False)
+            return 0.0, time.perf_counter() - start, float(ds["wall_seconds"].sum())
         start = time.perf_counter()
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                           dashboard_address=":0", silence_logs=40) as cluster, \
                 Client(cluster) as client:
             client.wait_for_workers(workers)
+            client.run(_import_sawflow)   # each worker's one-time import, counted as start-up
             up = time.perf_counter()
-            sawflow.sweep(spec, directory, client=client, progress=False)
-            return up - start, time.perf_counter() - up
+            ds = sawflow.sweep(spec, directory, client=client, progress=False)
+            return up - start, time.perf_counter() - up, float(ds["wall_seconds"].sum())
+
+
+def _pct(values: list[float]) -> str:
+    return (f"{100 * statistics.median(values):+.1f} % [{100 * min(values):+.1f}, "
+            f"{100 * max(values):+.1f}]")
 
 
 def _fmt(values: list[float]) -> str:
@@ -77,22 +92,28 @@ def main(argv=None) -> int:
     cores = _worker_count()
     print(f"{args.points} points, h = {args.layers}, {args.cycles} cycles each, soft engine, "
           f"{cores} cores; {args.repeats} repeats")
-    plain, startup, one, many = [], [], [], []
+    plain, startup, one, simulated, many = [], [], [], [], []
     for _ in range(args.repeats):
         plain.append(_plain(spec))
-        up, t = _swept(spec, 1)
+        up, t, sim = _swept(spec, 1)
         startup.append(up)
         one.append(t)
+        simulated.append(sim)
         many.append(_swept(spec, 0)[1])
-    overhead = [o / q - 1.0 for o, q in zip(one, plain)]
-    print(f"plain runs, serial, in process      s: {_fmt(plain)}")
-    print(f"LocalCluster start (1 worker)       s: {_fmt(startup)}")
-    print(f"sweep on it (1 worker, started)     s: {_fmt(one)}")
-    print(f"sweep, default cluster ({cores} workers) s: {_fmt(many)}  (cluster start included)")
-    print(f"overhead per point, sweep/1 vs plain : {100 * statistics.median(overhead):+.1f} % "
-          f"[{100 * min(overhead):+.1f}, {100 * max(overhead):+.1f}]")
+    machinery = [(t - sim) / sim for t, sim in zip(one, simulated)]
+    in_worker = [sim / q for sim, q in zip(simulated, plain)]
+    total = [t / q - 1.0 for t, q in zip(one, plain)]
+    print(f"plain runs, serial, in process       s: {_fmt(plain)}")
+    print(f"LocalCluster start (1 worker) + import s: {_fmt(startup)}")
+    print(f"sweep on it (1 worker, started)      s: {_fmt(one)}")
+    print(f"  of which the points' run() walls   s: {_fmt(simulated)}")
+    print(f"sweep, default cluster ({cores} workers)  s: {_fmt(many)}  (cluster start included)")
+    print(f"Dask + files + dataset, beyond the simulations: {_pct(machinery)}  "
+          "(sweep/1 - its points' walls) / its points' walls")
+    print(f"a point's run() in the worker vs in process  : {_pct([r - 1 for r in in_worker])}")
+    print(f"sweep/1 against the plain runs, all in       : {_pct(total)}")
     speedup = [q / m for q, m in zip(plain, many)]
-    print(f"throughput, {cores} workers vs plain    : {statistics.median(speedup):.2f}x "
+    print(f"throughput, {cores} workers vs plain         : {statistics.median(speedup):.2f}x "
           f"({args.points / statistics.median(many):.3f} points/s against "
           f"{args.points / statistics.median(plain):.3f} on one core)")
     return 0
