@@ -11,26 +11,26 @@ namespace sawflow::core {
 std::size_t checked_state_size(std::size_t current, const std::vector<double>& x, const std::vector<double>& y,
                                const std::vector<double>& vx, const std::vector<double>& vy,
                                const std::vector<double>& omega, const std::vector<double>& diameter,
-                               double diameter_max) {
+                               double diameter_max, const char* caller) {
     std::size_t n = current;
     if (!diameter.empty()) {
         if (x.empty() || y.empty() || vx.empty() || vy.empty())
-            throw std::invalid_argument("set_state: new diameters need positions and velocities of the same length");
+            throw std::invalid_argument(std::string(caller) + ": new diameters need positions and velocities of the same length");
         n = diameter.size();
         for (std::size_t i = 0; i < n; ++i)
             if (!(diameter[i] > 0.0) || !std::isfinite(diameter[i]) || diameter[i] > diameter_max)
-                throw std::invalid_argument("set_state: diameters[" + std::to_string(i) + "] = " + fmt(diameter[i]) +
+                throw std::invalid_argument(std::string(caller) + ": diameters[" + std::to_string(i) + "] = " + fmt(diameter[i]) +
                                             " must be a positive finite number no larger than grains.diameter_max = " +
                                             fmt(diameter_max) + " (the contact search is sized for it)");
     }
-    auto check = [n](const std::vector<double>& v, const char* name) {
+    auto check = [n, caller](const std::vector<double>& v, const char* name) {
         if (v.empty()) return;
         if (v.size() != n)
-            throw std::invalid_argument(std::string("set_state: ") + name + " has " + std::to_string(v.size()) +
+            throw std::invalid_argument(std::string(caller) + ": " + name + " has " + std::to_string(v.size()) +
                                         " entries, expected " + std::to_string(n));
         for (std::size_t i = 0; i < n; ++i)
             if (!std::isfinite(v[i]))
-                throw std::invalid_argument(std::string("set_state: ") + name + "[" + std::to_string(i) + "] = " +
+                throw std::invalid_argument(std::string(caller) + ": " + name + "[" + std::to_string(i) + "] = " +
                                             fmt(v[i]) + " is not finite");
     };
     check(x, "x");

@@ -866,28 +866,54 @@ void HardEngine::restore(const HardCheckpoint& c) {
     if (c.time != e.drive.lowest_time(c.cycle))
         throw std::invalid_argument("restore: t = " + fmt(c.time) + " is not the start of cycle " +
                                     std::to_string(c.cycle) + " of this scene (" + fmt(e.drive.lowest_time(c.cycle)) + ")");
-    e.resize(n);
-    for (std::size_t i = 0; i < n; ++i) e.radius[i] = 0.5 * c.diameter[i];
-    e.set_masses();
-    e.x = c.x;
-    e.y = c.y;
-    e.vx = c.vx;
-    e.vy = c.vy;
-    e.w = c.omega;
-    e.xu = c.x_unwrapped;
-    e.last_collision = c.last_collision;
-    e.time = c.time;
-    e.cycle = c.cycle;
-    std::fill(e.tl.begin(), e.tl.end(), e.time);
-    e.work_total = c.work_base_total;
-    e.diss_total = c.dissipated_total;
-    e.top_hits_total = c.top_wall_hits_total;
-    e.stats = c.statistics;
-    e.rng_state = c.rng_state;
-    e.window_events = 0;
-    e.window_start = e.time;
-    e.rebuild();
-    e.begin_cycle();
+    // The checks set_state makes (finite state, diameters in (0, diameter_max], no overlap, below
+    // the top wall), on a copy so that a refused checkpoint leaves the engine as it was.
+    core::checked_state_size(e.x.size(), c.x, c.y, c.vx, c.vy, c.omega, c.diameter, e.scene.grains.diameter_max,
+                             "restore");
+    for (std::size_t i = 0; i < n; ++i)
+        if (!std::isfinite(c.x_unwrapped[i]) || !std::isfinite(c.last_collision[i]))
+            throw std::invalid_argument("restore: x_unwrapped[" + std::to_string(i) + "] or last_collision[" +
+                                        std::to_string(i) + "] is not finite");
+    if (!std::isfinite(c.work_base_total) || !std::isfinite(c.dissipated_total))
+        throw std::invalid_argument("restore: work_base_total or dissipated_total is not finite");
+    HardEngineImpl trial = e;
+    trial.resize(n);
+    for (std::size_t i = 0; i < n; ++i) trial.radius[i] = 0.5 * c.diameter[i];
+    trial.set_masses();
+    trial.x = c.x;
+    trial.y = c.y;
+    trial.vx = c.vx;
+    trial.vy = c.vy;
+    trial.w = c.omega;
+    trial.xu = c.x_unwrapped;
+    trial.last_collision = c.last_collision;
+    trial.time = c.time;
+    trial.cycle = c.cycle;
+    std::fill(trial.tl.begin(), trial.tl.end(), trial.time);
+    for (std::size_t i = 0; i < n; ++i)
+        if (!(trial.x[i] >= 0.0 && trial.x[i] < trial.width))
+            throw std::invalid_argument("restore: x[" + std::to_string(i) + "] = " + fmt(trial.x[i]) +
+                                        " is outside the periodic width [0, " + fmt(trial.width) + ")");
+    std::string where;
+    const double ov = trial.overlap_now(trial.time, &where);
+    if (ov > 1e-9 * trial.scene.grains.diameter_max)
+        throw std::invalid_argument("restore: the checkpoint's state has an overlap of " + fmt(ov) + " between " +
+                                    where + "; hard disks must not overlap");
+    if (!trial.periodic_y)
+        for (std::size_t i = 0; i < n; ++i)
+            if (!(trial.y[i] < trial.height))
+                throw std::invalid_argument("restore: y[" + std::to_string(i) + "] = " + fmt(trial.y[i]) +
+                                            " is above the top wall box.height = " + fmt(trial.height));
+    trial.work_total = c.work_base_total;
+    trial.diss_total = c.dissipated_total;
+    trial.top_hits_total = c.top_wall_hits_total;
+    trial.stats = c.statistics;
+    trial.rng_state = c.rng_state;
+    trial.window_events = 0;
+    trial.window_start = trial.time;
+    trial.rebuild();
+    trial.begin_cycle();
+    e = std::move(trial);
 }
 
 }  // namespace sawflow::hard

@@ -10,6 +10,7 @@
 #include "core/contact_laws.hpp"
 #include "core/cycle_observer.hpp"
 #include "core/drive.hpp"
+#include "core/format.hpp"
 #include "core/grain_set.hpp"
 #include "core/state_check.hpp"
 #include "soft/base_bins.hpp"
@@ -536,6 +537,22 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
             throw std::invalid_argument("restore: checkpoint arrays disagree in length (" + std::to_string(v->size()) +
                                         " vs " + std::to_string(n) + " diameters)");
     if (c.boundary_power.size() != 2) throw std::invalid_argument("restore: boundary_power must hold 2 values");
+    // The checks set_state makes (finite state, diameters in (0, diameter_max]), then the rest of
+    // the checkpoint finite too: a damaged checkpoint is refused, never run on.
+    core::checked_state_size(e.x.size(), c.x, c.y, c.vx, c.vy, c.omega, c.diameter, e.scene.grains.diameter_max,
+                             "restore");
+    auto finite = [](const std::vector<double>& v, const char* name) {
+        for (std::size_t i = 0; i < v.size(); ++i)
+            if (!std::isfinite(v[i]))
+                throw std::invalid_argument(std::string("restore: ") + name + "[" + std::to_string(i) + "] = " +
+                                            core::fmt(v[i]) + " is not finite");
+    };
+    finite(c.fx, "fx");
+    finite(c.fy, "fy");
+    finite(c.torque, "torque");
+    finite(c.x_unwrapped, "x_unwrapped");
+    finite(c.boundary_power, "boundary_power");
+    finite({c.work_base_total, c.dissipated_total}, "work_base_total, dissipated_total");
     if (c.step % e.steps_per_cycle != 0 || c.step != c.cycle * e.steps_per_cycle)
         throw std::invalid_argument("restore: step " + std::to_string(c.step) + " and cycle " + std::to_string(c.cycle) +
                                     " are not a cycle boundary of this scene (" + std::to_string(e.steps_per_cycle) +

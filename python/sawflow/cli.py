@@ -50,11 +50,15 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--frames-every", type=int, default=0, metavar="N",
                    help="store a configuration every N measured cycles")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.add_argument("--force", action="store_true",
+                   help="write over an existing OUTPUT, or discard its unfinished checkpoint "
+                        "OUTPUT.part (refused without it)")
 
     q = sub.add_parser("plot", help="plot a run file")
     q.add_argument("run", help="run file (HDF5)")
     q.add_argument("-o", "--output", required=True, help="figure file (png, pdf, svg)")
     q.add_argument("--kind", choices=["profile", "snapshot", "energy"], default="profile")
+    q.add_argument("--force", action="store_true", help="write over an existing figure file")
 
     d = sub.add_parser("demo", help="h = 8, s = 20, f = 0.5: run, plot and print the profile")
     d.add_argument("-o", "--output", default="sawflow-demo", metavar="DIR",
@@ -125,7 +129,8 @@ def _cmd_run(args) -> int:
                               "expected an integer >= 0")
     result = _guarded_run(scene, engine=args.engine, output=args.output,
                           progress=not args.no_progress, checkpoint_every=args.checkpoint_every,
-                          resume=args.resume, frames_every=args.frames_every)
+                          resume=args.resume, frames_every=args.frames_every,
+                          overwrite=args.force)
     print(f"flow = {result.flow:.6g} ± {result.flow_err:.2g} over "
           f"{len(result.cycles['flow'])} cycles ({args.engine} engine, "
           f"{result.wall_seconds:.1f} s); wrote {args.output}")
@@ -133,7 +138,7 @@ def _cmd_run(args) -> int:
 
 
 def _guarded_run(scene, engine="soft", output=None, progress=True, checkpoint_every=0,
-                 resume=False, frames_every=0):
+                 resume=False, frames_every=0, overwrite=False):
     """Run; errors found before the engine starts (sawflow.run._prepare: the scene, the
     options, the engine's own checks such as the time-step limit) are bad input, errors after
     that are run failures."""
@@ -141,7 +146,7 @@ def _guarded_run(scene, engine="soft", output=None, progress=True, checkpoint_ev
 
     try:
         plan = _prepare(scene, engine, output, progress, checkpoint_every, resume,
-                        frames_every, None)
+                        frames_every, None, overwrite=overwrite)
     except ValueError as exc:
         raise _InputError(str(exc)) from None
     return _execute(plan)
@@ -158,11 +163,17 @@ def _cmd_plot(args) -> int:
     except ValueError as exc:
         raise _InputError(str(exc)) from None
     _check_parent(args.output)
+    _check_new(args.output, args.force)
     fig = {"profile": plots.plot_profile, "snapshot": plots.plot_snapshot,
            "energy": plots.plot_energy}[args.kind](result)
     plots.save_figure(fig, args.output)
     print(f"wrote {args.output}")
     return 0
+
+
+def _check_new(path: str, force: bool) -> None:
+    if os.path.exists(path) and not force:
+        raise _InputError(f"{path} exists; refusing to write over it (--force replaces it)")
 
 
 def _check_parent(path: str) -> None:
@@ -194,7 +205,8 @@ def _cmd_demo(args) -> int:
     os.makedirs(out, exist_ok=True)
     h5 = os.path.join(out, "demo.h5")
     print(f"sawflow demo: h = 8, s = 20, f = 0.5, {args.cycles} cycles -> {out}")
-    result = _guarded_run(scene, output=h5, progress=not args.no_progress)
+    # The demo's directory is its own: a rerun rewrites demo.h5 and its figures.
+    result = _guarded_run(scene, output=h5, progress=not args.no_progress, overwrite=True)
     plots.save_figure(plots.plot_profile(result), os.path.join(out, "demo_profile.png"))
     plots.save_figure(plots.plot_snapshot(result), os.path.join(out, "demo_snapshot.png"))
     print(f"flow = {result.flow:.5g} ± {result.flow_err:.2g}  "

@@ -36,8 +36,10 @@ Every file is written to ``path + ".tmp-<pid>"`` and renamed over ``path`` with 
 crash never leaves a half-written file under the final name; no dataset holds NaN or inf.
 """
 
+import logging
 import os
-from typing import Any, Mapping
+from contextlib import contextmanager
+from typing import Any, Iterator, Mapping
 
 import h5py
 import numpy as np
@@ -46,7 +48,10 @@ from sawflow.result import ENERGY_KEYS, ENERGY_STATE_KEYS, Frames, Profile, Resu
 from sawflow.scene import Scene
 
 __all__ = ["write_result", "load", "write_partial", "read_partial", "replace_atomically",
+           "locked", "remove_stale_temporaries", "FileLockedError", "CheckpointError",
            "RUN_FORMAT", "CHECKPOINT_FORMAT"]
+
+log = logging.getLogger("sawflow")
 
 RUN_FORMAT = "sawflow run"
 CHECKPOINT_FORMAT = "sawflow checkpoint"
@@ -58,10 +63,100 @@ def _version() -> str:
     return __version__
 
 
+class FileLockedError(ValueError):
+    """Another process holds the lock on a file (a live run writing the same output)."""
+
+
+class CheckpointError(ValueError):
+    """A checkpoint file that cannot be resumed from: damaged, incomplete, or inconsistent with
+    the engine state it holds. The message names what is wrong."""
+
+
+@contextmanager
+def locked(lock_path: str | os.PathLike, *, wait: bool, what: str = "") -> Iterator[None]:
+    """Hold an exclusive ``flock`` on ``lock_path`` (created if absent) for the block, and remove
+    the lock file when the block ends (normally or not), while still holding the lock.
+
+    ``wait=True`` blocks until the lock is free (a sweep point: the second runner waits, then
+    finds the first one's finished file); ``wait=False`` raises :class:`FileLockedError` at
+    once, naming ``what`` (or the lock file). A lock file that was unlinked by its previous
+    holder between our open and our flock is not the lock any more: after taking the flock we
+    check that the path still names the file we hold, and otherwise start again. The kernel
+    drops the lock of a process that dies (SIGKILL); its lock file stays, and the next runner
+    takes it.
+    """
+    import fcntl
+
+    lock_path = os.fspath(lock_path)
+    while True:
+        fh = open(lock_path, "a")
+        try:
+            fcntl.flock(fh, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
+        except BlockingIOError:
+            fh.close()
+            raise FileLockedError(
+                f"{what or lock_path} is in use by another running process (it holds the lock "
+                f"{lock_path}); wait for it to finish or choose another output") from None
+        try:
+            same = os.path.samestat(os.fstat(fh.fileno()), os.stat(lock_path))
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        fh.close()
+    try:
+        yield
+    finally:
+        try:
+            os.unlink(lock_path)   # still ours (checked above); a waiter on it starts again
+        except FileNotFoundError:
+            pass
+        fcntl.flock(fh, fcntl.LOCK_UN)
+        fh.close()
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:   # alive, another user's
+        return True
+    return True
+
+
+def remove_stale_temporaries(path: str | os.PathLike, *, all_of_them: bool = False) -> list[str]:
+    """Remove ``path.tmp-PID`` files left by writes that were killed: those whose PID is not a
+    live process on this machine, or every one when ``all_of_them`` (the caller holds the lock
+    of ``path``, so no live writer can own one). Returns the removed paths."""
+    path = os.fspath(path)
+    prefix = os.path.basename(path) + ".tmp-"
+    folder = os.path.dirname(os.path.abspath(path))
+    removed = []
+    try:
+        names = os.listdir(folder)
+    except OSError:
+        return removed
+    for name in names:
+        if not name.startswith(prefix) or not name[len(prefix):].isdigit():
+            continue
+        if all_of_them or not _pid_alive(int(name[len(prefix):])):
+            try:
+                os.remove(os.path.join(folder, name))
+                removed.append(os.path.join(folder, name))
+            except FileNotFoundError:
+                pass
+    if removed:
+        log.info("removed %d stale temporary file(s) of %s: %s", len(removed), path,
+                 ", ".join(os.path.basename(r) for r in removed))
+    return removed
+
+
 def replace_atomically(path: str | os.PathLike, write) -> None:
     """Call ``write(tmp_path)``, then rename tmp_path over path; the temporary is removed if
-    writing fails."""
+    writing fails, and temporaries of ``path`` left by killed processes are removed first."""
     path = os.fspath(path)
+    remove_stale_temporaries(path)
     tmp = f"{path}.tmp-{os.getpid()}"
     try:
         write(tmp)

@@ -7,6 +7,7 @@ can take them; a resumed run continues from the last one and ends with the same 
 that was never interrupted.
 """
 
+import contextlib
 import os
 import time as _time
 import warnings
@@ -172,7 +173,7 @@ def summarize(scene: Scene, engine: str, records: _Records, n_grains: int, perio
 def run(scene: Scene | str | os.PathLike, engine: str = "soft", output: str | os.PathLike | None = None,
         progress: bool = True, checkpoint_every: int = 0, resume: bool = False,
         frames_every: int = 0, callback: Callable[[int, Any], None] | None = None,
-        checkpoint_seconds: float | None = None) -> Result:
+        checkpoint_seconds: float | None = None, overwrite: bool = False) -> Result:
     """Run a scene and return its :class:`~sawflow.result.Result`.
 
     The scene is validated first: nothing is written for an invalid scene. The engine runs
@@ -203,12 +204,16 @@ def run(scene: Scene | str | os.PathLike, engine: str = "soft", output: str | os
     first cycle that ends s seconds of wall time or more after the last one (or the start),
     so long runs lose at most about s seconds when killed, whatever a cycle costs. Either
     option stores the final engine checkpoint in the run file.
+    ``overwrite``: an existing ``output`` (or a checkpoint ``output.part`` of an unfinished
+    run, when not resuming) is refused with ValueError unless this is true. While the run is
+    live it holds an exclusive lock (``output.lock``, flock), so a second run on the same
+    output refuses at once (:class:`sawflow.io.FileLockedError`, a ValueError).
     ``frames_every = n`` stores a configuration every n measured cycles; the final state is
     always stored. If the engine fails (a blow-up), its exception propagates and no run file
     is written.
     """
     return _execute(_prepare(scene, engine, output, progress, checkpoint_every, resume,
-                             frames_every, callback, checkpoint_seconds))
+                             frames_every, callback, checkpoint_seconds, overwrite))
 
 
 class _Plan:
@@ -216,7 +221,7 @@ class _Plan:
 
 
 def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_every,
-             callback, checkpoint_seconds=None) -> _Plan:
+             callback, checkpoint_seconds=None, overwrite=False) -> _Plan:
     """Every check that can fail on bad input, before anything runs or is written
     (ValueError); the CLI reports these as bad input and later failures as run failures."""
     plan = _Plan()
@@ -235,6 +240,21 @@ def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_e
             raise ValueError(f"checkpoint_seconds = {checkpoint_seconds!r}: expected a finite "
                              "number of seconds >= 0 (or None: no time-based checkpoints)")
         checkpoint_seconds = float(checkpoint_seconds)
+    if (checkpoint_every or resume or checkpoint_seconds is not None) and output is None:
+        raise ValueError("checkpoint_every, checkpoint_seconds and resume need an output path "
+                         "(the checkpoint is "
+                         "written next to it as OUTPUT.part)")
+    plan.lock = contextlib.ExitStack()
+    try:
+        return _prepare_locked(plan, scene, engine, output, progress, checkpoint_every, resume,
+                               frames_every, callback, checkpoint_seconds, overwrite)
+    except BaseException:
+        plan.lock.close()
+        raise
+
+
+def _prepare_locked(plan, scene, engine, output, progress, checkpoint_every, resume,
+                    frames_every, callback, checkpoint_seconds, overwrite) -> _Plan:
     part = None
     if output is not None:
         output = os.fspath(output)
@@ -242,10 +262,23 @@ def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_e
         if not os.path.isdir(parent):
             raise ValueError(f"output {output}: directory {parent} does not exist")
         part = output + ".part"
-    if (checkpoint_every or resume or checkpoint_seconds is not None) and output is None:
-        raise ValueError("checkpoint_every, checkpoint_seconds and resume need an output path "
-                         "(the checkpoint is "
-                         "written next to it as OUTPUT.part)")
+        # Held until the run file is written (or the run fails): a second run on the same
+        # output refuses at once instead of racing this one.
+        plan.lock.enter_context(_io.locked(output + ".lock", wait=False,
+                                           what=f"output {output}"))
+        # Under the lock no live process writes these names: any temporary is a killed write's.
+        _io.remove_stale_temporaries(output, all_of_them=True)
+        _io.remove_stale_temporaries(part, all_of_them=True)
+        if os.path.isdir(output):
+            raise ValueError(f"output {output} is a directory")
+        if not resume and os.path.exists(part) and not overwrite:
+            raise ValueError(
+                f"{part} is the checkpoint of an unfinished run on this output; continue it "
+                f"with resume=True (`sawflow run ... -o {output} --resume`), or discard it with "
+                "overwrite=True (--force)")
+        if os.path.exists(output) and not overwrite and not (resume and not os.path.exists(part)):
+            raise ValueError(f"output {output} exists; refusing to write over it (pass "
+                             "overwrite=True, or --force on the command line, to replace it)")
     saved = None
     if resume:
         if not os.path.exists(part):
@@ -275,6 +308,11 @@ def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_e
 
 
 def _execute(plan: _Plan) -> Result:
+    with plan.lock:
+        return _execute_locked(plan)
+
+
+def _execute_locked(plan: _Plan) -> Result:
     scene, engine, eng, output, part = (plan.scene, plan.engine_name, plan.engine, plan.output,
                                         plan.part)
     progress, checkpoint_every, frames_every, callback = (

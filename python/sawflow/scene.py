@@ -344,8 +344,11 @@ class Scene:
 
     def replace(self, **changes: Any) -> "Scene":
         """A copy with some fields changed, by dotted key: ``replace(**{"base.teeth": 20,
-        "gravity": 4.0})``. A whole table may be replaced by its name with a table object or a
-        mapping. Unknown keys raise ValueError listing the valid keys of that table."""
+        "gravity": 4.0})``. A table name with a mapping merges into that table:
+        ``replace(grains={"layers": 8})`` changes grains.layers and keeps the table's other
+        keys as they are in this scene (like ``"grains.layers": 8``); a table name with a table
+        object (``grains=Grains(layers=8)``) replaces the whole table by that object. Unknown
+        keys raise ValueError listing the valid keys of that table."""
         tables: dict[str, dict[str, Any]] = {}
         top: dict[str, Any] = {}
         for key, value in changes.items():
@@ -353,6 +356,14 @@ class Scene:
             if not dot:
                 if key in _SCALARS:
                     top[key] = value
+                elif key in _TABLES and isinstance(value, Mapping):
+                    table_cls = _TABLES[key]
+                    table_cls.from_dict(value)   # unknown keys and types, named as in TOML
+                    for name, v in value.items():
+                        if f"{key}.{name}" in changes:
+                            raise ValueError(f"replace: {key}.{name} is given twice (as "
+                                             f"'{key}.{name}' and in {key}={{...}})")
+                        tables.setdefault(key, {})[name] = v
                 elif key in _TABLES:
                     top[key] = value
                 else:

@@ -330,23 +330,12 @@ def point_digest(scene: Scene, engine: str) -> str:
 
 # ---- one point (runs on a Dask worker) --------------------------------------------------
 
-@contextmanager
-def _held(lock_path: str) -> Iterator[None]:
-    """An exclusive flock on lock_path: a second process running the same point (a worker
-    orphaned by a killed sweep, another sweep sharing the directory) waits for the first and
-    then finds its finished file. The kernel drops the lock when its holder dies (the lock file
-    then stays, and the next runner takes it)."""
-    import fcntl
-
-    with open(lock_path, "a") as fh:
-        fcntl.flock(fh, fcntl.LOCK_EX)
-        try:
-            yield
-            # The point is settled (its run or error file exists), so whoever takes this lock
-            # or a new one afterwards finds that file: the lock file can go.
-            os.unlink(lock_path)
-        finally:
-            fcntl.flock(fh, fcntl.LOCK_UN)
+def _held(lock_path: str):
+    """An exclusive flock on lock_path (sawflow.io.locked, waiting): a second process running
+    the same point (a worker orphaned by a killed sweep, another sweep sharing the directory)
+    waits for the first and then finds its finished file. The kernel drops the lock when its
+    holder dies (the lock file then stays, and the next runner takes it)."""
+    return _io.locked(lock_path, wait=True)
 
 
 def _paths(points_dir: str, digest: str) -> dict[str, str]:
