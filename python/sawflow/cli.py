@@ -1,9 +1,12 @@
 """The ``sawflow`` command line (also ``python -m sawflow``).
 
-    sawflow run SCENE.toml -o RUN.h5 [--engine soft|hard] [--set key=value ...]
-                [--checkpoint-every N] [--resume] [--frames-every N] [--no-progress]
-    sawflow plot RUN.h5 -o FIG.png [--kind profile|snapshot|energy]
+    sawflow run SCENE.toml -o RUN.h5 [--engine soft|hard] [--set key=value ...] [--force]
+                [--checkpoint-every N] [--frames-every N] [--no-progress]
+    sawflow run -o RUN.h5 --resume          (continues RUN.h5.part with its own scene)
+    sawflow plot RUN.h5 -o FIG.png [--kind profile|snapshot|energy] [--force]
     sawflow demo [-o DIR] [--cycles N]
+    sawflow scene [-o FILE] [--reference]   (the default scene, a comment per key)
+    sawflow --version
     sawflow sweep SWEEP.toml -d DIR [--set key=value ...] [--scheduler ADDRESS]
                   [--checkpoint-seconds S] [--no-progress]
     sawflow figure fig1..fig6 -d DIR [--preset paper|quick] [-o FIG.png] [--scheduler ADDRESS]
@@ -35,20 +38,34 @@ def _parser() -> argparse.ArgumentParser:
         prog="sawflow",
         description="Granular layers on a vertically vibrated sawtooth base "
                     "(Levanon & Rapaport, PRE 64, 011304 (2001)).")
+    from sawflow import __version__
+
+    p.add_argument("--version", action="version", version=f"sawflow {__version__}")
     sub = p.add_subparsers(dest="command", required=True,
-                           metavar="{run,plot,demo,sweep,figure,report}")
+                           metavar="{run,plot,demo,scene,sweep,figure,report}")
+
+    c = sub.add_parser("scene", help="print (or write) the default scene, a comment per key")
+    c.add_argument("-o", "--output", default=None, metavar="FILE",
+                   help="write it to FILE (default: print it)")
+    c.add_argument("--reference", action="store_true",
+                   help="the whole reference (docs/reference.md) instead of the template")
+    c.add_argument("--force", action="store_true", help="write over an existing FILE")
 
     r = sub.add_parser("run", help="run a scene and write its HDF5 run file")
-    r.add_argument("scene", help="scene TOML file")
+    r.add_argument("scene", nargs="?", default=None,
+                   help="scene TOML file (with --resume it may be left out: the checkpoint "
+                        "holds the scene)")
     r.add_argument("-o", "--output", required=True, help="run file to write (HDF5)")
-    r.add_argument("--engine", choices=["soft", "hard"], default="soft")
+    r.add_argument("--engine", choices=["soft", "hard"], default=None,
+                   help="soft (default) or hard; a resumed run takes the checkpoint's")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scene field, e.g. --set base.teeth=20 (repeatable)")
-    r.add_argument("--checkpoint-every", type=int, default=0, metavar="N",
+    r.add_argument("--checkpoint-every", type=int, default=None, metavar="N",
                    help="write OUTPUT.part every N measured cycles")
     r.add_argument("--resume", action="store_true", help="continue from OUTPUT.part")
-    r.add_argument("--frames-every", type=int, default=0, metavar="N",
-                   help="store a configuration every N measured cycles")
+    r.add_argument("--frames-every", type=int, default=None, metavar="N",
+                   help="store a configuration every N measured cycles (a resumed run keeps "
+                        "the checkpoint's)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--force", action="store_true",
                    help="write over an existing OUTPUT, or discard its unfinished checkpoint "
@@ -121,10 +138,30 @@ def _scene_for_run(args):
         raise _InputError(str(exc)) from None
 
 
+def _resume_scene(args):
+    """The scene of a resumed run without a scene file: the checkpoint's, with the --set
+    overrides applied (a resume refuses them unless they leave it unchanged)."""
+    from sawflow import io
+
+    part = args.output + ".part"
+    if not os.path.exists(part):
+        return None    # sawflow.run says there is no checkpoint
+    try:
+        stored = io.read_partial(part)["scene"]
+        return stored.replace(**_overrides(args.overrides)).validate()
+    except ValueError as exc:
+        raise _InputError(str(exc)) from None
+
+
 def _cmd_run(args) -> int:
-    scene = _scene_for_run(args)
+    if args.scene is None:
+        if not args.resume:
+            raise _InputError("a scene file is needed (only --resume may leave it out)")
+        scene = _resume_scene(args)
+    else:
+        scene = _scene_for_run(args)
     for name in ("checkpoint_every", "frames_every"):
-        if getattr(args, name) < 0:
+        if getattr(args, name) is not None and getattr(args, name) < 0:
             raise _InputError(f"--{name.replace('_', '-')} = {getattr(args, name)}: "
                               "expected an integer >= 0")
     result = _guarded_run(scene, engine=args.engine, output=args.output,
@@ -132,13 +169,13 @@ def _cmd_run(args) -> int:
                           resume=args.resume, frames_every=args.frames_every,
                           overwrite=args.force)
     print(f"flow = {result.flow:.6g} ± {result.flow_err:.2g} over "
-          f"{len(result.cycles['flow'])} cycles ({args.engine} engine, "
+          f"{len(result.cycles['flow'])} cycles ({result.engine} engine, "
           f"{result.wall_seconds:.1f} s); wrote {args.output}")
     return 0
 
 
-def _guarded_run(scene, engine="soft", output=None, progress=True, checkpoint_every=0,
-                 resume=False, frames_every=0, overwrite=False):
+def _guarded_run(scene, engine=None, output=None, progress=True, checkpoint_every=None,
+                 resume=False, frames_every=None, overwrite=False):
     """Run; errors found before the engine starts (sawflow.run._prepare: the scene, the
     options, the engine's own checks such as the time-step limit) are bad input, errors after
     that are run failures."""
@@ -180,6 +217,26 @@ def _check_parent(path: str) -> None:
     parent = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(parent):
         raise _InputError(f"{path}: directory {parent} does not exist")
+
+
+def _cmd_scene(args) -> int:
+    from sawflow import docs
+    from sawflow.io import replace_atomically
+
+    text = docs.reference_markdown() if args.reference else docs.scene_template()
+    if args.output is None:
+        sys.stdout.write(text)
+        return 0
+    _check_parent(args.output)
+    _check_new(args.output, args.force)
+    replace_atomically(args.output, lambda tmp: _write_text(tmp, text))
+    print(f"wrote {args.output}")
+    return 0
+
+
+def _write_text(path: str, text: str) -> None:
+    with open(path, "w", encoding="utf-8") as fh:
+        fh.write(text)
 
 
 def demo_scene(cycles: int = 200):
@@ -312,7 +369,7 @@ def _cmd_report(args) -> int:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    command = {"run": _cmd_run, "plot": _cmd_plot, "demo": _cmd_demo,
+    command = {"run": _cmd_run, "plot": _cmd_plot, "demo": _cmd_demo, "scene": _cmd_scene,
                "sweep": _cmd_sweep, "figure": _cmd_figure, "report": _cmd_report}[args.command]
     try:
         return command(args)

@@ -191,8 +191,49 @@ def _write(path: str, attrs: Mapping[str, Any], datasets: Mapping[str, Any],
                 grp = f.require_group(g)
                 for k, v in a.items():
                     grp.attrs[k] = v
+            f.attrs[DIGEST_ATTR] = content_digest(f)
 
     replace_atomically(path, write)
+
+
+DIGEST_ATTR = "content_sha256"
+
+
+def _value_bytes(value: Any) -> bytes:
+    if isinstance(value, bytes):
+        return value
+    if isinstance(value, str):
+        return value.encode()
+    a = np.asarray(value)
+    if a.dtype.kind in "OSU":
+        return "\x1f".join(v.decode() if isinstance(v, bytes) else str(v)
+                            for v in a.ravel()).encode()
+    return a.dtype.str.encode() + repr(a.shape).encode() + np.ascontiguousarray(a).tobytes()
+
+
+def content_digest(f: h5py.File) -> str:
+    """SHA-256 over everything in an open file: every object's name and attributes (but the
+    digest attribute itself) and every dataset's dtype, shape and bytes, in name order. A
+    flipped bit, a dataset cut short, a missing attribute all change it."""
+    import hashlib
+
+    h = hashlib.sha256()
+
+    def add(name: str, obj) -> None:
+        h.update(b"\x00obj " + name.encode())
+        for k in sorted(obj.attrs):
+            if name == "/" and k == DIGEST_ATTR:
+                continue
+            h.update(b"\x00attr " + k.encode() + b"=" + _value_bytes(obj.attrs[k]))
+        if isinstance(obj, h5py.Dataset):
+            h.update(b"\x00data " + _value_bytes(obj[()]))
+
+    add("/", f)
+    names: list[str] = []
+    f.visit(names.append)
+    for name in sorted(names):
+        add(name, f[name])
+    return h.hexdigest()
 
 
 def _cycles_datasets(cycles: Mapping[str, np.ndarray], energy: Mapping[str, np.ndarray]) -> dict:
@@ -266,6 +307,13 @@ def _read_checkpoint(group: h5py.Group) -> dict[str, Any]:
     return out
 
 
+def _read_frames(f: h5py.File, dataset) -> Frames:
+    """The stored configurations; ``dataset(name)`` reads one dataset (and names it when it is
+    missing)."""
+    return Frames(time=dataset("frames/time"), positions=dataset("frames/positions"),
+                  diameters=dataset("frames/diameters"), base_offset=dataset("frames/base_offset"))
+
+
 def _open_checked(path: str | os.PathLike, expected: str) -> h5py.File:
     path = os.fspath(path)
     if not os.path.exists(path):
@@ -289,6 +337,10 @@ def _open_checked(path: str | os.PathLike, expected: str) -> h5py.File:
 def load(path: str | os.PathLike) -> Result:
     """Read a run file written by ``sawflow.run`` back into a :class:`Result`."""
     with _open_checked(path, RUN_FORMAT) as f:
+        stored = f.attrs.get(DIGEST_ATTR)   # files of layout 1 have none
+        if stored is not None and stored != content_digest(f):
+            raise ValueError(f"{os.fspath(path)} is a damaged run file: its contents do not match "
+                             f"the digest stored when it was written ({DIGEST_ATTR})")
         try:
             scene = Scene.from_toml_string(f.attrs["scene_toml"])
             energy_grp = f["cycles/energy"]
@@ -307,9 +359,7 @@ def load(path: str | os.PathLike) -> Result:
                 cycles={k: f[f"cycles/{k}"][()] for k in ("time", "flow", "top_wall_hits")},
                 strata=Strata(z=f["strata/z"][()], velocity=f["strata/velocity"][()],
                               count=f["strata/count"][()]),
-                frames=Frames(time=f["frames/time"][()], positions=f["frames/positions"][()],
-                              diameters=f["frames/diameters"][()],
-                              base_offset=f["frames/base_offset"][()]),
+                frames=_read_frames(f, lambda name: f[name][()]),
                 wall_seconds=float(f.attrs["wall_seconds"]),
                 blocks_used=int(f["summary"].attrs["blocks_used"]),
                 checkpoint=_read_checkpoint(f["checkpoint"]) if "checkpoint" in f else None,
@@ -337,32 +387,107 @@ def write_partial(path: str | os.PathLike, *, scene: Scene, engine: str,
     datasets["strata/count"] = state["count"]
     datasets.update(_frames_datasets(state["frames"]))
     datasets.update(_checkpoint_datasets(state["checkpoint"]))
+    options = state.get("options", {})
     group_attrs = {
         "cycles/energy": {f"initial_{k}": float(v) for k, v in state["energy_initial"].items()},
         "checkpoint": {"measured_cycles": int(state["measured_cycles"]),
-                       "wall_seconds": float(state["wall_seconds"])},
+                       "wall_seconds": float(state["wall_seconds"]),
+                       # How the run records and checkpoints (a resume continues with these).
+                       **{k: v for k, v in options.items() if v is not None}},
     }
     _write(os.fspath(path), attrs, datasets, group_attrs)
 
 
-def read_partial(path: str | os.PathLike) -> dict[str, Any]:
-    """Read a checkpoint file written by write_partial: the scene, engine and raw records."""
-    with _open_checked(path, CHECKPOINT_FORMAT) as f:
-        energy_grp = f["cycles/energy"]
-        ck = f["checkpoint"]
-        return {
-            "scene": Scene.from_toml_string(f.attrs["scene_toml"]),
-            "engine": str(f.attrs["engine"]),
-            "cycles": {k: f[f"cycles/{k}"][()] for k in ("time", "flow", "top_wall_hits")},
-            "energy": {k: energy_grp[k][()] for k in ENERGY_KEYS},
-            "energy_initial": {k[len("initial_"):]: float(v) for k, v in energy_grp.attrs.items()},
-            "displacement": f["strata/displacement"][()],
-            "count": f["strata/count"][()],
-            "frames": Frames(time=f["frames/time"][()], positions=f["frames/positions"][()],
-                             diameters=f["frames/diameters"][()],
-                             base_offset=f["frames/base_offset"][()]),
-            "checkpoint": _read_checkpoint(ck),
-            "measured_cycles": int(ck.attrs["measured_cycles"]),
-            "wall_seconds": float(ck.attrs["wall_seconds"]),
-        }
+RUN_OPTIONS = ("frames_every", "checkpoint_every", "checkpoint_seconds")
 
+
+def read_partial(path: str | os.PathLike) -> dict[str, Any]:
+    """Read a checkpoint file written by write_partial: the scene, engine, raw records and the
+    run's options (``options``: frames_every, checkpoint_every, checkpoint_seconds). Anything
+    damaged, missing or inconsistent raises :class:`CheckpointError` naming it: the content
+    digest, every dataset and attribute the reader needs, and the record lengths against
+    ``measured_cycles``."""
+    path = os.fspath(path)
+    try:
+        f = _open_checked(path, CHECKPOINT_FORMAT)
+    except FileNotFoundError:
+        raise
+    except ValueError as exc:
+        raise CheckpointError(str(exc)) from None
+    try:
+        with f:
+            return _read_partial(path, f)
+    except CheckpointError:
+        raise
+    except (OSError, KeyError, ValueError, TypeError) as exc:
+        raise CheckpointError(f"{path} is a damaged checkpoint ({type(exc).__name__}: {exc})") \
+            from None
+
+
+def _read_partial(path: str, f: h5py.File) -> dict[str, Any]:
+    def bad(what: str) -> CheckpointError:
+        return CheckpointError(f"{path} is a damaged checkpoint: {what}; it cannot be resumed "
+                               "(run afresh with overwrite=True / --force to discard it)")
+
+    def dataset(name: str) -> np.ndarray:
+        if not isinstance(f.get(name), h5py.Dataset):
+            raise bad(f"dataset /{name} is missing")
+        return f[name][()]
+
+    def attr(obj, where: str, name: str) -> Any:
+        if name not in obj.attrs:
+            raise bad(f"attribute {name!r} of {where} is missing")
+        return obj.attrs[name]
+
+    stored = f.attrs.get(DIGEST_ATTR)
+    if stored is None:
+        raise bad(f"it has no content digest (root attribute {DIGEST_ATTR!r}; checkpoints of "
+                  "sawflow before layout 2 have none, so their contents cannot be verified)")
+    actual = content_digest(f)
+    if stored != actual:
+        raise bad(f"its contents do not match the digest stored when it was written ("
+                  f"{DIGEST_ATTR} {str(stored)[:12]}..., contents {actual[:12]}...): a dataset "
+                  "or attribute was changed, cut short or removed after writing")
+    if not isinstance(f.get("checkpoint"), h5py.Group):
+        raise bad("group /checkpoint is missing")
+    if not isinstance(f.get("cycles/energy"), h5py.Group):
+        raise bad("group /cycles/energy is missing")
+    ck, energy_grp = f["checkpoint"], f["cycles/energy"]
+    scene_toml = attr(f, "/", "scene_toml")
+    try:
+        scene = Scene.from_toml_string(str(scene_toml))
+    except ValueError as exc:
+        raise bad(f"its scene (attribute 'scene_toml') does not read: {exc}") from None
+    measured = int(attr(ck, "/checkpoint", "measured_cycles"))
+    out = {
+        "scene": scene,
+        "engine": str(attr(f, "/", "engine")),
+        "cycles": {k: dataset(f"cycles/{k}") for k in ("time", "flow", "top_wall_hits")},
+        "energy": {k: dataset(f"cycles/energy/{k}") for k in ENERGY_KEYS},
+        "energy_initial": {k: float(attr(energy_grp, "/cycles/energy", f"initial_{k}"))
+                           for k in ENERGY_STATE_KEYS},
+        "displacement": dataset("strata/displacement"),
+        "count": dataset("strata/count"),
+        "frames": _read_frames(f, dataset),
+        "checkpoint": _read_checkpoint(ck),
+        "measured_cycles": measured,
+        "wall_seconds": float(attr(ck, "/checkpoint", "wall_seconds")),
+        "options": {k: ck.attrs[k].item() for k in RUN_OPTIONS if k in ck.attrs},
+    }
+    lengths = {f"/cycles/{k}": len(v) for k, v in out["cycles"].items()}
+    lengths.update({f"/cycles/energy/{k}": len(v) for k, v in out["energy"].items()})
+    lengths["/strata/displacement"] = len(out["displacement"])
+    lengths["/strata/count"] = len(out["count"])
+    for name, n in lengths.items():
+        if n != measured:
+            raise bad(f"{name} holds {n} cycles, but the checkpoint is after {measured} "
+                      "measured cycles (attribute measured_cycles of /checkpoint)")
+    fr = out["frames"]
+    if not (len(fr.time) == len(fr.positions) == len(fr.base_offset)):
+        raise bad(f"the frames disagree in number (time {len(fr.time)}, positions "
+                  f"{len(fr.positions)}, base offsets {len(fr.base_offset)})")
+    every = out["options"].get("frames_every")
+    if every is not None and every > 0 and len(fr.time) != measured // every:
+        raise bad(f"it holds {len(fr.time)} frames, but frames_every = {every} after "
+                  f"{measured} cycles gives {measured // every}")
+    return out

@@ -170,9 +170,10 @@ def summarize(scene: Scene, engine: str, records: _Records, n_grains: int, perio
         sawflow_version=__version__)
 
 
-def run(scene: Scene | str | os.PathLike, engine: str = "soft", output: str | os.PathLike | None = None,
-        progress: bool = True, checkpoint_every: int = 0, resume: bool = False,
-        frames_every: int = 0, callback: Callable[[int, Any], None] | None = None,
+def run(scene: Scene | str | os.PathLike | None, engine: str | None = None,
+        output: str | os.PathLike | None = None,
+        progress: bool = True, checkpoint_every: int | None = None, resume: bool = False,
+        frames_every: int | None = None, callback: Callable[[int, Any], None] | None = None,
         checkpoint_seconds: float | None = None, overwrite: bool = False) -> Result:
     """Run a scene and return its :class:`~sawflow.result.Result`.
 
@@ -197,9 +198,16 @@ def run(scene: Scene | str | os.PathLike, engine: str = "soft", output: str | os
       kind, their sum ``events``, the collisions made elastic by the TC model and the velocity
       threshold, stale_events, collision_virial).
 
+    ``engine``: "soft" (the default) or "hard".
     ``output``: write the run file there (sawflow.io). ``checkpoint_every = n`` writes
     ``output + ".part"`` every n measured cycles; ``resume=True`` continues from that file
-    (its scene must equal this one) and ends with the same bits as an uninterrupted run.
+    and ends with the same bits as an uninterrupted run. A resumed run takes its scene, engine,
+    frames_every, checkpoint_every and checkpoint_seconds from the checkpoint where they are
+    left out (``scene=None``, None); a scene, engine or frames_every given that differs is
+    refused (ValueError naming the keys that differ). A damaged checkpoint (digest, missing
+    dataset or attribute, records cut short, an engine state that set_state would refuse,
+    records that disagree with the state) is refused with :class:`sawflow.io.CheckpointError`
+    naming what is wrong.
     ``checkpoint_seconds = s`` (alone or with checkpoint_every) also writes one after the
     first cycle that ends s seconds of wall time or more after the last one (or the start),
     so long runs lose at most about s seconds when killed, whatever a cycle costs. Either
@@ -226,13 +234,16 @@ def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_e
     (ValueError); the CLI reports these as bad input and later failures as run failures."""
     plan = _Plan()
     plan.started = _time.perf_counter()
-    if not isinstance(scene, Scene):
+    if scene is not None and not isinstance(scene, Scene):
         scene = Scene.from_toml(scene)
-    scene.validate()
-    if engine not in ENGINES:
+    if scene is not None:
+        scene.validate()
+    if engine is not None and engine not in ENGINES:
         raise ValueError(f"engine = {engine!r}: expected one of {', '.join(map(repr, ENGINES))}")
-    checkpoint_every = _check_count("checkpoint_every", checkpoint_every)
-    frames_every = _check_count("frames_every", frames_every)
+    if checkpoint_every is not None:
+        checkpoint_every = _check_count("checkpoint_every", checkpoint_every)
+    if frames_every is not None:
+        frames_every = _check_count("frames_every", frames_every)
     if checkpoint_seconds is not None:
         if isinstance(checkpoint_seconds, bool) or not isinstance(
                 checkpoint_seconds, (int, float, np.integer, np.floating)) or \
@@ -285,15 +296,48 @@ def _prepare_locked(plan, scene, engine, output, progress, checkpoint_every, res
             done = " (the run file exists: that run has finished)" if os.path.exists(output) else ""
             raise ValueError(f"cannot resume: there is no checkpoint {part}{done}")
         saved = _io.read_partial(part)
-        if saved["scene"] != scene:
-            raise ValueError(f"cannot resume from {part}: it was written for a different scene")
-        if saved["engine"] != engine:
+        if scene is None:
+            scene = saved["scene"]
+        elif saved["scene"] != scene:
+            raise ValueError(f"cannot resume from {part}: it was written for another scene; "
+                             f"{scene_differences(saved['scene'], scene)} (resume without a "
+                             "scene or --set continues with the checkpoint's own scene)")
+        if engine is None:
+            engine = saved["engine"]
+        elif saved["engine"] != engine:
             raise ValueError(f"cannot resume from {part}: it was written by the "
                              f"{saved['engine']} engine, not {engine}")
+        given = {"frames_every": frames_every, "checkpoint_every": checkpoint_every,
+                 "checkpoint_seconds": checkpoint_seconds}
+        stored = saved["options"]
+        if "frames_every" not in stored:
+            raise _io.CheckpointError(f"{part} does not say its frame spacing (attribute "
+                                      "frames_every of /checkpoint is missing)")
+        for name, value in given.items():
+            if value is None:
+                given[name] = stored.get(name)
+            elif name == "frames_every" and value != stored["frames_every"]:
+                raise ValueError(f"cannot resume from {part}: frames_every = {value} differs "
+                                 f"from the checkpoint's frames_every = {stored['frames_every']} "
+                                 "(leave it out to continue with the checkpoint's)")
+        frames_every, checkpoint_every, checkpoint_seconds = (
+            given["frames_every"], given["checkpoint_every"], given["checkpoint_seconds"])
+    if scene is None:
+        raise ValueError("no scene: give a scene (a sawflow.Scene or a TOML path); only a "
+                         "resumed run may leave it out (its checkpoint holds the scene)")
+    engine = "soft" if engine is None else engine
+    if engine not in ENGINES:
+        raise ValueError(f"engine = {engine!r}: expected one of {', '.join(map(repr, ENGINES))}")
+    checkpoint_every = _check_count("checkpoint_every", checkpoint_every or 0)
+    frames_every = _check_count("frames_every", frames_every or 0)
 
     eng = ENGINES[engine](scene)
     if saved is not None:
-        eng.restore(saved["checkpoint"])
+        try:
+            eng.restore(saved["checkpoint"])
+        except (ValueError, TypeError, KeyError) as exc:
+            raise _io.CheckpointError(f"{part}: its engine state is refused: {exc}") from None
+        _check_records_against_engine(part, scene, saved, eng)
         plan.records = _Records.from_state(saved)
         plan.wall_before = saved["wall_seconds"]
     else:
@@ -304,7 +348,51 @@ def _prepare_locked(plan, scene, engine, output, progress, checkpoint_every, res
     plan.progress, plan.checkpoint_every, plan.frames_every, plan.callback = (
         progress, checkpoint_every, frames_every, callback)
     plan.checkpoint_seconds = checkpoint_seconds
+    plan.options = {"frames_every": frames_every, "checkpoint_every": checkpoint_every,
+                    "checkpoint_seconds": checkpoint_seconds}
     return plan
+
+
+def scene_differences(stored: Scene, given: Scene) -> str:
+    """The scene keys whose values differ, as ``key: stored (checkpoint) vs given (this run)``."""
+    a, b = stored.to_dict(), given.to_dict()
+    diffs = []
+    for name in a:
+        if isinstance(a[name], dict):
+            diffs += [(f"{name}.{k}", a[name][k], b[name][k]) for k in a[name]
+                      if a[name][k] != b[name][k]]
+        elif a[name] != b[name]:
+            diffs.append((name, a[name], b[name]))
+    return "; ".join(f"{k} = {x!r} in the checkpoint, {y!r} in this run" for k, x, y in diffs)
+
+
+def _check_records_against_engine(part: str, scene: Scene, saved: dict, eng) -> None:
+    """The records of a checkpoint must end where its engine state is: the engine's cycle is
+    equilibration + measured cycles, the last record ends at the engine's time and holds its
+    kinetic and potential energy (both computed from the same state, so equal to rounding)."""
+    measured = saved["measured_cycles"]
+    expected = scene.measure.equilibration + measured
+    if eng.cycle != expected:
+        raise _io.CheckpointError(
+            f"{part}: the engine state is at cycle {eng.cycle}, but the records hold "
+            f"{measured} measured cycles after {scene.measure.equilibration} of equilibration "
+            f"(cycle {expected}): records and state disagree")
+    if measured > scene.measure.cycles:
+        raise _io.CheckpointError(f"{part}: it holds {measured} measured cycles, more than "
+                                  f"measure.cycles = {scene.measure.cycles}")
+    if measured == 0:
+        return
+    t = float(saved["cycles"]["time"][-1])
+    if t != eng.time:
+        raise _io.CheckpointError(f"{part}: the last record ends at t = {t!r}, the engine "
+                                  f"state is at t = {eng.time!r}: records and state disagree")
+    now = eng.energy()
+    for key in ("kinetic", "potential"):
+        rec = float(saved["energy"][key][-1])
+        if not np.isclose(rec, now[key], rtol=1e-12, atol=1e-12 * max(1.0, abs(now["kinetic"]))):
+            raise _io.CheckpointError(
+                f"{part}: the last record's {key} energy {rec!r} is not the engine state's "
+                f"{now[key]!r}: records and state disagree")
 
 
 def _execute(plan: _Plan) -> Result:
@@ -345,7 +433,7 @@ def _execute_locked(plan: _Plan) -> Result:
                 checkpoint_seconds is not None and now - last_checkpoint >= checkpoint_seconds)
             if due and done < total:
                 _write_checkpoint(part, scene, engine, eng, records, n_grains,
-                                  wall_before + now - started)
+                                  wall_before + now - started, plan.options)
                 last_checkpoint = _time.perf_counter()
             bar.update(1)
             if progress:
@@ -374,10 +462,11 @@ def _execute_locked(plan: _Plan) -> Result:
 
 
 def _write_checkpoint(part: str, scene: Scene, engine: str, eng, records: _Records,
-                      n_grains: int, wall_seconds: float) -> None:
+                      n_grains: int, wall_seconds: float, options: dict) -> None:
     checkpoint = eng.checkpoint()
     state = records.state(n_grains)
-    state.update(checkpoint=checkpoint, measured_cycles=len(records), wall_seconds=wall_seconds)
+    state.update(checkpoint=checkpoint, measured_cycles=len(records), wall_seconds=wall_seconds,
+                 options=options)
     _io.write_partial(part, scene=scene, engine=engine, state=state)
     # The engine goes on from where it is: checkpoint() changes nothing and restore() continues
     # bit for bit (tested), so the run stays a pure function of its scene whatever

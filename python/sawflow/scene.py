@@ -40,7 +40,7 @@ import tomli_w
 
 __all__ = [
     "Box", "Grains", "Base", "Drive", "Contact", "Soft", "Hard", "Measure", "Scene", "Restitution",
-    "parse_assignment",
+    "parse_assignment", "key_metadata",
 ]
 
 
@@ -161,67 +161,120 @@ class _Table:
         return self.to_dict()
 
 
+def _key(default: Any, unit: str, allowed: str, doc: str):
+    """A scene key: its default and, as dataclass field metadata, its unit (reduced units, see
+    docs/reference.md: d, tau, eps, m; "1" dimensionless, "" none), the allowed range as the C++
+    ``validate()`` enforces it for this key alone (``> 0``, ``>= 1``, ``(0, 1]``, ``[-1, 1]``,
+    ``a | b`` for choices, "" for a flag) and a one-line meaning. The reference (sawflow.docs)
+    and the commented template (``sawflow scene``) are generated from these, and a test probes
+    ``validate()`` just inside and just outside every stated bound."""
+    return field(default=default, metadata={"unit": unit, "allowed": allowed, "doc": doc})
+
+
+def key_metadata() -> dict[str, dict[str, Any]]:
+    """Every scene key by dotted name: type, default, unit, allowed range and meaning."""
+    out: dict[str, dict[str, Any]] = {}
+    for name, kind in _SCALARS.items():
+        f = {x.name: x for x in dataclasses.fields(Scene)}[name]
+        out[name] = {"type": kind, "default": f.default, **f.metadata}
+    for table, cls in _TABLES.items():
+        for f in dataclasses.fields(cls):
+            out[f"{table}.{f.name}"] = {"type": f.type, "default": f.default, **f.metadata}
+    return out
+
+
 # Field annotations are the real types (not strings), so that _Table can check against them.
 
 @dataclass(frozen=True)
 class Box(_Table):
     """Periodic width L and a reflecting top wall (or a periodic bulk box)."""
     _table = "box"
-    width: float = 90.0
-    height: float = 80.0
-    periodic_y: bool = False
+    width: float = _key(90.0, 'd', '> 0',
+        "periodic width L of the system (x direction); at least grains.columns x "
+        "grains.diameter_max")
+    height: float = _key(80.0, 'd', '> 0',
+        "height of the reflecting top wall (y); must clear the initial grid, and should be well "
+        "above the layer (top-wall hits are counted and reported)")
+    periodic_y: bool = _key(False, '', '',
+        "periodic in y too (a bulk box): needs base.kind = \"none\" and gravity = 0")
 
 
 @dataclass(frozen=True)
 class Grains(_Table):
     """The initial grid: columns x layers grains, diameters uniform in [min, max]."""
     _table = "grains"
-    columns: int = 90
-    layers: int = 4
-    diameter_min: float = 0.9
-    diameter_max: float = 1.0
-    initial_speed: float = 0.1
-    seed: int = 1
+    columns: int = _key(90, '1', '>= 1',
+        "grains per row of the initial square grid (unit spacing, evenly across box.width)")
+    layers: int = _key(4, '1', '>= 1',
+        "rows of the initial grid: the nominal layer thickness h of the paper")
+    diameter_min: float = _key(0.9, 'd', '> 0',
+        "smallest grain diameter; diameters are uniform in [diameter_min, diameter_max]; must not"
+        " exceed diameter_max")
+    diameter_max: float = _key(1.0, 'd', '(0, 1]',
+        "largest grain diameter: the unit of length, so at most 1 (the grid spacing)")
+    initial_speed: float = _key(0.1, 'd/tau', '>= 0',
+        "magnitude of the small random initial velocities")
+    seed: int = _key(1, '1', '[0, 4294967295]',
+        "seed of GSL's mt19937 (32 bits) for diameters and initial velocities")
 
 
 @dataclass(frozen=True)
 class Base(_Table):
     """The vibrating base: sawtooth | flat | none, covered by disks or exact segments."""
     _table = "base"
-    kind: str = "sawtooth"
-    teeth: int = 10
-    height: float = 2.0
-    asymmetry: float = 0.99
-    surface: str = "disks"
-    disk_diameter: float = 0.33
-    disk_spacing: float = 0.165
+    kind: str = _key("sawtooth", '', 'sawtooth | flat | none',
+        "shape of the vibrated base: the sawtooth of the paper, a straight plate, or no base "
+        "(bulk box)")
+    teeth: int = _key(10, '1', '>= 1',
+        "number of teeth s across the periodic width")
+    height: float = _key(2.0, 'd', '> 0',
+        "tooth height (sawtooth only; any finite value for flat and none)")
+    asymmetry: float = _key(0.99, '1', '(0, 1)',
+        "fraction of a tooth's width taken by its gently rising face (the paper's 99:1 is 0.99); "
+        "grains climb in +x")
+    surface: str = _key("disks", '', 'disks | segments',
+        "the base as the paper's small disks along the profile, or as the exact polyline")
+    disk_diameter: float = _key(0.33, 'd', '> 0',
+        "diameter of the base disks")
+    disk_spacing: float = _key(0.165, 'd', '> 0',
+        "distance between neighbouring base disk centres along the profile; at most disk_diameter")
 
 
 @dataclass(frozen=True)
 class Drive(_Table):
     """Base motion y_b(t) = amplitude sin(2 pi frequency t)."""
     _table = "drive"
-    amplitude: float = 1.0
-    frequency: float = 0.5
+    amplitude: float = _key(1.0, 'd', '>= 0',
+        "amplitude A of the base motion y_b(t) = A sin(2 pi f t)")
+    frequency: float = _key(0.5, '1/tau', '> 0',
+        "frequency f of the base motion; the period is 1/f")
 
 
 @dataclass(frozen=True)
 class Contact(_Table):
     """Contact law: wca | linear repulsion, normal/transverse damping, Coulomb mu, linear k."""
     _table = "contact"
-    repulsion: str = "wca"
-    gamma_n: float = 5.0
-    gamma_s: float = 5.0
-    mu: float = 0.5
-    k: float = 1000.0
+    repulsion: str = _key("wca", '', 'wca | linear',
+        "repulsive contact law: WCA-cut Lennard-Jones (the paper) or linear overlap k (sigma - r)")
+    gamma_n: float = _key(5.0, 'm/tau', '>= 0',
+        "normal viscous damping coefficient gamma_n")
+    gamma_s: float = _key(5.0, 'm/tau', '>= 0',
+        "transverse (tangential) viscous damping coefficient gamma_s; 0 removes rotation")
+    mu: float = _key(0.5, '1', '>= 0',
+        "Coulomb limit of the transverse force, mu |f_r + f_n|")
+    k: float = _key(1000.0, 'eps/d^2', '> 0',
+        "stiffness of the linear-overlap law (used when repulsion = \"linear\")")
 
 
 @dataclass(frozen=True)
 class Soft(_Table):
     """Soft-engine numerics: time step and Verlet-list skin."""
     _table = "soft"
-    dt: float = 0.005
-    skin: float = 0.3
+    dt: float = _key(0.005, 'tau', '> 0',
+        "leapfrog time step (soft engine), adjusted down to a whole number of steps per period; "
+        "refused above the stability limit of the contact stiffness")
+    skin: float = _key(0.3, 'd', '> 0',
+        "Verlet neighbour-list skin (soft engine); changes speed only")
 
 
 @dataclass(frozen=True)
@@ -230,12 +283,21 @@ class Hard(_Table):
     mu and beta0, and the two guards against inelastic collapse (the TC-model time and the
     elastic velocity threshold) plus the event-storm bound (events per grain per unit time)."""
     _table = "hard"
-    restitution: Restitution = 0.9
-    mu: float = 0.5
-    beta0: float = 0.3
-    tc: float = 1e-4
-    velocity_threshold: float = 1e-3
-    max_event_rate: float = 1e6
+    restitution: Restitution = _key(0.9, '1', '(0, 1]',
+        "normal restitution e_n (hard engine): a number, \"soft\" (tabulated from binary collisions"
+        " of the [contact] law) or a table [[v, e], ...] interpolated in the normal approach "
+        "speed v (speeds increasing, >= 0; each e in (0, 1])")
+    mu: float = _key(0.5, '1', '>= 0',
+        "Coulomb friction of Walton's collision rule (hard engine)")
+    beta0: float = _key(0.3, '1', '[-1, 1]',
+        "tangential restitution of Walton's rule: -1 smooth, 1 perfectly rough")
+    tc: float = _key(1e-4, 'tau', '>= 0',
+        "TC model: a collision within tc of a partner's previous one is elastic (guards against "
+        "inelastic collapse)")
+    velocity_threshold: float = _key(1e-3, 'd/tau', '>= 0',
+        "collisions with a normal approach speed below this are elastic")
+    max_event_rate: float = _key(1e6, '1/tau', '> 0',
+        "events per grain per unit time past which the run stops as an event storm (a collapse)")
 
     def core_fields(self) -> dict[str, Any]:
         fields = self.to_dict()
@@ -247,10 +309,15 @@ class Hard(_Table):
 class Measure(_Table):
     """Measured cycles, blocks for the error estimate, stratum thickness, equilibration cycles."""
     _table = "measure"
-    cycles: int = 1000
-    blocks: int = 10
-    stratum: float = 1.2
-    equilibration: int = 0
+    cycles: int = _key(1000, '1', '>= 1',
+        "measured base cycles (each from one lowest point of the base to the next)")
+    blocks: int = _key(10, '1', '>= 1',
+        "blocks for the error estimate (mean of block means +- standard error); at most "
+        "measure.cycles")
+    stratum: float = _key(1.2, 'd', '> 0',
+        "thickness of a stratum of height above the base valleys")
+    equilibration: int = _key(0, '1', '>= 0',
+        "cycles run and discarded before measuring")
 
 
 _TABLES: dict[str, type] = {
@@ -269,7 +336,8 @@ _CORE_CLASSES = {"box": "Box", "grains": "Grains", "base": "Base", "drive": "Dri
 class Scene:
     """A complete scene. Build it with defaults, ``Scene.from_toml(path)``,
     ``Scene.from_dict(d)`` or ``scene.replace(**{"base.teeth": 20})``."""
-    gravity: float = 5.0
+    gravity: float = _key(5.0, "d/tau^2", ">= 0", "gravitational acceleration g along -y "
+                          "(the paper's 5 sets the time unit, see Units)")
     box: Box = field(default_factory=Box)
     grains: Grains = field(default_factory=Grains)
     base: Base = field(default_factory=Base)

@@ -372,8 +372,15 @@ def run_point(scene_toml: str, engine: str, points_dir: str,
                 os.remove(p["part"])   # unreadable (written by another format): start afresh
                 resume = False
         try:
-            run(scene, engine=engine, output=p["run"], progress=False,
-                checkpoint_seconds=checkpoint_seconds, resume=resume)
+            try:
+                run(scene, engine=engine, output=p["run"], progress=False,
+                    checkpoint_seconds=checkpoint_seconds, resume=resume)
+            except _io.CheckpointError:
+                if not resume:
+                    raise
+                os.remove(p["part"])   # damaged or inconsistent: the point starts afresh
+                run(scene, engine=engine, output=p["run"], progress=False,
+                    checkpoint_seconds=checkpoint_seconds)
         except (ValueError, RuntimeError) as exc:
             message = f"{type(exc).__name__}: {exc}"
             _io.replace_atomically(p["error"], lambda tmp: _write_text(tmp, message))

@@ -60,6 +60,7 @@ def test_file_without_statistics_loads(tmp_path, run_file):
     write_result(r, out)
     with h5py.File(out, "a") as f:
         del f["statistics"]
+        del f.attrs["content_sha256"]   # nor had they a digest
     assert sawflow.load(out).statistics == {}
 
 

@@ -182,7 +182,8 @@ def test_resume_checks(tmp_path, scene):
 
     with pytest.raises(KeyboardInterrupt):
         sawflow.run(scene, output=out, progress=False, checkpoint_every=5, callback=stop)
-    with pytest.raises(ValueError, match="different scene"):
+    with pytest.raises(ValueError, match="another scene; base.teeth = 10 in the checkpoint, "
+                                         "11 in this run"):
         sawflow.run(scene.replace(**{"base.teeth": 11}), output=out, progress=False,
                     checkpoint_every=5, resume=True)
     with pytest.raises(ValueError, match="checkpoint of an unfinished run"):
