@@ -4,6 +4,8 @@
 #pragma once
 
 #include <pybind11/numpy.h>
+
+#include "core/energy_ledger.hpp"
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
@@ -77,6 +79,26 @@ T item(const py::dict& d, const char* key) {
 template <class T>
 std::vector<T> vec(const py::dict& d, const char* key) {
     return to_vector(item<input_array<T>>(d, key), key);
+}
+
+// The dissipation channels (core::DissipationChannels) as a 4-array in a checkpoint dict, in the
+// order normal_grain, tangential_grain, normal_base, tangential_base.  A checkpoint written
+// before the channels were carried has none: they then start from zero (the per-cycle channels of
+// a resumed run are complete from its first cycle on; only the totals since creation miss the
+// part before the checkpoint).
+inline py::array_t<double> channels_to_array(const core::DissipationChannels& c) {
+    return to_array(std::vector<double>{c.normal_grain, c.tangential_grain, c.normal_base, c.tangential_base});
+}
+inline core::DissipationChannels channels_from_dict(const py::dict& d, const char* key) {
+    core::DissipationChannels c;
+    if (!d.contains(key)) return c;
+    const std::vector<double> v = vec<double>(d, key);
+    if (v.size() != 4) throw py::value_error(std::string("checkpoint '") + key + "' must hold 4 values");
+    c.normal_grain = v[0];
+    c.tangential_grain = v[1];
+    c.normal_base = v[2];
+    c.tangential_base = v[3];
+    return c;
 }
 
 void export_scene(py::module_& m);

@@ -59,6 +59,7 @@ py::dict to_dict(const HardCheckpoint& c) {
     for (const auto& [key, member] : kGrainVectors) d[key] = to_array(c.*member);
     d["work_base_total"] = c.work_base_total;
     d["dissipated_total"] = c.dissipated_total;
+    d["dissipated_channels_total"] = channels_to_array(c.dissipated_channels_total);
     d["top_wall_hits_total"] = c.top_wall_hits_total;
     d["statistics"] = statistics_to_dict(c.statistics);
     d["rng_state"] = to_array(c.rng_state);
@@ -72,6 +73,7 @@ HardCheckpoint from_dict(const py::dict& d) {
     for (const auto& [key, member] : kGrainVectors) c.*member = vec<double>(d, key);
     c.work_base_total = item<double>(d, "work_base_total");
     c.dissipated_total = item<double>(d, "dissipated_total");
+    c.dissipated_channels_total = channels_from_dict(d, "dissipated_channels_total");
     c.top_wall_hits_total = item<std::int64_t>(d, "top_wall_hits_total");
     c.statistics = statistics_from_dict(item<py::dict>(d, "statistics"));
     c.rng_state = vec<unsigned char>(d, "rng_state");

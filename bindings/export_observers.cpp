@@ -18,6 +18,12 @@ void export_observers(py::module_& m) {
         .def_readonly("potential_elastic", &EnergyLedger::potential_elastic)
         .def_readonly("work_base", &EnergyLedger::work_base)
         .def_readonly("dissipated", &EnergyLedger::dissipated)
+        .def_property_readonly("dissipated_normal_grain", [](const EnergyLedger& e) { return e.channels.normal_grain; })
+        .def_property_readonly("dissipated_tangential_grain",
+                               [](const EnergyLedger& e) { return e.channels.tangential_grain; })
+        .def_property_readonly("dissipated_normal_base", [](const EnergyLedger& e) { return e.channels.normal_base; })
+        .def_property_readonly("dissipated_tangential_base",
+                               [](const EnergyLedger& e) { return e.channels.tangential_base; })
         .def("kinetic", &EnergyLedger::kinetic)
         .def("potential", &EnergyLedger::potential)
         .def("total", &EnergyLedger::total);

@@ -53,6 +53,7 @@ void export_scene(py::module_& m) {
         .def_readwrite("gamma_s", &Contact::gamma_s)
         .def_readwrite("mu", &Contact::mu)
         .def_readwrite("k", &Contact::k)
+        .def_readwrite("stiffness_scale", &Contact::stiffness_scale)
         .def("validate", &Contact::validate);
 
     py::class_<SoftParams>(m, "SoftParams")
@@ -69,6 +70,7 @@ void export_scene(py::module_& m) {
         .def_readwrite("restitution_value", &HardParams::restitution_value)
         .def_readwrite("mu", &HardParams::mu)
         .def_readwrite("beta0", &HardParams::beta0)
+        .def_readwrite("tangential", &HardParams::tangential)
         .def_readwrite("tc", &HardParams::tc)
         .def_readwrite("velocity_threshold", &HardParams::velocity_threshold)
         .def_readwrite("max_event_rate", &HardParams::max_event_rate)

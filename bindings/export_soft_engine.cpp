@@ -28,6 +28,7 @@ py::dict to_dict(const SoftCheckpoint& c) {
     d["boundary_power"] = to_array(c.boundary_power);
     d["work_base_total"] = c.work_base_total;
     d["dissipated_total"] = c.dissipated_total;
+    d["dissipated_channels_total"] = channels_to_array(c.dissipated_channels_total);
     d["top_wall_hits_total"] = c.top_wall_hits_total;
     d["neighbour_rebuilds"] = c.neighbour_rebuilds;
     d["rng_state"] = to_array(c.rng_state);
@@ -51,6 +52,7 @@ SoftCheckpoint from_dict(const py::dict& d) {
     c.boundary_power = vec<double>(d, "boundary_power");
     c.work_base_total = item<double>(d, "work_base_total");
     c.dissipated_total = item<double>(d, "dissipated_total");
+    c.dissipated_channels_total = channels_from_dict(d, "dissipated_channels_total");
     c.top_wall_hits_total = item<std::int64_t>(d, "top_wall_hits_total");
     // Checkpoints written before the count was carried have none: it then starts afresh (a
     // statistic; the trajectory does not depend on it).

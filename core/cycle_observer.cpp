@@ -18,6 +18,7 @@ void CycleObserver::reassign(const std::vector<double>& y, double base_offset, c
 void CycleObserver::begin(const std::vector<double>& y, double base_offset, const std::vector<double>& x_unwrapped) {
     reassign(y, base_offset, x_unwrapped);
     work_base = dissipated = 0.0;
+    channels = DissipationChannels{};
     top_wall_hits = 0;
 }
 
@@ -33,6 +34,7 @@ CycleRecord CycleObserver::end(std::int64_t cycle, double time_end, double perio
     r.energy = state;
     r.energy.work_base = work_base;
     r.energy.dissipated = dissipated;
+    r.energy.channels = channels;
     r.top_wall_hits = top_wall_hits;
     return r;
 }

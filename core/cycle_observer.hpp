@@ -31,6 +31,7 @@ public:
     // Booked by the engine during the cycle.
     double work_base = 0.0;
     double dissipated = 0.0;
+    DissipationChannels channels;
     std::int64_t top_wall_hits = 0;
 
 private:

@@ -124,6 +124,9 @@ void Contact::validate() const {
     require_non_negative("contact.gamma_s", gamma_s);
     require_non_negative("contact.mu", mu);
     require_positive("contact.k", k, "the linear-overlap stiffness");
+    require_positive("contact.stiffness_scale", stiffness_scale,
+                     "the factor on the contact stiffness, with gamma_n, gamma_s times its square root "
+                     "and soft.dt over its square root");
 }
 
 void SoftParams::validate() const {
@@ -159,6 +162,11 @@ void HardParams::validate() const {
         fail("hard.restitution_law = \"" + restitution_law +
              "\" is not one of \"constant\", \"table\", \"soft\"");
     }
+    if (tangential != "walton" && tangential != "soft")
+        fail("hard.tangential = \"" + tangential + "\" is not one of \"walton\", \"soft\"");
+    if (tangential == "soft" && restitution_law != "soft")
+        fail("hard.tangential = \"soft\" needs hard.restitution = \"soft\" (got the \"" + restitution_law +
+             "\" law): the soft tangential impulse is tabulated from the same soft collision as the normal one");
     require_non_negative("hard.mu", mu);
     require_finite("hard.beta0", beta0);
     if (!(beta0 >= -1.0 && beta0 <= 1.0))

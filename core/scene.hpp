@@ -63,6 +63,16 @@ struct Contact {
     double gamma_s = 5.0;
     double mu = 0.5;
     double k = 1000.0;              // linear-overlap stiffness (repulsion = "linear" only)
+    // lambda: a stiffer (lambda > 1) contact at the same restitution.  The law's stiffness is
+    // multiplied by lambda (linear: k -> lambda k; WCA: the energy scale epsilon -> lambda),
+    // gamma_n and gamma_s by sqrt(lambda), and the soft engine's step soft.dt by 1/sqrt(lambda).
+    // For the linear law this is a change of time unit inside the contact, t -> t / sqrt(lambda):
+    // e_n, the tangential outcome and the overlap/speed ratios stay those of lambda = 1 and the
+    // contact time shrinks by sqrt(lambda) (derivation: core/contact_laws.hpp, ScaledContact).
+    // For WCA the same holds with the impact speed divided by sqrt(lambda): e_n(v) at lambda
+    // equals e_n(v / sqrt(lambda)) at 1 (the WCA force is nonlinear in the overlap).  1 is the
+    // paper's contact, bit for bit.  Both engines apply it (the hard engine's "soft" tables too).
+    double stiffness_scale = 1.0;
     void validate() const;
 };
 
@@ -88,6 +98,12 @@ struct HardParams {
     std::vector<double> restitution_speed, restitution_value;
     double mu = 0.5;
     double beta0 = 0.3;
+    // "walton": Walton's rule with mu and beta0 above.  "soft": the tangential impulse tabulated
+    // from the exact binary soft collision with the [contact] table's gamma_s and mu (viscous with
+    // a Coulomb limit, no tangential spring: the slip slows, never reverses), hard.mu and beta0
+    // unused; needs restitution_law = "soft" so that the normal and tangential impulses come from
+    // the same soft contact (hard/tangential_law.hpp).
+    std::string tangential = "walton";
     double tc = 1e-4;
     double velocity_threshold = 1e-3;
     double max_event_rate = 1e6;

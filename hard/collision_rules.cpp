@@ -3,6 +3,8 @@
 #include <algorithm>
 #include <cmath>
 
+#include "hard/tangential_law.hpp"
+
 namespace sawflow::hard {
 namespace {
 
@@ -18,6 +20,14 @@ Impulse walton_impulse(double g_n, double g_t, double inv_m_star, double inv_m_t
                        const WaltonParams& walton) {
     Impulse j;
     j.normal = -(1.0 + e_n) * g_n / inv_m_star;
+    if (walton.soft) {
+        // The slip lost in the soft collision (hard/tangential_law.hpp), as an impulse.
+        const double loss = walton.soft->loss(-g_n, std::abs(g_t));
+        j.sliding = loss < std::abs(g_t);
+        const double magnitude = loss / inv_m_t;
+        j.tangential = g_t > 0.0 ? -magnitude : (g_t < 0.0 ? magnitude : 0.0);
+        return j;
+    }
     const double coulomb = walton.mu * j.normal;
     const double sticking = (1.0 + walton.beta0) * std::abs(g_t) / inv_m_t;
     // Sliding: the sticking impulse would need more than mu J_n.  With mu = 0 a collision with
@@ -36,6 +46,24 @@ Impulse walton_impulse(double g_n, double g_t, double inv_m_star, double inv_m_t
 double kinetic_change(const GrainKinematics& after, double vx, double vy, double omega) {
     return 0.5 * after.mass * ((after.vx - vx) * (after.vx + vx) + (after.vy - vy) * (after.vy + vy)) +
            0.5 * after.inertia * (after.omega - omega) * (after.omega + omega);
+}
+
+// The normal channel of a collision's loss, (1/2) m* (1 - e_n^2) g_n^2 (collision_rules.hpp).
+double normal_loss(double g_n, double inv_m_star, double e_n) {
+    return 0.5 * (1.0 - e_n) * (1.0 + e_n) * g_n * g_n / inv_m_star;
+}
+
+// The loss's channels: the normal part by its formula and the tangential as the rest; a smooth
+// collision (J_t = 0) books the whole directly evaluated loss as normal, so its tangential
+// channel is exactly 0 (collision_rules.hpp).
+void split_loss(CollisionOutcome& out, const Impulse& imp, double g_n, double inv_m_star, double e_n) {
+    if (imp.tangential == 0.0) {
+        out.dissipated_normal = out.dissipated;
+        out.dissipated_tangential = 0.0;
+        return;
+    }
+    out.dissipated_normal = normal_loss(g_n, inv_m_star, e_n);
+    out.dissipated_tangential = out.dissipated - out.dissipated_normal;
 }
 
 }  // namespace
@@ -78,6 +106,7 @@ CollisionOutcome collide_grains(GrainKinematics& i, GrainKinematics& j, double n
 
     CollisionOutcome out;
     out.dissipated = -(kinetic_change(i, vix, viy, wi) + kinetic_change(j, vjx, vjy, wj));
+    split_loss(out, imp, g_n, inv_m_star, e_n);
     out.normal_speed = -g_n;
     out.sliding = imp.sliding;
     return out;
@@ -109,6 +138,7 @@ CollisionOutcome collide_with_base(GrainKinematics& grain, double nx, double ny,
     CollisionOutcome out;
     out.work_base = base_velocity * jy;
     out.dissipated = out.work_base - kinetic_change(grain, vx, vy, omega);
+    split_loss(out, imp, g_n, inv_m_star, e_n);
     out.normal_speed = -g_n;
     out.sliding = imp.sliding;
     return out;

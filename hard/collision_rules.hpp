@@ -16,9 +16,25 @@
 // collision may still reverse the slip when beta0 > 0, by less than beta0 |g_t|.  The energy
 // removed is (1/2) m* (1 - e_n^2) g_n^2 + (1/2) m_t (g_t^2 - g_t'^2).
 // The base is the partner j with infinite mass and no rotation, moving with velocity (0, u_b).
+//
+// The soft tangential rule (hard.tangential = "soft", hard/tangential_law.hpp) replaces Walton's
+// J_t by the slip loss of the exact soft collision: |g_t'| = |g_t| - L(v_n, |g_t|), L in
+// [0, |g_t|], J_t = -sgn(g_t) m_t L; the normal impulse is the restitution's, as above.  The
+// impulses enter the velocities exactly as Walton's do, so momentum and the angular momentum
+// about the contact point are conserved, and since |g_t'| <= |g_t| with the same sign the
+// tangential loss (1/2) m_t (g_t^2 - g_t'^2) is >= 0.
+//
+// Dissipation channels: the kinetic energy of the pair in the contact frame separates into
+// (1/2) m* g_n^2 and a tangential part (the impulse along n changes only g_n and the centre of
+// mass; along t, only g_t, the spins and the centre of mass), so the loss splits exactly into
+// normal (1/2) m* (1 - e_n^2) g_n^2 and tangential (1/2) m_t (g_t^2 - g_t'^2).  The rule books
+// the normal part from that formula and the tangential as the rest of the directly evaluated
+// loss, so the two add up to it to rounding.
 #pragma once
 
 namespace sawflow::hard {
+
+class SlipTable;
 
 // The velocities of one grain, changed in place by a collision, and its fixed properties.
 struct GrainKinematics {
@@ -28,16 +44,21 @@ struct GrainKinematics {
 
 struct CollisionOutcome {
     double dissipated = 0.0;   // kinetic energy removed (>= 0 up to rounding)
+    double dissipated_normal = 0.0;       // (1/2) m* (1 - e_n^2) g_n^2
+    double dissipated_tangential = 0.0;   // dissipated - dissipated_normal
     double work_base = 0.0;    // work of the base's impulse on the grain, u_b J_y (base only)
     double normal_speed = 0.0; // -g_n before the collision (>= 0 when approaching)
     bool sliding = false;      // the Coulomb limit was reached: mu J_n < (1 + beta0) m_t |g_t|
                                // (with mu = 0 every collision with g_t != 0 slides)
 };
 
-// Walton's tangential parameters; mu = 0 or beta0 = -1 is a smooth collision.
+// Walton's tangential parameters; mu = 0 or beta0 = -1 is a smooth collision.  With soft set,
+// the soft tangential rule with that table instead (mu and beta0 unused; an empty table is
+// smooth).
 struct WaltonParams {
     double mu = 0.0;
     double beta0 = -1.0;
+    const SlipTable* soft = nullptr;
 };
 
 // Collide grains i and j touching with unit normal (nx, ny) from j to i.  e_n in [0, 1].

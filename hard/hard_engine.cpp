@@ -38,6 +38,7 @@
 #include "hard/event_calendar.hpp"
 #include "hard/overlap_check.hpp"
 #include "hard/restitution_law.hpp"
+#include "hard/tangential_law.hpp"
 
 namespace sawflow::hard {
 
@@ -98,7 +99,7 @@ public:
         WaltonParams rule;
     };
     CollisionModel collision_model(bool within_tc, double normal_speed,
-                                   double (RestitutionLaw::*law)(double) const);
+                                   double (RestitutionLaw::*law)(double) const, const WaltonParams& rule);
     double base_offset() const { return has_base ? drive.position(time) : 0.0; }
     void collide_pair(std::size_t i, std::size_t j, double te);
     void collide_base(std::size_t i, double te);
@@ -127,7 +128,17 @@ public:
     core::DriveMotion drive;
     core::BaseGeometry geometry;
     RestitutionLaw restitution;
-    WaltonParams walton;
+    TangentialLaw tangential_law;   // hard.tangential = "soft": its tables; empty for "walton"
+    WaltonParams walton;            // Walton's parameters (hard.tangential = "walton")
+    // The tangential rule of a grain-grain (base = false) or grain-base collision: Walton's, or
+    // the soft rule with the pair kind's table.  Resolved at each collision (never stored), so a
+    // copy of the engine (set_state's trial) points into its own tables.
+    WaltonParams tangential_rule(bool base) const {
+        WaltonParams r = walton;
+        if (tangential_law.soft()) r.soft = base ? &tangential_law.grain_base() : &tangential_law.grain_grain();
+        return r;
+    }
+    core::DissipationChannels channels_total;   // dissipation by channel since creation
     bool has_base, periodic_y, top_wall, floor_wall, segments;
     double g, width, height, period, t0, tc, v_threshold, max_rate, horizon_cap;
     double r_max = 0.0;          // largest grain radius
@@ -175,6 +186,7 @@ HardEngineImpl::HardEngineImpl(const core::Scene& s)
       drive(scene.drive),
       geometry(core::build_base_geometry(scene.base, scene.box.width)),
       restitution(scene),
+      tangential_law(scene, restitution),
       walton{scene.hard.mu, scene.hard.beta0},
       has_base(core::base_kind(scene.base) != core::BaseKind::none),
       periodic_y(scene.box.periodic_y),
@@ -591,7 +603,8 @@ void HardEngineImpl::move_cell(std::size_t i, int face) {
 }
 
 HardEngineImpl::CollisionModel HardEngineImpl::collision_model(bool within_tc, double normal_speed,
-                                                               double (RestitutionLaw::*law)(double) const) {
+                                                               double (RestitutionLaw::*law)(double) const,
+                                                               const WaltonParams& rule) {
     if (within_tc) {
         ++stats.tc_elastic;
         return {1.0, {0.0, -1.0}};
@@ -600,7 +613,7 @@ HardEngineImpl::CollisionModel HardEngineImpl::collision_model(bool within_tc, d
         ++stats.threshold_elastic;
         return {1.0, {0.0, -1.0}};
     }
-    return {(restitution.*law)(normal_speed), walton};
+    return {(restitution.*law)(normal_speed), rule};
 }
 
 void HardEngineImpl::collide_pair(std::size_t i, std::size_t j, double te) {
@@ -611,7 +624,7 @@ void HardEngineImpl::collide_pair(std::size_t i, std::size_t j, double te) {
     GrainKinematics a{vx[i], vy[i], w[i], mass[i], inertia[i], radius[i]};
     GrainKinematics b{vx[j], vy[j], w[j], mass[j], inertia[j], radius[j]};
     const CollisionModel model = collision_model(te - last_collision[i] < tc || te - last_collision[j] < tc,
-                                                 approach_speed(a, b, nxv, nyv), &RestitutionLaw::grain_grain);
+                                                 approach_speed(a, b, nxv, nyv), &RestitutionLaw::grain_grain, tangential_rule(false));
     const CollisionOutcome out = collide_grains(a, b, nxv, nyv, model.e, model.rule);
     stats.collision_virial += mass[i] * (dx * (a.vx - vx[i]) + dy * (a.vy - vy[i]));
     vx[i] = a.vx;
@@ -622,6 +635,9 @@ void HardEngineImpl::collide_pair(std::size_t i, std::size_t j, double te) {
     w[j] = b.omega;
     diss_total += out.dissipated;
     observer.dissipated += out.dissipated;
+    const core::DissipationChannels ch{out.dissipated_normal, out.dissipated_tangential, 0.0, 0.0};
+    channels_total += ch;
+    observer.channels += ch;
     ++counter[i];
     ++counter[j];
     last_collision[i] = last_collision[j] = te;
@@ -643,7 +659,7 @@ void HardEngineImpl::collide_base(std::size_t i, double te) {
     }
     GrainKinematics a{vx[i], vy[i], w[i], mass[i], inertia[i], radius[i]};
     const CollisionModel model = collision_model(te - last_collision[i] < tc, approach_speed_base(a, nxv, nyv, ub),
-                                                 &RestitutionLaw::grain_base);
+                                                 &RestitutionLaw::grain_base, tangential_rule(true));
     const CollisionOutcome out = collide_with_base(a, nxv, nyv, ub, model.e, model.rule);
     vx[i] = a.vx;
     vy[i] = a.vy;
@@ -652,6 +668,9 @@ void HardEngineImpl::collide_base(std::size_t i, double te) {
     observer.work_base += out.work_base;
     diss_total += out.dissipated;
     observer.dissipated += out.dissipated;
+    const core::DissipationChannels ch{0.0, 0.0, out.dissipated_normal, out.dissipated_tangential};
+    channels_total += ch;
+    observer.channels += ch;
     ++counter[i];
     last_collision[i] = te;
     ++stats.base_collisions;
@@ -730,6 +749,7 @@ core::EnergyLedger HardEngineImpl::ledger_now() const {
     }
     e.work_base = work_total;
     e.dissipated = diss_total;
+    e.channels = channels_total;
     return e;
 }
 
@@ -849,6 +869,7 @@ HardCheckpoint HardEngine::checkpoint() const {
     c.last_collision = e.last_collision;
     c.work_base_total = e.work_total;
     c.dissipated_total = e.diss_total;
+    c.dissipated_channels_total = e.channels_total;
     c.top_wall_hits_total = e.top_hits_total;
     c.statistics = e.stats;
     c.rng_state = e.rng_state;
@@ -881,6 +902,7 @@ void HardEngine::restore(const HardCheckpoint& c) {
     std::fill(e.tl.begin(), e.tl.end(), e.time);
     e.work_total = c.work_base_total;
     e.diss_total = c.dissipated_total;
+    e.channels_total = c.dissipated_channels_total;
     e.top_hits_total = c.top_wall_hits_total;
     e.stats = c.statistics;
     e.rng_state = c.rng_state;

@@ -54,6 +54,7 @@ struct HardCheckpoint {
     double time = 0.0;
     std::vector<double> x, y, vx, vy, omega, x_unwrapped, diameter, last_collision;
     double work_base_total = 0.0, dissipated_total = 0.0;
+    core::DissipationChannels dissipated_channels_total;
     std::int64_t top_wall_hits_total = 0;
     HardStatistics statistics;
     std::vector<unsigned char> rng_state;

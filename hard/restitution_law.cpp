@@ -104,7 +104,8 @@ RestitutionLaw::RestitutionLaw(const core::Scene& scene) : law_(scene.hard.resti
         pairs.push_back({"a grain of the mean diameter and a base disk",
                          0.5 * (sigma + scene.base.disk_diameter), m});
     }
-    const double gamma_n = scene.contact.gamma_n;
+    // contact.stiffness_scale applied (core::scaled_contact): the law below is scaled too.
+    const double gamma_n = core::scaled_contact(scene.contact).gamma_n;
 
     auto build = [&](const auto& law) {
         double top = kSoftSpeedMax;

@@ -21,11 +21,22 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <vector>
 
 #include "core/contact_laws.hpp"
 #include "soft/base_bins.hpp"
 
 namespace sawflow::soft {
+
+// One grain-base contact's dissipative force split by channel, for the ledger (the base
+// contacts are few, about one grain in eight touches the base, so they are listed rather than
+// summed into per-grain arrays).
+struct BaseContactDissipation {
+    std::int32_t grain;
+    double nx, ny;   // normal damping force
+    double tx, ty;   // tangential (friction) force
+    double torque;   // its torque on the grain
+};
 
 struct ForceContext {
     // Grains (velocities are the predicted ones the velocity-dependent forces see).
@@ -39,14 +50,22 @@ struct ForceContext {
     const BaseBins* base = nullptr;
     double base_y = 0.0, base_v = 0.0, base_sigma = 0.0;
     // Contact parameters.
-    double gamma_n = 0.0, gamma_s = 0.0, mu = 0.0, k = 0.0;
+    // (contact.stiffness_scale applied: core::scaled_contact; epsilon is WCA's energy scale.)
+    double gamma_n = 0.0, gamma_s = 0.0, mu = 0.0, k = 0.0, epsilon = 1.0;
     // Outputs, accumulated into arrays the caller has zeroed (the engine zeroes them in the
     // integration loops that last read them): contact force, its dissipative part, torque
     // (Tangential only).
     double *fx = nullptr, *fy = nullptr, *fdx = nullptr, *fdy = nullptr, *torque = nullptr;
+    // The same split by dissipation channel, for the ledger's channels (soft_engine.cpp,
+    // second_kick_and_ledger): the tangential force of grain-grain contacts per grain
+    // (Tangential only), and every grain-base contact's parts, appended to base_dissipation (the
+    // caller clears it).  The grain-grain normal part is the rest.
+    double *fgtx = nullptr, *fgty = nullptr;
+    std::vector<BaseContactDissipation>* base_dissipation = nullptr;
     double potential_elastic = 0.0;
     double base_force_y = 0.0;        // total y force of the base on the grains
     double base_dissipative_y = 0.0;  // its damping and friction part
+    double base_tangential_y = 0.0;   // the friction part of that
     // Deepest overlap beyond the law's limit (j < 0: base disk -1 - j), for the blow-up report.
     std::int64_t overlap_i = -1, overlap_j = 0;
     double overlap_ratio = 1.0;       // r / sigma of that contact
@@ -54,14 +73,17 @@ struct ForceContext {
 
 struct PairForce {
     double fx, fy, fdx, fdy, tau_i, tau_j, energy;
+    double tx, ty;   // the tangential (friction) part of fd; fd = f_n^damping + t exactly
 };
 
 // The pair forces of one block of contacts, structure of arrays (pass 2 of the blocked loops
 // below writes them, pass 3 reads them in order).
 template <std::int32_t N>
 struct PairForceBlock {
-    double r[N], fx[N], fy[N], fdx[N], fdy[N], tau_i[N], tau_j[N], energy[N];
+    double r[N], fx[N], fy[N], fdx[N], fdy[N], tau_i[N], tau_j[N], energy[N], tx[N], ty[N];
     void store(std::int32_t q, double distance, const PairForce& pf) {
+        tx[q] = pf.tx;
+        ty[q] = pf.ty;
         r[q] = distance;
         fx[q] = pf.fx;
         fy[q] = pf.fy;
@@ -76,7 +98,7 @@ struct PairForceBlock {
 template <class Law>
 inline Law make_law(const ForceContext& c);
 template <>
-inline core::WcaLaw make_law<core::WcaLaw>(const ForceContext&) { return core::WcaLaw{}; }
+inline core::WcaLaw make_law<core::WcaLaw>(const ForceContext& c) { return core::WcaLaw{c.epsilon}; }
 template <>
 inline core::LinearLaw make_law<core::LinearLaw>(const ForceContext& c) { return core::LinearLaw{c.k}; }
 
@@ -99,6 +121,7 @@ inline void pair_force(const Law& law, const ForceContext& c, double dx, double 
     out.fdx = fdn * nx;
     out.fdy = fdn * ny;
     out.tau_i = out.tau_j = 0.0;
+    out.tx = out.ty = 0.0;
     if constexpr (Tangential) {
         const double sx = -ny, sy = nx;
         const double inv_sum = 1.0 / (si + sj);
@@ -107,8 +130,10 @@ inline void pair_force(const Law& law, const ForceContext& c, double dx, double 
         const double ft = vs > 0.0 ? -mag : mag;
         out.fx += ft * sx;
         out.fy += ft * sy;
-        out.fdx += ft * sx;
-        out.fdy += ft * sy;
+        out.tx = ft * sx;
+        out.ty = ft * sy;
+        out.fdx += out.tx;
+        out.fdy += out.ty;
         out.tau_i = -r * si * inv_sum * ft;
         out.tau_j = -r * sj * inv_sum * ft;
     }
@@ -138,14 +163,18 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
     const double range_factor = law.range(1.0);
     const std::int32_t total = c.start[c.n];
     std::int32_t row = -1;   // grain whose share is being accumulated
-    double fxi = 0.0, fyi = 0.0, fdxi = 0.0, fdyi = 0.0, ti = 0.0;
+    double fxi = 0.0, fyi = 0.0, fdxi = 0.0, fdyi = 0.0, ti = 0.0, txi = 0.0, tyi = 0.0;
     auto flush_row = [&] {
         if (row < 0) return;
         c.fx[row] += fxi;
         c.fy[row] += fyi;
         c.fdx[row] += fdxi;
         c.fdy[row] += fdyi;
-        if constexpr (Tangential) c.torque[row] += ti;
+        if constexpr (Tangential) {
+            c.torque[row] += ti;
+            c.fgtx[row] += txi;
+            c.fgty[row] += tyi;
+        }
     };
 
     for (std::int32_t k0 = 0; k0 < total; k0 += kBlock) {
@@ -187,7 +216,7 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
             if (i != row) {
                 flush_row();
                 row = i;
-                fxi = fyi = fdxi = fdyi = ti = 0.0;
+                fxi = fyi = fdxi = fdyi = ti = txi = tyi = 0.0;
             }
             const PairForceBlock<kBlock>& f = pf_block;
             const double sij = 0.5 * (bsi[q] + bsj[q]);
@@ -208,6 +237,10 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
             if constexpr (Tangential) {
                 ti += f.tau_i[q];
                 c.torque[j] += f.tau_j[q];
+                txi += f.tx[q];
+                tyi += f.ty[q];
+                c.fgtx[j] -= f.tx[q];
+                c.fgty[j] -= f.ty[q];
             }
         }
     }
@@ -227,7 +260,8 @@ struct BaseBlock {
     double dx[kSize], dy[kSize], rr[kSize], si[kSize], vx[kSize], vy[kSize], w[kSize];
 
     // Out of line: inlined, it would crowd pass 1's loop out of registers.
-    [[gnu::noinline]] void flush(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy, double& base_fdy) {
+    [[gnu::noinline]] void flush(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy,
+                                 double& base_fdy, double& base_fty) {
         PairForceBlock<kSize> f;
         const double sb = c.base_sigma;
         for (std::int32_t q = 0; q < m; ++q) {   // pass 2
@@ -252,13 +286,19 @@ struct BaseBlock {
             if constexpr (Tangential) c.torque[i] += f.tau_i[q];
             base_fy += f.fy[q];
             base_fdy += f.fdy[q];
+            // Channels: fd = normal damping + t (pair_force adds t last, so fd - t is the normal
+            // part to rounding; recovered here to keep PairForce small).
+            c.base_dissipation->push_back({i, f.fdx[q] - f.tx[q], f.fdy[q] - f.ty[q], f.tx[q], f.ty[q],
+                                           Tangential ? f.tau_i[q] : 0.0});
+            if constexpr (Tangential) base_fty += f.ty[q];
         }
         m = 0;
     }
 };
 
 template <class Law, bool Damping, bool Tangential>
-void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy, double& base_fdy) {
+void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy, double& base_fdy,
+                   double& base_fty) {
     BaseBlock<Law, Damping, Tangential> blk;
     const BaseBins& b = *c.base;
     const double sb = c.base_sigma, width = c.width, half_w = 0.5 * c.width, base_v = c.base_v;
@@ -305,11 +345,11 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
                 blk.vy[m] = vyi;
                 blk.w[m] = wi;
                 blk.m = m + (rr < rc2);
-                if (blk.m == blk.kSize) blk.flush(law, c, u, worst, base_fy, base_fdy);
+                if (blk.m == blk.kSize) blk.flush(law, c, u, worst, base_fy, base_fdy, base_fty);
             }
         }
     }
-    blk.flush(law, c, u, worst, base_fy, base_fdy);
+    blk.flush(law, c, u, worst, base_fy, base_fdy, base_fty);
 }
 
 template <class Law, bool Damping, bool Tangential>
@@ -321,11 +361,13 @@ void compute_contact_forces(ForceContext& c) {
     if (c.periodic_y) grain_contacts<Law, Damping, Tangential, true>(law, c, u, worst);
     else grain_contacts<Law, Damping, Tangential, false>(law, c, u, worst);
 
-    double base_fy = 0.0, base_fdy = 0.0;
-    if (c.base && !c.base->empty()) base_contacts<Law, Damping, Tangential>(law, c, u, worst, base_fy, base_fdy);
+    double base_fy = 0.0, base_fdy = 0.0, base_fty = 0.0;
+    if (c.base && !c.base->empty())
+        base_contacts<Law, Damping, Tangential>(law, c, u, worst, base_fy, base_fdy, base_fty);
     c.potential_elastic = u;
     c.base_force_y = base_fy;
     c.base_dissipative_y = base_fdy;
+    c.base_tangential_y = base_fty;
     c.overlap_ratio = worst;
 }
 

@@ -29,17 +29,21 @@ std::string fmt(double v) {
 
 // The law's range and blow-up limit in units of sigma (range(1) and min_distance(1) are the
 // factors exactly), and its stiffness at a gentle contact.
-double law_range_factor(core::ContactLawKind kind, double k) {
-    return core::visit_contact_law(kind, k, [](const auto& law) { return law.range(1.0); });
+double law_range_factor(const core::ScaledContact& c) {
+    return core::visit_contact_law(c, [](const auto& law) { return law.range(1.0); });
 }
 
-double law_min_factor(core::ContactLawKind kind, double k) {
-    return core::visit_contact_law(kind, k, [](const auto& law) { return law.min_distance(1.0); });
+double law_min_factor(const core::ScaledContact& c) {
+    return core::visit_contact_law(c, [](const auto& law) { return law.min_distance(1.0); });
 }
 
-double law_stiffness(core::ContactLawKind kind, double k, double sigma) {
-    return core::visit_contact_law(kind, k, [sigma](const auto& law) { return law.stiffness(sigma); });
+double law_stiffness(const core::ScaledContact& c, double sigma) {
+    return core::visit_contact_law(c, [sigma](const auto& law) { return law.stiffness(sigma); });
 }
+
+// The step the engine uses before the adjustment to whole steps per period: soft.dt scaled
+// with the contact (contact.stiffness_scale: dt / sqrt(lambda), core/contact_laws.hpp).
+double scaled_step(const core::Scene& s) { return s.soft.dt * core::scaled_contact(s.contact).time_factor; }
 
 struct StepLimit {
     double dt;
@@ -59,11 +63,13 @@ StepLimit step_limit(const core::Scene& s) {
     };
     std::vector<Pair> pairs{{"grain-grain", dmin, 0.5 * m}};
     if (core::base_kind(s.base) != core::BaseKind::none) pairs.push_back({"grain-base", 0.5 * (dmin + s.base.disk_diameter), m});
-    const core::ContactLawKind law = core::contact_law_kind(s.contact.repulsion);
+    // The scaled contact (contact.stiffness_scale): both limits shrink by 1 / sqrt(lambda), as the
+    // scaled step does, so a scene's acceptance does not depend on lambda.
+    const core::ScaledContact law = core::scaled_contact(s.contact);
     StepLimit best{1e300, ""};
-    const double gamma = std::max(s.contact.gamma_n, s.contact.gamma_s);
+    const double gamma = std::max(law.gamma_n, law.gamma_s);
     for (const Pair& p : pairs) {
-        const double k = law_stiffness(law, s.contact.k, p.sigma);
+        const double k = law_stiffness(law, p.sigma);
         const double contact_time = M_PI / std::sqrt(k / p.m_red);
         const double elastic = contact_time / 10.0;
         if (elastic < best.dt)
@@ -103,6 +109,7 @@ public:
 
     core::Scene scene;
     core::ContactLawKind contact_law;   // contact.repulsion, parsed once
+    core::ScaledContact contact;        // the [contact] table with contact.stiffness_scale applied
     core::DriveMotion drive;
     core::BaseGeometry geometry;
     BaseBins bins;
@@ -113,6 +120,10 @@ public:
 
     std::vector<double> x, y, vx, vy, w, sigma, mass, inv_mass, inertia, inv_inertia;
     std::vector<double> fx, fy, fdx, fdy, torque, xu, vpx, vpy, wp;
+    // The dissipative forces split by channel (soft/pair_forces.hpp, ForceContext): grain-grain
+    // tangential force per grain, and each grain-base contact's parts.
+    std::vector<double> fgtx, fgty;
+    std::vector<BaseContactDissipation> base_dissipation;
     NeighbourList nlist;
     bool rebuild_pending = true;
     std::vector<double> x_built, y_built;   // unwrapped x and y at the last neighbour-list build
@@ -122,7 +133,9 @@ public:
 
     double potential_elastic = 0.0;
     double step_work = 0.0, step_diss = 0.0;   // W_n, D_n of the latest force evaluation
+    core::DissipationChannels step_channels;   // D_n by channel
     double work_total = 0.0, diss_total = 0.0;
+    core::DissipationChannels channels_total;
     std::int64_t top_hits_total = 0;
     core::CycleObserver observer;
     std::vector<unsigned char> rng_state;
@@ -134,8 +147,13 @@ static core::Scene validated(const core::Scene& s) {
         throw std::invalid_argument("base.surface = '" + s.base.surface +
                                     "' is not supported by the soft engine yet: use base.surface = 'disks'");
     const StepLimit lim = step_limit(s);
-    if (s.soft.dt > lim.dt)
-        throw std::invalid_argument("soft.dt = " + fmt(s.soft.dt) + " exceeds the stability limit " + fmt(lim.dt) +
+    const double step = scaled_step(s);
+    if (step > lim.dt)
+        throw std::invalid_argument("soft.dt = " + fmt(s.soft.dt) +
+                                    (s.contact.stiffness_scale != 1.0
+                                         ? " (scaled by contact.stiffness_scale to " + fmt(step) + ")"
+                                         : std::string()) +
+                                    " exceeds the stability limit " + fmt(lim.dt) +
                                     " for this contact stiffness: " + lim.reason);
     return s;
 }
@@ -143,26 +161,27 @@ static core::Scene validated(const core::Scene& s) {
 SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
     : scene(validated(s)),
       contact_law(core::contact_law_kind(scene.contact.repulsion)),
+      contact(core::scaled_contact(scene.contact)),
       drive(scene.drive),
       geometry(core::build_base_geometry(scene.base, scene.box.width)),
       has_base(core::base_kind(scene.base) != core::BaseKind::none),
-      damping(scene.contact.gamma_n > 0.0),
-      tangential(scene.contact.gamma_s > 0.0 && scene.contact.mu > 0.0),
+      damping(contact.gamma_n > 0.0),
+      tangential(contact.gamma_s > 0.0 && contact.mu > 0.0),
       periodic_y(scene.box.periodic_y),
       bottom_wall(!has_base && !scene.box.periodic_y),
       g(scene.gravity),
       skin(scene.soft.skin),
       nlist(scene.box.width, scene.box.height, scene.box.periodic_y,
-            law_range_factor(contact_law, scene.contact.k) * scene.grains.diameter_max + scene.soft.skin),
+            law_range_factor(contact) * scene.grains.diameter_max + scene.soft.skin),
       kernel(select_force_kernel(contact_law, damping, tangential)),
       observer(scene) {
     period = drive.period;
-    steps_per_cycle = static_cast<std::int64_t>(std::ceil(period / scene.soft.dt - 1e-9));
+    steps_per_cycle = static_cast<std::int64_t>(std::ceil(period / scaled_step(scene) - 1e-9));
     dt = period / static_cast<double>(steps_per_cycle);
     t0 = drive.lowest_time(0);
     if (has_base)
         bins = BaseBins(geometry, scene.box.width,
-                        law_range_factor(contact_law, scene.contact.k) * 0.5 * (scene.grains.diameter_max + scene.base.disk_diameter));
+                        law_range_factor(contact) * 0.5 * (scene.grains.diameter_max + scene.base.disk_diameter));
 
     const core::GrainSet grains = core::generate_grains(scene);
     resize(grains.size());
@@ -183,7 +202,7 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s)
 
 void SoftEngineImpl::resize(std::size_t n) {
     for (auto* v : {&x, &y, &vx, &vy, &w, &sigma, &mass, &inv_mass, &inertia, &inv_inertia, &fx, &fy, &fdx, &fdy,
-                    &torque, &xu, &vpx, &vpy, &wp})
+                    &torque, &xu, &vpx, &vpy, &wp, &fgtx, &fgty})
         v->assign(n, 0.0);
 }
 
@@ -194,7 +213,7 @@ void SoftEngineImpl::forces_of_given_state() {
     vpy = vy;
     wp = w;
     rebuild_pending = true;
-    for (auto* v : {&fx, &fy, &fdx, &fdy, &torque}) std::fill(v->begin(), v->end(), 0.0);
+    for (auto* v : {&fx, &fy, &fdx, &fdy, &torque, &fgtx, &fgty}) std::fill(v->begin(), v->end(), 0.0);
     compute_forces();
 }
 
@@ -247,15 +266,20 @@ void SoftEngineImpl::compute_forces() {
     ctx.base_y = has_base ? drive.position(t) : 0.0;
     ctx.base_v = has_base ? drive.velocity(t) : 0.0;
     ctx.base_sigma = scene.base.disk_diameter;
-    ctx.gamma_n = scene.contact.gamma_n;
-    ctx.gamma_s = scene.contact.gamma_s;
-    ctx.mu = scene.contact.mu;
-    ctx.k = scene.contact.k;
+    ctx.gamma_n = contact.gamma_n;
+    ctx.gamma_s = contact.gamma_s;
+    ctx.mu = contact.mu;
+    ctx.k = contact.k;
+    ctx.epsilon = contact.epsilon;
     ctx.fx = fx.data();
     ctx.fy = fy.data();
     ctx.fdx = fdx.data();
     ctx.fdy = fdy.data();
     ctx.torque = torque.data();
+    ctx.fgtx = fgtx.data();
+    ctx.fgty = fgty.data();
+    base_dissipation.clear();
+    ctx.base_dissipation = &base_dissipation;
     ctx.overlap_i = -1;
     kernel(ctx);
     potential_elastic = ctx.potential_elastic;
@@ -264,7 +288,7 @@ void SoftEngineImpl::compute_forces() {
                                                        : "base disk " + std::to_string(-1 - ctx.overlap_j);
         fail("grain " + std::to_string(ctx.overlap_i) + " and " + partner + " overlap to r = " +
              fmt(ctx.overlap_ratio) + " sigma, deeper than the '" + core::contact_law_name(contact_law) +
-             "' law can hold (limit " + fmt(law_min_factor(contact_law, scene.contact.k)) +
+             "' law can hold (limit " + fmt(law_min_factor(contact)) +
              " sigma). Likely cause: soft.dt = " + fmt(scene.soft.dt) +
              " is too large for these impact speeds" +
              (contact_law == core::ContactLawKind::linear ? std::string(", or contact.k = ") + fmt(scene.contact.k) + " is too soft"
@@ -280,6 +304,11 @@ void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate) {
     const double half = 0.5 * dt;
     const std::size_t n = x.size();
     double power_dissipative = 0.0;
+    // The same power by channel (grain-grain normal and tangential, grain-base normal and
+    // tangential): the grain-grain tangential force per grain (fgt) and the torque give
+    // p_gt + (the base contacts' torque power), the listed base contacts give p_bn and p_bt, and the
+    // grain-grain normal channel is the rest, so the four add up to power_dissipative to rounding.
+    double p_gt = 0.0;
     for (std::size_t i = 0; i < n; ++i) {
         if (kick) {
             vx[i] += half * fx[i] * inv_mass[i];
@@ -288,18 +317,45 @@ void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate) {
         }
         power_dissipative += fdx[i] * vx[i] + fdy[i] * vy[i];
         fdx[i] = fdy[i] = 0.0;   // read only here: zeroed for the next force evaluation
-        if (tangential) power_dissipative += torque[i] * w[i];
+        if (tangential) {
+            const double pw = torque[i] * w[i];
+            power_dissipative += pw;
+            p_gt += fgtx[i] * vx[i] + fgty[i] * vy[i] + pw;
+            fgtx[i] = fgty[i] = 0.0;
+        }
     }
+    double p_bn = 0.0, p_bt = 0.0;
+    for (const BaseContactDissipation& b : base_dissipation) {
+        const std::size_t i = static_cast<std::size_t>(b.grain);
+        p_bn += b.nx * vx[i] + b.ny * vy[i];
+        const double pw = b.torque * w[i];
+        p_bt += b.tx * vx[i] + b.ty * vy[i] + pw;
+        p_gt -= pw;   // the torque power above was the grain's total
+    }
+    base_dissipation.clear();
+    const double p_gn = power_dissipative - p_gt - p_bn - p_bt;
     const double v_base = ctx.base_v;
     const double w_prev = step_work, d_prev = step_diss;
+    const core::DissipationChannels c_prev = step_channels;
     step_work = dt * v_base * ctx.base_force_y;
     step_diss = -dt * (power_dissipative - v_base * ctx.base_dissipative_y);
+    // The base's share of -v_b F^base_dissipative_y goes to the base channels.
+    const double base_tangential_y = ctx.base_tangential_y;
+    const double base_normal_y = ctx.base_dissipative_y - base_tangential_y;
+    step_channels = {-dt * p_gn, -dt * p_gt, -dt * (p_bn - v_base * base_normal_y),
+                     -dt * (p_bt - v_base * base_tangential_y)};
     if (accumulate) {
         const double dw = 0.5 * (w_prev + step_work), dd = 0.5 * (d_prev + step_diss);
         work_total += dw;
         diss_total += dd;
         observer.work_base += dw;
         observer.dissipated += dd;
+        const core::DissipationChannels dc{0.5 * (c_prev.normal_grain + step_channels.normal_grain),
+                                           0.5 * (c_prev.tangential_grain + step_channels.tangential_grain),
+                                           0.5 * (c_prev.normal_base + step_channels.normal_base),
+                                           0.5 * (c_prev.tangential_base + step_channels.tangential_base)};
+        channels_total += dc;
+        observer.channels += dc;
     }
 }
 
@@ -428,6 +484,7 @@ core::EnergyLedger SoftEngineImpl::ledger_now() const {
     e.potential_elastic = potential_elastic;
     e.work_base = work_total;
     e.dissipated = diss_total;
+    e.channels = channels_total;
     return e;
 }
 
@@ -519,9 +576,11 @@ SoftCheckpoint SoftEngine::checkpoint() const {
     c.torque = e.torque;
     c.x_unwrapped = e.xu;
     c.diameter = e.sigma;
-    c.boundary_power = {e.step_work, e.step_diss};
+    c.boundary_power = {e.step_work, e.step_diss, e.step_channels.normal_grain, e.step_channels.tangential_grain,
+                        e.step_channels.normal_base, e.step_channels.tangential_base};
     c.work_base_total = e.work_total;
     c.dissipated_total = e.diss_total;
+    c.dissipated_channels_total = e.channels_total;
     c.top_wall_hits_total = e.top_hits_total;
     c.neighbour_rebuilds = e.nlist.builds();
     c.rng_state = e.rng_state;
@@ -535,7 +594,9 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
         if (v->size() != n)
             throw std::invalid_argument("restore: checkpoint arrays disagree in length (" + std::to_string(v->size()) +
                                         " vs " + std::to_string(n) + " diameters)");
-    if (c.boundary_power.size() != 2) throw std::invalid_argument("restore: boundary_power must hold 2 values");
+    if (c.boundary_power.size() != 2 && c.boundary_power.size() != 6)
+        throw std::invalid_argument("restore: boundary_power must hold 2 values (work, dissipation) or 6 (and the "
+                                    "dissipation's 4 channels)");
     if (c.step % e.steps_per_cycle != 0 || c.step != c.cycle * e.steps_per_cycle)
         throw std::invalid_argument("restore: step " + std::to_string(c.step) + " and cycle " + std::to_string(c.cycle) +
                                     " are not a cycle boundary of this scene (" + std::to_string(e.steps_per_cycle) +
@@ -556,8 +617,14 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
     e.cycle = c.cycle;
     e.step_work = c.boundary_power[0];
     e.step_diss = c.boundary_power[1];
+    // A checkpoint from before the channels were carried: the boundary step's channels as zero.
+    e.step_channels = c.boundary_power.size() == 6
+                          ? core::DissipationChannels{c.boundary_power[2], c.boundary_power[3], c.boundary_power[4],
+                                                      c.boundary_power[5]}
+                          : core::DissipationChannels{};
     e.work_total = c.work_base_total;
     e.diss_total = c.dissipated_total;
+    e.channels_total = c.dissipated_channels_total;
     e.top_hits_total = c.top_wall_hits_total;
     e.rng_state = c.rng_state;
     e.reset_runaway_limit();
@@ -570,8 +637,8 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
         e.fy.swap(fy_keep);
         e.torque.swap(t_keep);
         // As after the boundary step of the original run: the dissipative parts were read there.
-        std::fill(e.fdx.begin(), e.fdx.end(), 0.0);
-        std::fill(e.fdy.begin(), e.fdy.end(), 0.0);
+        for (auto* v : {&e.fdx, &e.fdy, &e.fgtx, &e.fgty}) std::fill(v->begin(), v->end(), 0.0);
+        e.base_dissipation.clear();
     }
     e.begin_cycle();
     // After the build above, which the original run did not make at this boundary (it rebuilds
@@ -581,7 +648,8 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
 
 double SoftEngine::max_stable_dt(const core::Scene& scene) {
     scene.validate();
-    return step_limit(scene).dt;
+    // In units of soft.dt, which the engine scales by 1 / sqrt(contact.stiffness_scale).
+    return step_limit(scene).dt / core::scaled_contact(scene.contact).time_factor;
 }
 
 }  // namespace sawflow::soft

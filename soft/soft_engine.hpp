@@ -32,8 +32,11 @@ struct SoftCheckpoint {
     std::int64_t step = 0;
     std::int64_t cycle = 0;
     std::vector<double> x, y, vx, vy, omega, fx, fy, torque, x_unwrapped, diameter;
-    std::vector<double> boundary_power;   // {work_base, dissipated} of the boundary step (full weight)
+    // {work_base, dissipated, its 4 channels} of the boundary step (full weight); 2 values in
+    // checkpoints from before the channels (their boundary channels then count as 0).
+    std::vector<double> boundary_power;
     double work_base_total = 0.0, dissipated_total = 0.0;
+    core::DissipationChannels dissipated_channels_total;
     std::int64_t top_wall_hits_total = 0;
     std::int64_t neighbour_rebuilds = 0;   // builds so far, so a resumed run reports the same count
     std::vector<unsigned char> rng_state;
@@ -83,7 +86,8 @@ public:
     SoftCheckpoint checkpoint() const;
     void restore(const SoftCheckpoint& c);
 
-    // The largest step the engine accepts for this scene, and why (for messages and tests).
+    // The largest soft.dt the engine accepts for this scene (the step it uses is soft.dt /
+    // sqrt(contact.stiffness_scale), see core::ScaledContact), for messages and tests.
     static double max_stable_dt(const core::Scene& scene);
 
 private:

@@ -18,7 +18,8 @@ __all__ = ["SoftEngine", "HardEngine", "ledger_dict"]
 
 
 def ledger_dict(ledger) -> dict[str, float]:
-    """A ``_core.EnergyLedger`` as a dict: its six terms plus kinetic, potential and total."""
+    """A ``_core.EnergyLedger`` as a dict: its six terms, the four dissipation channels
+    (result.ENERGY_CHANNEL_KEYS), plus kinetic, potential and total."""
     return {
         "kinetic_translational": ledger.kinetic_translational,
         "kinetic_rotational": ledger.kinetic_rotational,
@@ -26,6 +27,10 @@ def ledger_dict(ledger) -> dict[str, float]:
         "potential_elastic": ledger.potential_elastic,
         "work_base": ledger.work_base,
         "dissipated": ledger.dissipated,
+        "dissipated_normal_grain": ledger.dissipated_normal_grain,
+        "dissipated_tangential_grain": ledger.dissipated_tangential_grain,
+        "dissipated_normal_base": ledger.dissipated_normal_base,
+        "dissipated_tangential_base": ledger.dissipated_tangential_base,
         "kinetic": ledger.kinetic(),
         "potential": ledger.potential(),
         "total": ledger.total(),

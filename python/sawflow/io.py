@@ -10,6 +10,8 @@ Layout of a run file::
     /cycles/energy/{kinetic, potential, kinetic_translational, kinetic_rotational,
                     potential_gravity, potential_elastic}   values at the end of each cycle
     /cycles/energy/{work_base, dissipated}                  totals over each cycle
+    /cycles/energy/dissipated_{normal,tangential}_{grain,base}   dissipated by channel (absent in
+                   files written before the channels; result.ENERGY_CHANNEL_KEYS)
                    attrs initial_<term>: the instantaneous terms at the start of cycle 0
     /strata/z              (strata,)  stratum centres (i + 1/2) * measure.stratum
     /strata/velocity       (cycles x strata) displacement / (count period), 0 when count = 0
@@ -42,7 +44,8 @@ from typing import Any, Mapping
 import h5py
 import numpy as np
 
-from sawflow.result import ENERGY_KEYS, ENERGY_STATE_KEYS, Frames, Profile, Result, Strata
+from sawflow.result import (ENERGY_KEYS, ENERGY_STATE_KEYS, Frames, Profile, Result, Strata,
+                            energy_from_group)
 from sawflow.scene import Scene
 
 __all__ = ["write_result", "load", "write_partial", "read_partial", "replace_atomically",
@@ -102,7 +105,7 @@ def _write(path: str, attrs: Mapping[str, Any], datasets: Mapping[str, Any],
 
 def _cycles_datasets(cycles: Mapping[str, np.ndarray], energy: Mapping[str, np.ndarray]) -> dict:
     d = {f"cycles/{k}": np.asarray(cycles[k]) for k in ("time", "flow", "top_wall_hits")}
-    d.update({f"cycles/energy/{k}": np.asarray(energy[k]) for k in ENERGY_KEYS})
+    d.update({f"cycles/energy/{k}": np.asarray(energy[k]) for k in ENERGY_KEYS if k in energy})
     return d
 
 
@@ -206,7 +209,7 @@ def load(path: str | os.PathLike) -> Result:
                                 velocity=f["summary/profile_velocity"][()],
                                 error=f["summary/profile_error"][()],
                                 count=f["summary/profile_count"][()]),
-                energy={k: energy_grp[k][()] for k in ENERGY_KEYS},
+                energy=energy_from_group(energy_grp),
                 energy_initial={k: float(energy_grp.attrs[f"initial_{k}"])
                                 for k in ENERGY_STATE_KEYS},
                 cycles={k: f[f"cycles/{k}"][()] for k in ("time", "flow", "top_wall_hits")},
@@ -259,7 +262,7 @@ def read_partial(path: str | os.PathLike) -> dict[str, Any]:
             "scene": Scene.from_toml_string(f.attrs["scene_toml"]),
             "engine": str(f.attrs["engine"]),
             "cycles": {k: f[f"cycles/{k}"][()] for k in ("time", "flow", "top_wall_hits")},
-            "energy": {k: energy_grp[k][()] for k in ENERGY_KEYS},
+            "energy": energy_from_group(energy_grp),
             "energy_initial": {k[len("initial_"):]: float(v) for k, v in energy_grp.attrs.items()},
             "displacement": f["strata/displacement"][()],
             "count": f["strata/count"][()],

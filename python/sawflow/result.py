@@ -9,15 +9,30 @@ import numpy as np
 from sawflow.scene import Scene
 
 __all__ = ["Result", "Profile", "Strata", "Frames", "ENERGY_KEYS", "ENERGY_STATE_KEYS",
-           "same_values"]
+           "ENERGY_CHANNEL_KEYS", "energy_from_group", "same_values"]
 
-# Per-cycle energy ledger: kinetic* and potential* at the end of each cycle, work_base and
-# dissipated summed over it (core/cycle_record.hpp).
+# The dissipation split by channel (core::DissipationChannels, core/energy_ledger.hpp): normal
+# and tangential, grain-grain and grain-base, each summed over the cycle like ``dissipated``, to
+# which the four add up to rounding (a few units in the last place of the cycle's total).
+# Files written before the channels existed have none: they load without these keys (absent,
+# never zeros that would not add up nor NaN), and a run resumed from such a checkpoint file
+# carries none either.
+ENERGY_CHANNEL_KEYS = ("dissipated_normal_grain", "dissipated_tangential_grain",
+                       "dissipated_normal_base", "dissipated_tangential_base")
+# Per-cycle energy ledger: kinetic* and potential* at the end of each cycle, work_base,
+# dissipated and its channels summed over it (core/cycle_record.hpp).
 ENERGY_KEYS = ("kinetic", "potential", "work_base", "dissipated", "kinetic_translational",
-               "kinetic_rotational", "potential_gravity", "potential_elastic")
+               "kinetic_rotational", "potential_gravity", "potential_elastic") + ENERGY_CHANNEL_KEYS
 # The instantaneous terms, also recorded at the start of the first measured cycle.
 ENERGY_STATE_KEYS = ("kinetic", "potential", "kinetic_translational", "kinetic_rotational",
                      "potential_gravity", "potential_elastic")
+
+
+def energy_from_group(group: Any) -> dict[str, np.ndarray]:
+    """The per-cycle energy datasets of a file's ``/cycles/energy`` group (or any mapping of
+    arrays): every key of ENERGY_KEYS, the channels only where present (a KeyError for a missing
+    one of the others)."""
+    return {k: group[k][()] for k in ENERGY_KEYS if k in group or k not in ENERGY_CHANNEL_KEYS}
 
 
 def same_values(a: Any, b: Any) -> bool:

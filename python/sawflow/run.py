@@ -54,8 +54,8 @@ class _Records:
         self.flow.append(rec.flow)
         self.top_wall_hits.append(rec.top_wall_hits)
         e = ledger_dict(rec.energy)
-        for k in ENERGY_KEYS:
-            self.energy[k].append(e[k])
+        for k, values in self.energy.items():   # ENERGY_KEYS, less a resumed old file's absent channels
+            values.append(e[k])
         self.displacement.append(np.asarray(rec.stratum_displacement, dtype=np.float64))
         self.count.append(np.asarray(rec.stratum_count, dtype=np.int64))
 
@@ -108,7 +108,7 @@ class _Records:
         r.time = [float(v) for v in state["cycles"]["time"]]
         r.flow = [float(v) for v in state["cycles"]["flow"]]
         r.top_wall_hits = [int(v) for v in state["cycles"]["top_wall_hits"]]
-        r.energy = {k: [float(v) for v in state["energy"][k]] for k in ENERGY_KEYS}
+        r.energy = {k: [float(v) for v in state["energy"][k]] for k in ENERGY_KEYS if k in state["energy"]}
         r.energy_initial = dict(state["energy_initial"])
         r.displacement = [np.array(row) for row in state["displacement"]]
         r.count = [np.array(row) for row in state["count"]]

@@ -207,13 +207,23 @@ class Drive(_Table):
 
 @dataclass(frozen=True)
 class Contact(_Table):
-    """Contact law: wca | linear repulsion, normal/transverse damping, Coulomb mu, linear k."""
+    """Contact law: wca | linear repulsion, normal/transverse damping, Coulomb mu, linear k.
+
+    ``stiffness_scale`` (lambda, default 1): a stiffer contact at the same restitution. The law's
+    stiffness is multiplied by lambda (linear: k; WCA: its energy scale epsilon), gamma_n and
+    gamma_s by sqrt(lambda), and the soft engine's step ``soft.dt`` is divided by sqrt(lambda).
+    For the linear law e_n and the tangential outcome stay exactly those of lambda = 1 while the
+    contact time shrinks by sqrt(lambda); for WCA the outcome at impact speed v is that of
+    lambda = 1 at v / sqrt(lambda) (the same low-speed limit, e.g. e_n -> 0.19 grain-grain). The
+    hard engine's "soft" restitution and tangential tables use the scaled contact too.
+    """
     _table = "contact"
     repulsion: str = "wca"
     gamma_n: float = 5.0
     gamma_s: float = 5.0
     mu: float = 0.5
     k: float = 1000.0
+    stiffness_scale: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -228,11 +238,17 @@ class Soft(_Table):
 class Hard(_Table):
     """Event-driven engine: normal restitution (a constant, "soft" or a (v, e) table), Walton's
     mu and beta0, and the two guards against inelastic collapse (the TC-model time and the
-    elastic velocity threshold) plus the event-storm bound (events per grain per unit time)."""
+    elastic velocity threshold) plus the event-storm bound (events per grain per unit time).
+
+    ``tangential``: "walton" (Walton's rule with ``mu`` and ``beta0``) or "soft" (the tangential
+    impulse tabulated from the exact binary soft collision with ``contact.gamma_s`` and
+    ``contact.mu``: viscous with a Coulomb limit, the slip slows but never reverses; needs
+    ``restitution = "soft"``; ``mu`` and ``beta0`` are then unused)."""
     _table = "hard"
     restitution: Restitution = 0.9
     mu: float = 0.5
     beta0: float = 0.3
+    tangential: str = "walton"
     tc: float = 1e-4
     velocity_threshold: float = 1e-3
     max_event_rate: float = 1e6

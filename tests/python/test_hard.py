@@ -15,7 +15,7 @@ COUNTERS = ("grain_collisions", "base_collisions", "wall_reflections", "cell_cro
 STATISTICS = (*COUNTERS, "collision_virial")   # HardStatistics, field by field
 CHECKPOINT_KEYS = ("cycle", "time", "x", "y", "vx", "vy", "omega", "x_unwrapped", "diameter",
                    "last_collision", "work_base_total", "dissipated_total",
-                   "top_wall_hits_total", "statistics", "rng_state")
+                   "dissipated_channels_total", "top_wall_hits_total", "statistics", "rng_state")
 
 
 @pytest.fixture
