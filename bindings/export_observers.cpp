@@ -18,6 +18,7 @@ void export_observers(py::module_& m) {
         .def_readonly("potential_elastic", &EnergyLedger::potential_elastic)
         .def_readonly("work_base", &EnergyLedger::work_base)
         .def_readonly("dissipated", &EnergyLedger::dissipated)
+        .def_readonly("kinetic_fluctuation", &EnergyLedger::kinetic_fluctuation)
         .def_property_readonly("dissipated_normal_grain", [](const EnergyLedger& e) { return e.channels.normal_grain; })
         .def_property_readonly("dissipated_tangential_grain",
                                [](const EnergyLedger& e) { return e.channels.tangential_grain; })

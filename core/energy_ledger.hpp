@@ -3,6 +3,9 @@
 // interval.  Closure: (K + U)(t2) - (K + U)(t1) = work_base - dissipated over [t1, t2].
 #pragma once
 
+#include <cstddef>
+#include <vector>
+
 namespace sawflow::core {
 
 // The dissipation split by channel: the normal (damping along the line of centres, or the
@@ -34,10 +37,36 @@ struct EnergyLedger {
     double work_base = 0.0;    // work done by the base on the grains
     double dissipated = 0.0;   // energy removed by damping and friction (soft) or collisions (hard)
     DissipationChannels channels;   // dissipated by channel (same interval)
+    // The translational kinetic energy relative to the centre-of-mass velocity,
+    // sum_i m_i |v_i - V|^2 / 2 with V = sum_i m_i v_i / sum_i m_i (an instantaneous value, like
+    // kinetic_*): N times the 2-D granular temperature.  At the end of a cycle (the base's lowest
+    // point) it is the fluidization measure's numerator (python/sawflow/result.py,
+    // Result.fluidization).
+    double kinetic_fluctuation = 0.0;
 
     double kinetic() const { return kinetic_translational + kinetic_rotational; }
     double potential() const { return potential_gravity + potential_elastic; }
     double total() const { return kinetic() + potential(); }
 };
+
+// kinetic_fluctuation of grains with masses m and velocities (vx, vy): two passes (the mean
+// velocity first), free of the cancellation of K - M V^2 / 2.
+inline double fluctuation_kinetic_energy(const std::vector<double>& m, const std::vector<double>& vx,
+                                         const std::vector<double>& vy) {
+    double mass = 0.0, px = 0.0, py = 0.0;
+    for (std::size_t i = 0; i < m.size(); ++i) {
+        mass += m[i];
+        px += m[i] * vx[i];
+        py += m[i] * vy[i];
+    }
+    if (!(mass > 0.0)) return 0.0;
+    const double ux = px / mass, uy = py / mass;
+    double k = 0.0;
+    for (std::size_t i = 0; i < m.size(); ++i) {
+        const double dx = vx[i] - ux, dy = vy[i] - uy;
+        k += 0.5 * m[i] * (dx * dx + dy * dy);
+    }
+    return k;
+}
 
 }  // namespace sawflow::core

@@ -750,6 +750,7 @@ core::EnergyLedger HardEngineImpl::ledger_now() const {
     e.work_base = work_total;
     e.dissipated = diss_total;
     e.channels = channels_total;
+    e.kinetic_fluctuation = core::fluctuation_kinetic_energy(mass, vx, vy);
     return e;
 }
 

@@ -1,6 +1,8 @@
 // The event-driven hard-disk engine (shared/DESIGN.md, "Event-driven engine"): the same scene
 // as the soft engine, with grains as hard disks of the same diameters, masses and moments of
-// inertia, colliding instantaneously with Walton's rule (hard/collision_rules.hpp) and flying
+// inertia, colliding instantaneously with Walton's rule or, with hard.tangential = "soft", the
+// tangential impulse tabulated from the soft collision (hard/collision_rules.hpp,
+// hard/tangential_law.hpp), and flying
 // on exact parabolas under gravity between collisions.  The base (disks, or the polyline's
 // segments and corners) moves as y_b(t) = A sin(2 pi f t) with infinite mass.
 //
@@ -13,7 +15,9 @@
 // Energy ledger: free flight conserves K + U_gravity exactly, so the ledger changes only at
 // events: a grain-grain collision books its kinetic-energy loss as dissipation; a base collision
 // books the work u_b J_y of the base's impulse J (u_b: the base's velocity) and the dissipation
-// W - dK.  The closure is exact up to rounding.
+// W - dK.  The closure is exact up to rounding.  Each collision's loss is also booked by channel
+// (normal or tangential, grain-grain or grain-base; core::DissipationChannels), the normal part
+// from its formula and the tangential as the rest, so the channels add up to it to rounding.
 #pragma once
 
 #include <cstdint>

@@ -485,6 +485,7 @@ core::EnergyLedger SoftEngineImpl::ledger_now() const {
     e.work_base = work_total;
     e.dissipated = diss_total;
     e.channels = channels_total;
+    e.kinetic_fluctuation = core::fluctuation_kinetic_energy(mass, vx, vy);
     return e;
 }
 

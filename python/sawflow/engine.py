@@ -19,7 +19,8 @@ __all__ = ["SoftEngine", "HardEngine", "ledger_dict"]
 
 def ledger_dict(ledger) -> dict[str, float]:
     """A ``_core.EnergyLedger`` as a dict: its six terms, the four dissipation channels
-    (result.ENERGY_CHANNEL_KEYS), plus kinetic, potential and total."""
+    (result.ENERGY_CHANNEL_KEYS), the kinetic energy of the velocity fluctuations, plus kinetic,
+    potential and total."""
     return {
         "kinetic_translational": ledger.kinetic_translational,
         "kinetic_rotational": ledger.kinetic_rotational,
@@ -31,6 +32,7 @@ def ledger_dict(ledger) -> dict[str, float]:
         "dissipated_tangential_grain": ledger.dissipated_tangential_grain,
         "dissipated_normal_base": ledger.dissipated_normal_base,
         "dissipated_tangential_base": ledger.dissipated_tangential_base,
+        "kinetic_fluctuation": ledger.kinetic_fluctuation,
         "kinetic": ledger.kinetic(),
         "potential": ledger.potential(),
         "total": ledger.total(),

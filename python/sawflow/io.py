@@ -12,6 +12,8 @@ Layout of a run file::
     /cycles/energy/{work_base, dissipated}                  totals over each cycle
     /cycles/energy/dissipated_{normal,tangential}_{grain,base}   dissipated by channel (absent in
                    files written before the channels; result.ENERGY_CHANNEL_KEYS)
+    /cycles/energy/kinetic_fluctuation   kinetic energy relative to the centre-of-mass velocity at
+                   the end of each cycle (Result.fluidization; absent in older files)
                    attrs initial_<term>: the instantaneous terms at the start of cycle 0
     /strata/z              (strata,)  stratum centres (i + 1/2) * measure.stratum
     /strata/velocity       (cycles x strata) displacement / (count period), 0 when count = 0

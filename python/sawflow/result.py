@@ -9,7 +9,7 @@ import numpy as np
 from sawflow.scene import Scene
 
 __all__ = ["Result", "Profile", "Strata", "Frames", "ENERGY_KEYS", "ENERGY_STATE_KEYS",
-           "ENERGY_CHANNEL_KEYS", "energy_from_group", "same_values"]
+           "ENERGY_CHANNEL_KEYS", "ENERGY_OPTIONAL_KEYS", "energy_from_group", "same_values"]
 
 # The dissipation split by channel (core::DissipationChannels, core/energy_ledger.hpp): normal
 # and tangential, grain-grain and grain-base, each summed over the cycle like ``dissipated``, to
@@ -20,9 +20,14 @@ __all__ = ["Result", "Profile", "Strata", "Frames", "ENERGY_KEYS", "ENERGY_STATE
 ENERGY_CHANNEL_KEYS = ("dissipated_normal_grain", "dissipated_tangential_grain",
                        "dissipated_normal_base", "dissipated_tangential_base")
 # Per-cycle energy ledger: kinetic* and potential* at the end of each cycle, work_base,
-# dissipated and its channels summed over it (core/cycle_record.hpp).
+# dissipated and its channels summed over it (core/cycle_record.hpp), and kinetic_fluctuation
+# (the translational kinetic energy relative to the centre-of-mass velocity) at the end of each
+# cycle, from which Result.fluidization is computed.
 ENERGY_KEYS = ("kinetic", "potential", "work_base", "dissipated", "kinetic_translational",
-               "kinetic_rotational", "potential_gravity", "potential_elastic") + ENERGY_CHANNEL_KEYS
+               "kinetic_rotational", "potential_gravity", "potential_elastic") + \
+    ENERGY_CHANNEL_KEYS + ("kinetic_fluctuation",)
+# The keys that files written before them lack (they load absent).
+ENERGY_OPTIONAL_KEYS = ENERGY_CHANNEL_KEYS + ("kinetic_fluctuation",)
 # The instantaneous terms, also recorded at the start of the first measured cycle.
 ENERGY_STATE_KEYS = ("kinetic", "potential", "kinetic_translational", "kinetic_rotational",
                      "potential_gravity", "potential_elastic")
@@ -30,9 +35,9 @@ ENERGY_STATE_KEYS = ("kinetic", "potential", "kinetic_translational", "kinetic_r
 
 def energy_from_group(group: Any) -> dict[str, np.ndarray]:
     """The per-cycle energy datasets of a file's ``/cycles/energy`` group (or any mapping of
-    arrays): every key of ENERGY_KEYS, the channels only where present (a KeyError for a missing
-    one of the others)."""
-    return {k: group[k][()] for k in ENERGY_KEYS if k in group or k not in ENERGY_CHANNEL_KEYS}
+    arrays): every key of ENERGY_KEYS, those of ENERGY_OPTIONAL_KEYS only where present (a
+    KeyError for a missing one of the others)."""
+    return {k: group[k][()] for k in ENERGY_KEYS if k in group or k not in ENERGY_OPTIONAL_KEYS}
 
 
 def same_values(a: Any, b: Any) -> bool:
@@ -147,6 +152,29 @@ class Result(_ExactEq):
     @property
     def time(self) -> float:
         return float(self.frames.time[-1])
+
+    @property
+    def fluidization(self) -> float | None:
+        """The fluidization measure: the granular temperature at the base's lowest point in
+        units of the energy needed to lift a grain by its diameter,
+
+            theta = < K_fluct / N >_cycles / (m g d),
+
+        where K_fluct = sum_i m_i |v_i - V|^2 / 2 is the translational kinetic energy relative to
+        the layer's centre-of-mass velocity V at the end of each measured cycle (the lowest point
+        of the base, ``energy["kinetic_fluctuation"]``; K_fluct / N is the 2-D granular temperature
+        with k_B = 1), averaged over the measured cycles, and m = <d_i^2> and d = <d_i> are the
+        mean grain mass (m = d^2, shared/DESIGN.md) and diameter.  theta << 1: the layer moves
+        with the base as a near-solid at the lowest point; theta of order 1 and above: the
+        grains' random motion there carries them a diameter or more against gravity, a fluidized
+        layer (no sharp threshold is claimed).  It costs one O(N) pass per cycle.  None for
+        a scene without gravity (no scale g d) or a run file written before the measure existed.
+        """
+        k = self.energy.get("kinetic_fluctuation")
+        if k is None or len(k) == 0 or not self.scene.gravity > 0.0:
+            return None
+        d = np.asarray(self.frames.diameters, dtype=np.float64)
+        return float(np.mean(k) / len(d) / (np.mean(d * d) * self.scene.gravity * np.mean(d)))
 
     def closure_residual(self) -> np.ndarray:
         """Per cycle: change of kinetic + potential minus (work_base - dissipated); O(dt^2) for

@@ -89,8 +89,20 @@ TEST(DissipationChannels, HardChannelsSumToTheTotal) {
             s.hard.restitution_law = "soft";
             s.hard.tangential = "soft";
         }
-        const auto recs = run<sawflow::hard::HardEngine>(s, 8);
+        sawflow::hard::HardEngine engine(s);
+        double previous = engine.energy().total();
+        const auto recs = engine.advance_cycles(8);
         const Check c = check_records(recs, 64.0, "hard, " + tangential);
+        // The ledger still closes to rounding with either tangential rule.
+        double worst_closure = 0.0;
+        for (const CycleRecord& r : recs) {
+            const double closure = r.energy.total() - previous - (r.energy.work_base - r.energy.dissipated);
+            worst_closure = std::max(worst_closure, std::abs(closure) / r.energy.work_base);
+            previous = r.energy.total();
+        }
+        std::printf("hard (%s): worst per-cycle ledger closure |dE - (W - D)| / W = %.2e\n", tangential.c_str(),
+                    worst_closure);
+        EXPECT_LT(worst_closure, 1e-11);
         const auto& ch = recs.back().energy.channels;
         std::printf("hard (%s), 180 grains, 8 cycles: worst |sum(channels) - dissipated| = %.1f ulp; last cycle: "
                     "normal gg %.2f, tangential gg %.2f, normal gb %.2f, tangential gb %.2f, total %.2f\n",

@@ -105,10 +105,10 @@ void check_against_ode(const std::string& repulsion, double tolerance) {
 TEST(HardTangential, WcaTableAgreesWithTheOdeAtRandomImpacts) { check_against_ode("wca", 4e-3); }
 TEST(HardTangential, LinearTableAgreesWithTheOdeAtRandomImpacts) { check_against_ode("linear", 3e-4); }
 
-// The two limits the table must hold whatever the grid: a slow slip is stopped by the viscous
-// force, as exp(-gamma_s Int dt / m_t) (nearly 0 with the paper's gamma_s = 5); a fast one loses
-// mu Int |f_N| dt / m_t, at least mu (1 + e_n) v_n / m* * m_t... checked here against the
-// ODE's own Coulomb integral, which the table stores at q = 1.
+// The two limits of the ODE and the table: a slow slip decays on the viscous branch, by
+// exp(-gamma_s t_c / m_t) (the Coulomb limit binds only where f_N is small, and can only weaken
+// the force); a fast one slides throughout and loses the Coulomb integral mu Int |f_N| dt / m_t,
+// which is at least mu |J_n| / m_t = mu (1 + e_n) m* v_n / m_t; the table reproduces it.
 TEST(HardTangential, SlowSlipStopsAndFastSlipLosesTheCoulombImpulse) {
     const Scene s = soft_tangential_scene("linear");
     const Tables t(s);
@@ -127,7 +127,8 @@ TEST(HardTangential, SlowSlipStopsAndFastSlipLosesTheCoulombImpulse) {
     // Impulse-momentum: Int |f_N| dt >= |J_n| = m* (1 + e_n) v_n (f_N changes sign only near the exit,
     // where the damping pulls), so the Coulomb loss is at least mu (1 + e_n) v_n m* / m_t.
     EXPECT_GE(r.coulomb_loss, c.mu * (1.0 + r.normal.restitution) * v_n * p.m_red * p.inv_m_t * (1 - 1e-9));
-    EXPECT_NEAR(t.tangential.grain_grain().loss(v_n, 1e9), r.coulomb_loss * v_n / v_n, 2e-3 * r.coulomb_loss);
+    // The table's pure-sliding limit is for the mean pair (d = 0.95): the same pair here.
+    EXPECT_NEAR(t.tangential.grain_grain().loss(v_n, 1e9), r.coulomb_loss, 1e-6 * r.coulomb_loss);
 }
 
 // Polydisperse pairs use the mean pair's table (hard/tangential_law.hpp): measured here for the

@@ -80,3 +80,44 @@ def test_file_without_channels_loads_without_them(tmp_path, run_file):
     write_result(loaded, again)
     with h5py.File(again, "r") as f:
         assert not any(f"cycles/energy/{k}" in f for k in ENERGY_CHANNEL_KEYS)
+
+
+@pytest.mark.parametrize("engine, scene", [
+    ("soft", small_scene(**{"measure.cycles": 3, "measure.blocks": 1})),
+    ("hard", tiny_hard_scene()),
+])
+def test_kinetic_fluctuation_is_the_energy_about_the_centre_of_mass(engine, scene):
+    eng = (sawflow.SoftEngine if engine == "soft" else sawflow.HardEngine)(scene)
+    eng.advance_cycles(2)
+    v, m = eng.velocities, eng.masses
+    u = (m[:, None] * v).sum(axis=0) / m.sum()
+    expected = 0.5 * (m * ((v - u) ** 2).sum(axis=1)).sum()
+    assert eng.energy()["kinetic_fluctuation"] == pytest.approx(expected, rel=1e-12)
+    # a common velocity added to every grain changes nothing
+    eng.set_state(velocities=v + np.array([0.7, -0.3]))
+    assert eng.energy()["kinetic_fluctuation"] == pytest.approx(expected, rel=1e-9)
+
+
+def test_fluidization_grows_with_the_drive():
+    """Below Gamma = A w^2 / g = 1 (f = 0.3: Gamma = 0.71) the base never throws the layer and
+    theta stays far below 1; at f = 0.7 (Gamma = 3.9) the layer is fluidized."""
+    theta = {}
+    for f in (0.3, 0.7):
+        s = small_scene(**{"drive.frequency": f, "measure.cycles": 6, "measure.blocks": 2,
+                           "measure.equilibration": 4})
+        theta[f] = sawflow.run(s, progress=False).fluidization
+    assert theta[0.3] < 0.01 < 0.1 < theta[0.7]
+
+
+def test_fluidization_absent_without_gravity_or_data(tmp_path, run_file):
+    _, r = run_file
+    assert r.fluidization is not None and r.fluidization > 0.0
+    out = tmp_path / "old.h5"
+    write_result(r, out)
+    with h5py.File(out, "a") as f:
+        del f["cycles/energy/kinetic_fluctuation"]
+    assert sawflow.load(out).fluidization is None
+    bulk = sawflow.Scene().replace(**{"base.kind": "none", "box.periodic_y": True, "gravity": 0.0,
+                                      "box.width": 12.0, "box.height": 12.0, "grains.columns": 10,
+                                      "grains.layers": 8, "measure.cycles": 2, "measure.blocks": 1})
+    assert sawflow.run(bulk, progress=False).fluidization is None
