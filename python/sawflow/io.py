@@ -10,6 +10,10 @@ Layout of a run file::
     /cycles/energy/{kinetic, potential, kinetic_translational, kinetic_rotational,
                     potential_gravity, potential_elastic}   values at the end of each cycle
     /cycles/energy/{work_base, dissipated}                  totals over each cycle
+    /cycles/energy/dissipated_{normal,tangential}_{grain,base}   dissipated by channel (absent in
+                   files written before the channels; result.ENERGY_CHANNEL_KEYS)
+    /cycles/energy/kinetic_fluctuation   kinetic energy relative to the centre-of-mass velocity at
+                   the end of each cycle (Result.fluidization; absent in older files)
                    attrs initial_<term>: the instantaneous terms at the start of cycle 0
     /strata/z              (strata,)  stratum centres (i + 1/2) * measure.stratum
     /strata/velocity       (cycles x strata) displacement / (count period), 0 when count = 0
@@ -44,7 +48,9 @@ from typing import Any, Iterator, Mapping
 import h5py
 import numpy as np
 
-from sawflow.result import ENERGY_KEYS, ENERGY_STATE_KEYS, Frames, Profile, Result, Strata
+from sawflow.result import (ENERGY_KEYS, ENERGY_OPTIONAL_KEYS, ENERGY_STATE_KEYS, Frames, Profile,
+                            Result, Strata,
+                            energy_from_group)
 from sawflow.scene import Scene
 
 __all__ = ["write_result", "load", "write_partial", "read_partial", "replace_atomically",
@@ -238,7 +244,7 @@ def content_digest(f: h5py.File) -> str:
 
 def _cycles_datasets(cycles: Mapping[str, np.ndarray], energy: Mapping[str, np.ndarray]) -> dict:
     d = {f"cycles/{k}": np.asarray(cycles[k]) for k in ("time", "flow", "top_wall_hits")}
-    d.update({f"cycles/energy/{k}": np.asarray(energy[k]) for k in ENERGY_KEYS})
+    d.update({f"cycles/energy/{k}": np.asarray(energy[k]) for k in ENERGY_KEYS if k in energy})
     return d
 
 
@@ -353,7 +359,7 @@ def load(path: str | os.PathLike) -> Result:
                                 velocity=f["summary/profile_velocity"][()],
                                 error=f["summary/profile_error"][()],
                                 count=f["summary/profile_count"][()]),
-                energy={k: energy_grp[k][()] for k in ENERGY_KEYS},
+                energy=energy_from_group(energy_grp),
                 energy_initial={k: float(energy_grp.attrs[f"initial_{k}"])
                                 for k in ENERGY_STATE_KEYS},
                 cycles={k: f[f"cycles/{k}"][()] for k in ("time", "flow", "top_wall_hits")},
@@ -463,7 +469,8 @@ def _read_partial(path: str, f: h5py.File) -> dict[str, Any]:
         "scene": scene,
         "engine": str(attr(f, "/", "engine")),
         "cycles": {k: dataset(f"cycles/{k}") for k in ("time", "flow", "top_wall_hits")},
-        "energy": {k: dataset(f"cycles/energy/{k}") for k in ENERGY_KEYS},
+        "energy": {k: dataset(f"cycles/energy/{k}") for k in ENERGY_KEYS
+                   if k in energy_grp or k not in ENERGY_OPTIONAL_KEYS},
         "energy_initial": {k: float(attr(energy_grp, "/cycles/energy", f"initial_{k}"))
                            for k in ENERGY_STATE_KEYS},
         "displacement": dataset("strata/displacement"),

@@ -252,7 +252,16 @@ class Drive(_Table):
 
 @dataclass(frozen=True)
 class Contact(_Table):
-    """Contact law: wca | linear repulsion, normal/transverse damping, Coulomb mu, linear k."""
+    """Contact law: wca | linear repulsion, normal/transverse damping, Coulomb mu, linear k.
+
+    ``stiffness_scale`` (lambda, default 1): a stiffer contact at the same restitution. The law's
+    stiffness is multiplied by lambda (linear: k; WCA: its energy scale epsilon), gamma_n and
+    gamma_s by sqrt(lambda), and the soft engine's step ``soft.dt`` is divided by sqrt(lambda).
+    For the linear law e_n and the tangential outcome stay exactly those of lambda = 1 while the
+    contact time shrinks by sqrt(lambda); for WCA the outcome at impact speed v is that of
+    lambda = 1 at v / sqrt(lambda) (the same low-speed limit, e.g. e_n -> 0.19 grain-grain). The
+    hard engine's "soft" restitution and tangential tables use the scaled contact too.
+    """
     _table = "contact"
     repulsion: str = _key("wca", '', 'wca | linear',
         "repulsive contact law: WCA-cut Lennard-Jones (the paper) or linear overlap k (sigma - r)")
@@ -264,6 +273,10 @@ class Contact(_Table):
         "Coulomb limit of the transverse force, mu |f_r + f_n|")
     k: float = _key(1000.0, 'eps/d^2', '> 0',
         "stiffness of the linear-overlap law (used when repulsion = \"linear\")")
+    stiffness_scale: float = _key(1.0, '1', '> 0',
+        "lambda: the law's stiffness (k, or the WCA energy scale) times lambda, gamma_n and gamma_s "
+        "times sqrt(lambda), soft.dt over sqrt(lambda): contact time / sqrt(lambda), the same "
+        "restitution (exactly for the linear law)")
 
 
 @dataclass(frozen=True)
@@ -281,7 +294,12 @@ class Soft(_Table):
 class Hard(_Table):
     """Event-driven engine: normal restitution (a constant, "soft" or a (v, e) table), Walton's
     mu and beta0, and the two guards against inelastic collapse (the TC-model time and the
-    elastic velocity threshold) plus the event-storm bound (events per grain per unit time)."""
+    elastic velocity threshold) plus the event-storm bound (events per grain per unit time).
+
+    ``tangential``: "walton" (Walton's rule with ``mu`` and ``beta0``) or "soft" (the tangential
+    impulse tabulated from the exact binary soft collision with ``contact.gamma_s`` and
+    ``contact.mu``: viscous with a Coulomb limit, the slip slows but never reverses; needs
+    ``restitution = "soft"``; ``mu`` and ``beta0`` are then unused)."""
     _table = "hard"
     restitution: Restitution = _key(0.9, '1', '(0, 1]',
         "normal restitution e_n (hard engine): a number, \"soft\" (tabulated from binary collisions"
@@ -291,6 +309,9 @@ class Hard(_Table):
         "Coulomb friction of Walton's collision rule (hard engine)")
     beta0: float = _key(0.3, '1', '[-1, 1]',
         "tangential restitution of Walton's rule: -1 smooth, 1 perfectly rough")
+    tangential: str = _key("walton", '', 'walton | soft',
+        "tangential collision rule (hard engine): Walton's (mu, beta0) or \"soft\", tabulated from "
+        "the exact binary soft collision (needs restitution = \"soft\")")
     tc: float = _key(1e-4, 'tau', '>= 0',
         "TC model: a collision within tc of a partner's previous one is elastic (guards against "
         "inelastic collapse)")
