@@ -1,36 +1,75 @@
 """HDF5 run files (shared/DESIGN.md, "HDF5 run file"); Python owns every file.
 
-Layout of a run file::
+Layout 3 of a run file. Every dataset carries a ``units`` attribute in the reduced units of
+the reference's Units section (length d, time tau = d sqrt(m/eps), energy eps, velocity d/tau,
+spin 1/tau; "1" for counts and ratios); attributes' units are given here::
 
-    /                      attrs: format = "sawflow run", sawflow_version, engine,
-                                  scene_toml (the full scene), wall_seconds
+    /                      attrs: format = "sawflow run", layout_version = 3, sawflow_version,
+                                  engine, scene_toml (the full scene), wall_seconds (s),
+                                  created (UTC, ISO 8601), command_line (the writing process's
+                                  sys.argv, shell-quoted), host, content_sha256
     /cycles/time           (cycles,)  time at the end of each measured cycle
     /cycles/flow           (cycles,)  total x displacement / (N period) over the cycle
     /cycles/top_wall_hits  (cycles,)  reflections at the top wall during the cycle
     /cycles/energy/{kinetic, potential, kinetic_translational, kinetic_rotational,
                     potential_gravity, potential_elastic}   values at the end of each cycle
     /cycles/energy/{work_base, dissipated}                  totals over each cycle
-                   attrs initial_<term>: the instantaneous terms at the start of cycle 0
+                   attrs initial_<term> (eps): the instantaneous terms at the start of cycle 0
     /strata/z              (strata,)  stratum centres (i + 1/2) * measure.stratum
     /strata/velocity       (cycles x strata) displacement / (count period), 0 when count = 0
     /strata/count          (cycles x strata) members at the start of each cycle
     /summary/{flow, flow_err}                      scalars (mean of block means ± std. error)
     /summary/{profile_z, profile_velocity, profile_error, profile_count}   attrs blocks_used
-    /frames/{positions (frames x N x 2), time, base_offset (frames,), diameters (N,)}
+    /base/{vertex_x, vertex_y}   the base's profile (polyline over the box width) in the base's
+                                 own frame: add a frame's base offset for its height
+    /base/{disk_x, disk_y}       centres of the base disks (base.surface = "disks"), same frame
+                           attrs kind, surface, disk_diameter (d); all empty for base.kind "none"
     /statistics/<name>     scalars: the engine's statistics over the whole run, equilibration
                            included; int64 counters (soft: steps, neighbour_rebuilds,
                            top_wall_hits; hard: grain_collisions, base_collisions,
                            wall_reflections, cell_crossings, horizon_events, events (their sum),
                            tc_elastic, threshold_elastic, stale_events) and the hard engine's
-                           float64 collision_virial
+                           float64 collision_virial (eps tau)
     /checkpoint            (only for checkpointed runs) the engine checkpoint of the final state,
                            one dataset per key (a dict-valued key, the hard engine's statistics,
                            is a subgroup of its own), attrs measured_cycles
 
-A checkpoint file ``RUN.h5.part`` (format = "sawflow checkpoint") holds the same /cycles,
-/frames so far, the raw /strata/displacement and /strata/count (all strata, so that the final
-summary is computed from exactly the same numbers) and /checkpoint with attrs measured_cycles
-and wall_seconds (the engine's statistics continue from its checkpoint).
+The trajectory: frames at cycle boundaries (every frames_every measured cycles, and always
+the final state) in the H5MD 1.1 layout (https://www.nongnu.org/h5md/h5md.html), so that H5MD
+readers open the file::
+
+    /h5md                  attrs version = [1, 1]; /h5md/author attrs name (the user who ran
+                           it); /h5md/creator attrs name = "sawflow", version
+    /particles/grains/box  attrs dimension = 3, boundary = ["periodic", "none", "none"]
+                           (y "periodic" with box.periodic_y)
+    /particles/grains/box/edges/{step, time, value}   value (frames x 3): width, height, 1
+    /particles/grains/position/{step, time, value}    value (frames x N x 3), z = 0
+    /particles/grains/velocity/{step, time, value}    value (frames x N x 3), z = 0
+    /particles/grains/omega/{step, time, value}       value (frames x N): spin about z
+    /particles/grains/diameter                        (N,), the same in every frame
+    /observables/base_offset/{step, time, value}      value (frames,): the base's height
+
+``step`` (int64) is the frame's cycle index counted from t0 (equilibration included) and
+``time`` its time. The layer is 2-D, but it is written with dimension 3 (z = 0, a third box
+edge of 1 d with boundary "none") because readers such as MDAnalysis's H5MDReader refuse a
+box of any other dimension. The units are the ``units`` attributes; H5MD's optional ``unit``
+attributes are left out, since readers translate them into their own units (MDAnalysis:
+Angstrom, ps) and refuse "d". With MDAnalysis::
+
+    u = MDAnalysis.Universe.empty(N, trajectory=True)
+    u.load_new("RUN.h5", format="H5MD", convert_units=False)   # u.trajectory[i].positions
+
+Files of layout 1 (no digest) and 2 (no layout_version, frames as /frames/{positions,
+time, base_offset, diameters}, positions only) still load; their velocities and spins load
+as None.
+
+A checkpoint file ``RUN.h5.part`` (format = "sawflow checkpoint", layout_version = 3) holds
+the same /cycles, the frames so far as /frames/{time, positions, velocities, omegas,
+base_offset (frames,), diameters (N,)} (sawflow's own layout: only sawflow reads it), the raw
+/strata/displacement and /strata/count (all strata, so that the final summary is computed
+from exactly the same numbers) and /checkpoint with attrs measured_cycles and wall_seconds
+(the engine's statistics continue from its checkpoint). A checkpoint of an older layout is
+refused (it holds no frame velocities).
 
 Every file is written to ``path + ".tmp-<pid>"`` and renamed over ``path`` with os.replace, so a
 crash never leaves a half-written file under the final name; no dataset holds NaN or inf.
@@ -49,12 +88,15 @@ from sawflow.scene import Scene
 
 __all__ = ["write_result", "load", "write_partial", "read_partial", "replace_atomically",
            "locked", "remove_stale_temporaries", "FileLockedError", "CheckpointError",
-           "RUN_FORMAT", "CHECKPOINT_FORMAT"]
+           "RUN_FORMAT", "CHECKPOINT_FORMAT", "LAYOUT_VERSION", "dataset_units", "read_base"]
 
 log = logging.getLogger("sawflow")
 
 RUN_FORMAT = "sawflow run"
 CHECKPOINT_FORMAT = "sawflow checkpoint"
+# 1: no digest; 2: content_sha256, frames as /frames (positions only); 3: units, provenance,
+# /base, H5MD frames with velocities and spins (checkpoints: /frames with them).
+LAYOUT_VERSION = 3
 
 
 def _version() -> str:
@@ -181,12 +223,15 @@ def _write(path: str, attrs: Mapping[str, Any], datasets: Mapping[str, Any],
     _check_finite({f"{g}.attrs[{k}]": v for g, a in group_attrs.items() for k, v in a.items()
                    if not isinstance(v, str)})
 
+    units = {name: dataset_units(name) for name in datasets}
+    attrs = {**attrs, "layout_version": LAYOUT_VERSION, **_provenance()}
+
     def write(tmp: str) -> None:
         with h5py.File(tmp, "w") as f:
             for k, v in attrs.items():
                 f.attrs[k] = v
             for name, value in datasets.items():
-                f.create_dataset(name, data=value)
+                f.create_dataset(name, data=value).attrs["units"] = units[name]
             for g, a in group_attrs.items():
                 grp = f.require_group(g)
                 for k, v in a.items():
@@ -197,6 +242,76 @@ def _write(path: str, attrs: Mapping[str, Any], datasets: Mapping[str, Any],
 
 
 DIGEST_ATTR = "content_sha256"
+
+
+def _provenance() -> dict[str, str]:
+    """When, how and where a file is written: created (UTC, ISO 8601), command_line, host."""
+    import datetime
+    import shlex
+    import socket
+    import sys
+
+    return {"created": datetime.datetime.now(datetime.timezone.utc).isoformat(
+                timespec="seconds"),
+            "command_line": shlex.join(sys.argv), "host": socket.gethostname()}
+
+
+def _user() -> str:
+    import getpass
+
+    try:
+        return getpass.getuser()
+    except (KeyError, OSError):   # no passwd entry, no LOGNAME/USER (containers)
+        return "unknown"
+
+
+# The units of every dataset a file holds (reduced units; "1": a count or ratio), by name.
+_UNITS = {
+    "cycles/time": "tau", "cycles/flow": "d/tau", "cycles/top_wall_hits": "1",
+    "strata/z": "d", "strata/velocity": "d/tau", "strata/count": "1", "strata/displacement": "d",
+    "summary/flow": "d/tau", "summary/flow_err": "d/tau", "summary/profile_z": "d",
+    "summary/profile_velocity": "d/tau", "summary/profile_error": "d/tau",
+    "summary/profile_count": "1",
+    "frames/time": "tau", "frames/positions": "d", "frames/velocities": "d/tau",
+    "frames/omegas": "1/tau", "frames/diameters": "d", "frames/base_offset": "d",
+    "base/vertex_x": "d", "base/vertex_y": "d", "base/disk_x": "d", "base/disk_y": "d",
+    "particles/grains/diameter": "d",
+}
+# H5MD time-dependent elements: the units of their value (step: "1", time: "tau").
+_H5MD_VALUE_UNITS = {"particles/grains/position": "d", "particles/grains/velocity": "d/tau",
+                     "particles/grains/omega": "1/tau", "particles/grains/box/edges": "d",
+                     "observables/base_offset": "d"}
+# Engine checkpoint keys (both engines); the others are counters or raw bytes ("1").
+_CHECKPOINT_UNITS = {
+    "time": "tau", "x": "d", "y": "d", "x_unwrapped": "d", "diameter": "d", "vx": "d/tau",
+    "vy": "d/tau", "omega": "1/tau", "fx": "eps/d", "fy": "eps/d", "torque": "eps",
+    "boundary_power": "eps/tau", "work_base_total": "eps", "dissipated_total": "eps",
+    "last_collision": "tau", "collision_virial": "eps tau",
+    "step": "1", "cycle": "1", "top_wall_hits_total": "1", "neighbour_rebuilds": "1",
+    "rng_state": "1", "grain_collisions": "1", "base_collisions": "1", "wall_reflections": "1",
+    "cell_crossings": "1", "horizon_events": "1", "tc_elastic": "1", "threshold_elastic": "1",
+    "stale_events": "1",
+}
+
+
+def dataset_units(name: str) -> str:
+    """The ``units`` attribute of the dataset ``name`` (a path without the leading slash).
+    A dataset whose units are not known here is refused: every dataset states its units."""
+    if name in _UNITS:
+        return _UNITS[name]
+    head, _, leaf = name.rpartition("/")
+    if head in _H5MD_VALUE_UNITS:
+        units = {"step": "1", "time": "tau", "value": _H5MD_VALUE_UNITS[head]}.get(leaf)
+        if units is not None:
+            return units
+    if name.startswith("cycles/energy/"):
+        return "eps"
+    if name.startswith("statistics/"):
+        return "eps tau" if leaf == "collision_virial" else "1"
+    if name.startswith("checkpoint/") and leaf in _CHECKPOINT_UNITS:
+        return _CHECKPOINT_UNITS[leaf]
+    raise RuntimeError(f"no units known for dataset /{name} (add them to sawflow.io: every "
+                       "dataset of a run file states its units)")
 
 
 def _value_bytes(value: Any) -> bytes:
@@ -243,8 +358,74 @@ def _cycles_datasets(cycles: Mapping[str, np.ndarray], energy: Mapping[str, np.n
 
 
 def _frames_datasets(frames: Frames) -> dict:
+    """A checkpoint's frames (sawflow's own layout, velocities and spins included)."""
     return {"frames/positions": frames.positions, "frames/time": frames.time,
-            "frames/diameters": frames.diameters, "frames/base_offset": frames.base_offset}
+            "frames/diameters": frames.diameters, "frames/base_offset": frames.base_offset,
+            "frames/velocities": frames.velocities, "frames/omegas": frames.omegas}
+
+
+def _frame_steps(frames: Frames, scene: Scene) -> np.ndarray:
+    """The cycle index of each frame: frames are taken at lowest points t0 + k T, t0 = 3T/4."""
+    period = 1.0 / scene.drive.frequency
+    return np.rint((np.asarray(frames.time) - 0.75 * period) / period).astype(np.int64)
+
+
+def _z0(a: np.ndarray) -> np.ndarray:
+    """(..., 2) -> (..., 3) with z = 0."""
+    a = np.asarray(a, dtype=np.float64)
+    return np.concatenate([a, np.zeros(a.shape[:-1] + (1,))], axis=-1)
+
+
+def _h5md(frames: Frames, scene: Scene) -> tuple[dict, dict]:
+    """The trajectory as H5MD 1.1 (module docstring): datasets and group attributes."""
+    step, time = _frame_steps(frames, scene), np.asarray(frames.time, dtype=np.float64)
+    n_frames = len(time)
+    values = {
+        "particles/grains/box/edges": np.tile(
+            np.array([scene.box.width, scene.box.height, 1.0]), (n_frames, 1)),
+        "particles/grains/position": _z0(frames.positions.reshape(n_frames, -1, 2)),
+        "observables/base_offset": np.asarray(frames.base_offset, dtype=np.float64),
+    }
+    if frames.velocities is not None:
+        values["particles/grains/velocity"] = _z0(frames.velocities.reshape(n_frames, -1, 2))
+    if frames.omegas is not None:
+        values["particles/grains/omega"] = np.asarray(frames.omegas, dtype=np.float64)
+    datasets: dict[str, Any] = {"particles/grains/diameter": frames.diameters}
+    for element, value in values.items():
+        datasets.update({f"{element}/step": step, f"{element}/time": time,
+                         f"{element}/value": value})
+    strings = h5py.string_dtype()
+    y = "periodic" if scene.box.periodic_y else "none"
+    group_attrs = {
+        "h5md": {"version": np.array([1, 1], dtype=np.int32)},
+        "h5md/author": {"name": _user()},
+        "h5md/creator": {"name": "sawflow", "version": _version()},
+        "particles/grains/box": {"dimension": np.int32(3),
+                                 "boundary": np.array(["periodic", y, "none"], dtype=strings)},
+    }
+    return datasets, group_attrs
+
+
+def _base_datasets(scene: Scene) -> tuple[dict, dict]:
+    """The base geometry in its own frame (``_core.build_base_geometry``)."""
+    from sawflow import _core
+
+    g = _core.build_base_geometry(scene.to_core().base, scene.box.width)
+    datasets = {f"base/{k}": np.asarray(getattr(g, k), dtype=np.float64)
+                for k in ("vertex_x", "vertex_y", "disk_x", "disk_y")}
+    attrs = {"base": {"kind": scene.base.kind, "surface": scene.base.surface,
+                      "disk_diameter": float(g.disk_diameter)}}
+    return datasets, attrs
+
+
+def read_base(path: str | os.PathLike) -> dict[str, Any] | None:
+    """The base geometry stored in a run file (layout 3): vertex_x, vertex_y, disk_x, disk_y
+    and the attributes kind, surface, disk_diameter; None for older files."""
+    with h5py.File(os.fspath(path), "r") as f:
+        if "base" not in f:
+            return None
+        g = f["base"]
+        return {**{k: g[k][()] for k in g}, **{k: g.attrs[k] for k in g.attrs}}
 
 
 def _checkpoint_datasets(checkpoint: Mapping[str, Any], group: str = "checkpoint") -> dict:
@@ -280,12 +461,16 @@ def write_result(result: Result, path: str | os.PathLike, *,
         "summary/profile_error": result.profile.error,
         "summary/profile_count": result.profile.count,
     })
-    datasets.update(_frames_datasets(result.frames))
+    trajectory, h5md_attrs = _h5md(result.frames, result.scene)
+    base, base_attrs = _base_datasets(result.scene)
+    datasets.update(trajectory)
+    datasets.update(base)
     datasets.update(_statistics_datasets(result.statistics))
     group_attrs: dict[str, dict[str, Any]] = {
         "cycles/energy": {f"initial_{k}": float(result.energy_initial[k])
                           for k in ENERGY_STATE_KEYS},
         "summary": {"blocks_used": int(result.blocks_used)},
+        **h5md_attrs, **base_attrs,
     }
     if result.checkpoint is not None:
         datasets.update(_checkpoint_datasets(result.checkpoint))
@@ -307,11 +492,29 @@ def _read_checkpoint(group: h5py.Group) -> dict[str, Any]:
     return out
 
 
-def _read_frames(f: h5py.File, dataset) -> Frames:
-    """The stored configurations; ``dataset(name)`` reads one dataset (and names it when it is
-    missing)."""
+def _read_frames(f: h5py.File, dataset, motion: bool = True) -> Frames:
+    """The configurations stored as /frames (checkpoints; run files of layouts 1 and 2, which
+    have no velocities: ``motion=False``); ``dataset(name)`` reads one dataset (and names it
+    when it is missing)."""
     return Frames(time=dataset("frames/time"), positions=dataset("frames/positions"),
-                  diameters=dataset("frames/diameters"), base_offset=dataset("frames/base_offset"))
+                  diameters=dataset("frames/diameters"), base_offset=dataset("frames/base_offset"),
+                  velocities=dataset("frames/velocities") if motion else None,
+                  omegas=dataset("frames/omegas") if motion else None)
+
+
+def _read_h5md_frames(f: h5py.File) -> Frames:
+    """The configurations of a layout-3 run file, from its H5MD trajectory."""
+    g = f["particles/grains"]
+
+    def optional(element: str, planar: bool):
+        if element not in g:
+            return None
+        v = g[f"{element}/value"][()]
+        return v[..., :2].copy() if planar else v
+
+    return Frames(time=g["position/time"][()], positions=g["position/value"][()][..., :2].copy(),
+                  diameters=g["diameter"][()], base_offset=f["observables/base_offset/value"][()],
+                  velocities=optional("velocity", True), omegas=optional("omega", False))
 
 
 def _open_checked(path: str | os.PathLike, expected: str) -> h5py.File:
@@ -341,6 +544,13 @@ def load(path: str | os.PathLike) -> Result:
         if stored is not None and stored != content_digest(f):
             raise ValueError(f"{os.fspath(path)} is a damaged run file: its contents do not match "
                              f"the digest stored when it was written ({DIGEST_ATTR})")
+        layout = int(f.attrs.get("layout_version", 1 if stored is None else 2))
+        if layout > LAYOUT_VERSION:
+            raise ValueError(f"{os.fspath(path)} has run-file layout {layout}, newer than this "
+                             f"sawflow {_version()} reads (layout {LAYOUT_VERSION}); update sawflow")
+        provenance = {"layout_version": layout,
+                      **{k: str(f.attrs[k]) for k in ("created", "command_line", "host")
+                         if k in f.attrs}}
         try:
             scene = Scene.from_toml_string(f.attrs["scene_toml"])
             energy_grp = f["cycles/energy"]
@@ -359,7 +569,8 @@ def load(path: str | os.PathLike) -> Result:
                 cycles={k: f[f"cycles/{k}"][()] for k in ("time", "flow", "top_wall_hits")},
                 strata=Strata(z=f["strata/z"][()], velocity=f["strata/velocity"][()],
                               count=f["strata/count"][()]),
-                frames=_read_frames(f, lambda name: f[name][()]),
+                frames=(_read_h5md_frames(f) if layout >= 3 else
+                        _read_frames(f, lambda name: f[name][()], motion=False)),
                 wall_seconds=float(f.attrs["wall_seconds"]),
                 blocks_used=int(f["summary"].attrs["blocks_used"]),
                 checkpoint=_read_checkpoint(f["checkpoint"]) if "checkpoint" in f else None,
@@ -367,6 +578,7 @@ def load(path: str | os.PathLike) -> Result:
                 statistics=_read_statistics(f["statistics"]) if "statistics" in f else {},
                 sawflow_version=str(f.attrs["sawflow_version"]),
                 path=os.fspath(path),
+                provenance=provenance,
             )
         except KeyError as exc:
             raise ValueError(f"{os.fspath(path)} is an incomplete sawflow run file: {exc}") from None
@@ -448,6 +660,14 @@ def _read_partial(path: str, f: h5py.File) -> dict[str, Any]:
         raise bad(f"its contents do not match the digest stored when it was written ("
                   f"{DIGEST_ATTR} {str(stored)[:12]}..., contents {actual[:12]}...): a dataset "
                   "or attribute was changed, cut short or removed after writing")
+    layout = f.attrs.get("layout_version")
+    if layout is None or int(layout) != LAYOUT_VERSION:
+        raise CheckpointError(
+            f"{path} is a checkpoint of run-file layout {2 if layout is None else int(layout)} "
+            f"(written by sawflow {f.attrs.get('sawflow_version', '?')}); this sawflow "
+            f"{_version()} resumes only layout {LAYOUT_VERSION} (its frames hold velocities and "
+            "spins): finish it with the sawflow that wrote it, or run afresh with "
+            "overwrite=True / --force")
     if not isinstance(f.get("checkpoint"), h5py.Group):
         raise bad("group /checkpoint is missing")
     if not isinstance(f.get("cycles/energy"), h5py.Group):
@@ -483,9 +703,11 @@ def _read_partial(path: str, f: h5py.File) -> dict[str, Any]:
             raise bad(f"{name} holds {n} cycles, but the checkpoint is after {measured} "
                       "measured cycles (attribute measured_cycles of /checkpoint)")
     fr = out["frames"]
-    if not (len(fr.time) == len(fr.positions) == len(fr.base_offset)):
+    if not (len(fr.time) == len(fr.positions) == len(fr.base_offset) == len(fr.velocities)
+            == len(fr.omegas)):
         raise bad(f"the frames disagree in number (time {len(fr.time)}, positions "
-                  f"{len(fr.positions)}, base offsets {len(fr.base_offset)})")
+                  f"{len(fr.positions)}, velocities {len(fr.velocities)}, spins "
+                  f"{len(fr.omegas)}, base offsets {len(fr.base_offset)})")
     every = out["options"].get("frames_every")
     if every is not None and every > 0 and len(fr.time) != measured // every:
         raise bad(f"it holds {len(fr.time)} frames, but frames_every = {every} after "

@@ -76,11 +76,16 @@ class Strata(_ExactEq):
 @dataclass(eq=False)
 class Frames(_ExactEq):
     """Stored configurations at cycle boundaries; the last one is the final state.
-    ``positions`` is (frames x N x 2); ``diameters`` is (N,), the same for every frame."""
+    ``positions`` and ``velocities`` are (frames x N x 2), ``omegas`` (the spins) (frames x N);
+    ``diameters`` is (N,), the same for every frame; ``base_offset`` the base's height per
+    frame. Run files written before layout 3 hold positions only: their ``velocities`` and
+    ``omegas`` load as None."""
     time: np.ndarray
     positions: np.ndarray
     diameters: np.ndarray
     base_offset: np.ndarray
+    velocities: np.ndarray | None = None
+    omegas: np.ndarray | None = None
 
 
 @dataclass(eq=False)
@@ -98,6 +103,8 @@ class Result(_ExactEq):
     statistics: the engine's statistics over the whole run (``SoftEngine.statistics`` /
         ``HardEngine.statistics``: steps and neighbour-list builds, or events by kind).
     checkpoint: the engine checkpoint of the final state when the run was checkpointed.
+    provenance: what a loaded run file says about its writing (``layout_version``, ``created``,
+        ``command_line``, ``host``); empty for a run not loaded from a file, and not compared.
     """
     scene: Scene
     engine: str
@@ -115,6 +122,7 @@ class Result(_ExactEq):
     checkpoint: dict[str, Any] | None = None
     sawflow_version: str = ""
     path: str | None = field(default=None, compare=False)
+    provenance: dict[str, Any] = field(default_factory=dict, compare=False)
 
     # The final state, for snapshot plots.
     @property

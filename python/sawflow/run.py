@@ -44,6 +44,8 @@ class _Records:
         self.count: list[np.ndarray] = []
         self.frame_time: list[float] = []
         self.frame_positions: list[np.ndarray] = []
+        self.frame_velocities: list[np.ndarray] = []
+        self.frame_omegas: list[np.ndarray] = []
         self.frame_base_offset: list[float] = []
         self.diameters: np.ndarray | None = None
 
@@ -63,6 +65,8 @@ class _Records:
     def add_frame(self, engine) -> None:
         self.frame_time.append(engine.time)
         self.frame_positions.append(engine.positions)
+        self.frame_velocities.append(engine.velocities)
+        self.frame_omegas.append(engine.omegas)
         self.frame_base_offset.append(engine.base_offset)
         self.diameters = engine.diameters
 
@@ -87,13 +91,17 @@ class _Records:
         return disp, count
 
     def frames(self, n_grains: int) -> Frames:
-        positions = (np.stack(self.frame_positions) if self.frame_positions
-                     else np.zeros((0, n_grains, 2)))
+        def stacked(frames: list[np.ndarray], shape: tuple[int, ...]) -> np.ndarray:
+            return np.asarray(np.stack(frames) if frames else np.zeros((0, *shape)),
+                              dtype=np.float64)
+
         diameters = self.diameters if self.diameters is not None else np.zeros(n_grains)
         return Frames(time=np.array(self.frame_time, dtype=np.float64),
-                      positions=np.asarray(positions, dtype=np.float64),
+                      positions=stacked(self.frame_positions, (n_grains, 2)),
                       diameters=np.asarray(diameters, dtype=np.float64),
-                      base_offset=np.array(self.frame_base_offset, dtype=np.float64))
+                      base_offset=np.array(self.frame_base_offset, dtype=np.float64),
+                      velocities=stacked(self.frame_velocities, (n_grains, 2)),
+                      omegas=stacked(self.frame_omegas, (n_grains,)))
 
     # -- checkpoint files -----------------------------------------------------------------
 
@@ -116,6 +124,8 @@ class _Records:
         fr: Frames = state["frames"]
         r.frame_time = [float(v) for v in fr.time]
         r.frame_positions = [np.array(p) for p in fr.positions]
+        r.frame_velocities = [np.array(v) for v in fr.velocities]
+        r.frame_omegas = [np.array(w) for w in fr.omegas]
         r.frame_base_offset = [float(v) for v in fr.base_offset]
         r.diameters = np.array(fr.diameters) if len(fr.time) else None
         return r

@@ -64,7 +64,9 @@ __all__ = ["Sweep", "sweep", "load_sweep", "SweepPoint", "POINT_FORMAT", "DATASE
            "SPEC_NAME", "POINTS_DIR"]
 
 # Bumped when what a point's run file holds, or how a point is run, changes: points of another
-# format are then run anew (their files have other names).
+# format are then run anew (their files have other names). Run-file layout 3 (H5MD frames with
+# velocities, units, /base) left it at 1: the dataset reads nothing that changed, and points
+# of layout 2 still load; their checkpoints are refused by read_partial and run afresh.
 POINT_FORMAT = 1
 SPEC_NAME = "sweep.toml"
 DATASET_NAME = "sweep.nc"

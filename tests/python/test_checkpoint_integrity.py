@@ -57,7 +57,8 @@ def _cut_records(f, n):
 
 
 def _cut_frames(f, n):
-    for name in ("frames/time", "frames/positions", "frames/base_offset"):
+    for name in ("frames/time", "frames/positions", "frames/velocities", "frames/omegas",
+                 "frames/base_offset"):
         data = f[name][()][:n]
         del f[name]
         f.create_dataset(name, data=data)

@@ -18,7 +18,10 @@ DATASETS = [
     "strata/z", "strata/velocity", "strata/count",
     "summary/flow", "summary/flow_err", "summary/profile_z", "summary/profile_velocity",
     "summary/profile_error", "summary/profile_count",
-    "frames/positions", "frames/time", "frames/diameters", "frames/base_offset",
+    *(f"particles/grains/{e}/{k}" for e in ("position", "velocity", "omega", "box/edges")
+      for k in ("step", "time", "value")),
+    "particles/grains/diameter", "observables/base_offset/value",
+    "base/vertex_x", "base/vertex_y", "base/disk_x", "base/disk_y",
 ]
 
 
@@ -35,7 +38,9 @@ def test_layout_has_every_design_name(run_file, scene):
         assert "checkpoint" in f and f["checkpoint"].attrs["measured_cycles"] == 20
         c, s = 20, len(r.strata.z)
         assert f["strata/velocity"].shape == f["strata/count"].shape == (c, s)
-        assert f["frames/positions"].shape == (2, 180, 2)
+        assert f["particles/grains/position/value"].shape == (2, 180, 3)
+        assert f["particles/grains/velocity/value"].shape == (2, 180, 3)
+        assert f["particles/grains/omega/value"].shape == (2, 180)
         assert f["summary/flow"][()] == r.flow
         # the soft engine's counters over the whole run: 400 steps a cycle at dt = 0.005, T = 2
         assert {k: f[f"statistics/{k}"][()] for k in f["statistics"]} == r.statistics
