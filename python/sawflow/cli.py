@@ -1,9 +1,14 @@
 """The ``sawflow`` command line (also ``python -m sawflow``).
 
-    sawflow run SCENE.toml -o RUN.h5 [--engine soft|hard] [--set key=value ...] [--force]
+    sawflow run SCENE.toml [-o RUN.h5] [--engine soft|hard] [--set key=value ...] [--force]
                 [--checkpoint-every N] [--frames-every N] [--no-progress]
+                (default output: SCENE.h5 in the current directory)
     sawflow run -o RUN.h5 --resume          (continues RUN.h5.part with its own scene)
-    sawflow plot RUN.h5 -o FIG.png [--kind profile|snapshot|energy] [--force]
+    sawflow info RUN.h5                     (what a run file holds)
+    sawflow plot RUN.h5 [RUN2.h5 ...] [-o FIG.png] [--kind profile|snapshot|energy|movie]
+                 [--fps F] [--force]
+                (several runs: profiles overlaid; default output RUN_<kind>.png, for a movie
+                 RUN_movie.gif, beside the (first) run file; .mp4 where ffmpeg is installed)
     sawflow demo [-o DIR] [--cycles N]
     sawflow scene [-o FILE] [--reference]   (the default scene, a comment per key)
     sawflow --version
@@ -27,6 +32,7 @@ __all__ = ["main"]
 
 BAD_INPUT = 2
 RUN_FAILED = 1
+PLOT_KINDS = ("profile", "snapshot", "energy", "movie")
 
 
 class _InputError(Exception):
@@ -42,7 +48,7 @@ def _parser() -> argparse.ArgumentParser:
 
     p.add_argument("--version", action="version", version=f"sawflow {__version__}")
     sub = p.add_subparsers(dest="command", required=True,
-                           metavar="{run,plot,demo,scene,sweep,figure,report}")
+                           metavar="{run,info,plot,demo,scene,sweep,figure,report}")
 
     c = sub.add_parser("scene", help="print (or write) the default scene, a comment per key")
     c.add_argument("-o", "--output", default=None, metavar="FILE",
@@ -55,7 +61,9 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("scene", nargs="?", default=None,
                    help="scene TOML file (with --resume it may be left out: the checkpoint "
                         "holds the scene)")
-    r.add_argument("-o", "--output", required=True, help="run file to write (HDF5)")
+    r.add_argument("-o", "--output", default=None,
+                   help="run file to write (HDF5; default: the scene file's name with .h5, in "
+                        "the current directory; needed with --resume alone)")
     r.add_argument("--engine", choices=["soft", "hard"], default=None,
                    help="soft (default) or hard; a resumed run takes the checkpoint's")
     r.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -71,10 +79,17 @@ def _parser() -> argparse.ArgumentParser:
                    help="write over an existing OUTPUT, or discard its unfinished checkpoint "
                         "OUTPUT.part (refused without it)")
 
-    q = sub.add_parser("plot", help="plot a run file")
-    q.add_argument("run", help="run file (HDF5)")
-    q.add_argument("-o", "--output", required=True, help="figure file (png, pdf, svg)")
-    q.add_argument("--kind", choices=["profile", "snapshot", "energy"], default="profile")
+    i = sub.add_parser("info", help="print what a run file holds")
+    i.add_argument("run", help="run file (HDF5)")
+
+    q = sub.add_parser("plot", help="plot run files (profiles overlaid), or animate one")
+    q.add_argument("run", nargs="+", help="run file(s) (HDF5); several only with --kind profile")
+    q.add_argument("-o", "--output", default=None,
+                   help="figure file (png, pdf, svg; a movie .gif or .mp4); default "
+                        "RUN_<kind>.png (RUN_movie.gif) beside the first run file")
+    q.add_argument("--kind", choices=PLOT_KINDS, default="profile")
+    q.add_argument("--fps", type=float, default=10.0,
+                   help="movie frames per second (default 10; one movie frame per stored frame)")
     q.add_argument("--force", action="store_true", help="write over an existing figure file")
 
     d = sub.add_parser("demo", help="h = 8, s = 20, f = 0.5: run, plot and print the profile")
@@ -154,6 +169,11 @@ def _resume_scene(args):
 
 
 def _cmd_run(args) -> int:
+    if args.output is None:
+        if args.scene is None:
+            raise _InputError("-o RUN.h5 is needed when no scene file is given (--resume "
+                              "continues RUN.h5.part)")
+        args.output = os.path.splitext(os.path.basename(args.scene))[0] + ".h5"
     if args.scene is None:
         if not args.resume:
             raise _InputError("a scene file is needed (only --resume may leave it out)")
@@ -189,22 +209,108 @@ def _guarded_run(scene, engine=None, output=None, progress=True, checkpoint_ever
     return _execute(plan)
 
 
-def _cmd_plot(args) -> int:
-    from sawflow import plots
+def _load_run(path: str):
     from sawflow.io import load
 
     try:
-        result = load(args.run)
+        return load(path)
     except FileNotFoundError:
-        raise _InputError(f"{args.run}: no such run file") from None
+        raise _InputError(f"{path}: no such run file") from None
+    except OSError as exc:
+        raise _InputError(f"{path}: {exc.strerror or exc}") from None
     except ValueError as exc:
         raise _InputError(str(exc)) from None
-    _check_parent(args.output)
-    _check_new(args.output, args.force)
-    fig = {"profile": plots.plot_profile, "snapshot": plots.plot_snapshot,
-           "energy": plots.plot_energy}[args.kind](result)
-    plots.save_figure(fig, args.output)
-    print(f"wrote {args.output}")
+
+
+def _default_plot_output(runs, kind: str) -> str:
+    """RUN_<kind>.png beside the first run file (a movie: RUN_movie.gif); several runs:
+    A_vs_B_profile.png."""
+    stems = [os.path.splitext(os.path.basename(r))[0] for r in runs]
+    ext = "gif" if kind == "movie" else "png"
+    return os.path.join(os.path.dirname(runs[0]), f"{'_vs_'.join(stems)}_{kind}.{ext}")
+
+
+def _cmd_plot(args) -> int:
+    from sawflow import plots
+
+    if len(args.run) > 1 and args.kind != "profile":
+        raise _InputError(f"--kind {args.kind} takes one run file, got {len(args.run)} "
+                          "(only profiles are overlaid)")
+    output = args.output or _default_plot_output(args.run, args.kind)
+    if args.kind == "movie":
+        ext = os.path.splitext(output)[1].lstrip(".").lower()
+        formats = plots.movie_formats()
+        if ext not in formats:
+            raise _InputError(f"-o {output}: a movie is .gif or .mp4, not "
+                              f"{ext or 'no extension'!r}")
+        if not formats[ext]:
+            raise _InputError(f"-o {output}: .{ext} needs the ffmpeg program, which is not "
+                              "installed here; write a .gif instead")
+        if not (args.fps > 0 and args.fps < float("inf")):
+            raise _InputError(f"--fps {args.fps}: expected a number of frames per second > 0")
+    results = [_load_run(r) for r in args.run]
+    _check_parent(output)
+    _check_new(output, args.force)
+    if args.kind == "movie":
+        n = plots.save_movie(results[0], output, fps=args.fps)
+        print(f"wrote {output} ({n} frames)")
+        return 0
+    if len(results) > 1:
+        labels = [f"{os.path.basename(r)}: {plots._label(res)}"
+                  for r, res in zip(args.run, results)]
+        fig = plots.plot_profiles(results, labels)
+    else:
+        fig = {"profile": plots.plot_profile, "snapshot": plots.plot_snapshot,
+               "energy": plots.plot_energy}[args.kind](results[0])
+    plots.save_figure(fig, output)
+    print(f"wrote {output}")
+    return 0
+
+
+def info_text(path: str) -> str:
+    """What ``sawflow info`` prints: provenance, scene digest, engine, cycles, flow ± error,
+    the profile table and the statistics of a run file."""
+    import hashlib
+
+    import numpy as np
+
+    from sawflow.sweeps import point_digest
+
+    r = _load_run(path)
+    s = r.scene
+    p = r.provenance
+    n_cycles = len(r.cycles["flow"])
+    n = len(r.frames.diameters)
+    written = f"layout {p.get('layout_version', '?')}, sawflow {r.sawflow_version or '?'}"
+    if "created" in p:
+        written += f", written {p['created']} on {p.get('host', '?')}"
+    lines = [
+        f"{path}: sawflow run file ({written})",
+        f"  command     {p['command_line']}" if "command_line" in p else None,
+        f"  scene       sha256 {hashlib.sha256(s.to_toml().encode()).hexdigest()[:16]} "
+        f"(sweep point {point_digest(s, r.engine)}); h = {s.grains.layers}, "
+        + (f"s = {s.base.teeth}" if s.base.kind == "sawtooth" else f"base {s.base.kind}")
+        + f", f = {s.drive.frequency:g}, A = {s.drive.amplitude:g}, "
+          f"box {s.box.width:g} x {s.box.height:g}",
+        f"  engine      {r.engine}, {n} grains",
+        f"  cycles      {n_cycles} measured after {s.measure.equilibration} of equilibration, "
+        f"{r.blocks_used} blocks; {len(r.frames.time)} frames"
+        + ("" if r.frames.velocities is not None else " (positions only)")
+        + f"; wall {r.wall_seconds:.1f} s",
+        f"  flow        {r.flow:+.6g} ± {r.flow_err:.2g} d/tau",
+        f"  top wall    {int(np.sum(r.cycles['top_wall_hits']))} hits",
+        f"  checkpoint  {'final engine state stored' if r.checkpoint is not None else 'none'}",
+        "  profile (z in d, v and err in d/tau, count: mean members per cycle):",
+        *("    " + line for line in r.profile.table().splitlines()),
+        "  statistics:" if r.statistics else "  statistics: none stored",
+        *(f"    {k:<20} {v:.6g}" if isinstance(v, float) else f"    {k:<20} {v}"
+          for k, v in r.statistics.items()),
+    ]
+    return "\n".join(line for line in lines if line is not None) + "\n"
+
+
+def _cmd_info(args) -> int:
+    sys.stdout.write(info_text(args.run))
     return 0
 
 
@@ -369,7 +475,7 @@ def _cmd_report(args) -> int:
 
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
-    command = {"run": _cmd_run, "plot": _cmd_plot, "demo": _cmd_demo, "scene": _cmd_scene,
+    command = {"run": _cmd_run, "info": _cmd_info, "plot": _cmd_plot, "demo": _cmd_demo, "scene": _cmd_scene,
                "sweep": _cmd_sweep, "figure": _cmd_figure, "report": _cmd_report}[args.command]
     try:
         return command(args)

@@ -1,14 +1,18 @@
 """Figures of a run (matplotlib, Agg canvas; no pyplot state, nothing is shown).
 
 plot_profile   stratified v(z) with error bars (Levanon & Rapaport 2001, Fig. 5)
+plot_profiles  several runs' profiles overlaid, with a legend
 plot_snapshot  grains, the base at its stored offset and one arrow per stratum (their Fig. 1)
 plot_energy    the per-cycle energy ledger and its closure residual
 save_figure    write a figure atomically (temporary name, then os.replace)
+save_movie     the stored frames animated, base and stratum arrows (their Fig. 1, moving): GIF by
+               matplotlib's PillowWriter, MP4 by its FFMpegWriter where ffmpeg is installed
 """
 
 import os
 
 import numpy as np
+from matplotlib.animation import FFMpegWriter, PillowWriter
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import EllipseCollection
 from matplotlib.figure import Figure
@@ -16,7 +20,8 @@ from matplotlib.figure import Figure
 from sawflow.io import replace_atomically
 from sawflow.result import Result
 
-__all__ = ["plot_profile", "plot_snapshot", "plot_energy", "save_figure", "new_figure"]
+__all__ = ["plot_profile", "plot_profiles", "plot_snapshot", "plot_energy", "save_figure",
+           "save_movie", "movie_formats", "new_figure"]
 
 
 def new_figure(**kw) -> Figure:
@@ -52,6 +57,32 @@ def plot_profile(result: Result, ax=None):
     return fig
 
 
+def plot_profiles(results, labels=None):
+    """Several runs' profiles v(z) on one axes, each with its error bars and a legend entry
+    (``labels``, default each run's scene label); the title lists nothing run-specific."""
+    results = list(results)
+    labels = [None] * len(results) if labels is None else list(labels)
+    if len(labels) != len(results):
+        raise ValueError(f"{len(labels)} labels for {len(results)} runs")
+    fig = new_figure(figsize=(6.4, 4.4), layout="constrained")
+    ax = fig.add_subplot()
+    ax.axhline(0.0, color="0.6", lw=0.8, zorder=0)
+    top = 0.0
+    for r, label in zip(results, labels):
+        p = r.profile
+        text = label or _label(r)
+        ax.errorbar(p.z, p.velocity, yerr=p.error, marker="o", ms=4, capsize=3, lw=1.2,
+                    label=f"{text}: flow = {r.flow:.3g} ± {r.flow_err:.2g}")
+        top = max(top, len(p.z) * r.scene.measure.stratum)
+    ax.set_xlabel("z (height above the base valleys)")
+    ax.set_ylabel("v (stratum flow velocity)")
+    ax.set_title("stratified flow profiles")
+    if top > 0:
+        ax.set_xlim(0.0, top)
+    ax.legend(fontsize=8)
+    return fig
+
+
 def _circles(ax, x, y, d, clip_path=None, **kw) -> None:
     c = ax.add_collection(EllipseCollection(d, d, np.zeros_like(d), units="xy",
                                             offsets=np.column_stack([x, y]),
@@ -59,6 +90,7 @@ def _circles(ax, x, y, d, clip_path=None, **kw) -> None:
     if clip_path is not None:   # after add_collection, which sets the axes' patch otherwise
         c.set_clip_path(clip_path)
         c.set_in_layout(False)
+    return c
 
 
 def plot_snapshot(result: Result, ax=None, portion: tuple[float, float] | None = None):
@@ -182,3 +214,117 @@ def save_figure(fig, path: str | os.PathLike, dpi: int = 150) -> None:
     path = os.fspath(path)
     ext = os.path.splitext(path)[1].lstrip(".").lower() or "png"
     replace_atomically(path, lambda tmp: fig.savefig(tmp, format=ext, dpi=dpi))
+
+
+class _GifWriter(PillowWriter):
+    """PillowWriter that names the format: Pillow takes it from the file name's extension
+    otherwise, and the temporary name of an atomic write (``RUN.gif.tmp-PID``) has none."""
+
+    def finish(self):
+        self._frames[0].save(self.outfile, format="GIF", save_all=True,
+                             append_images=self._frames[1:], duration=int(1000 / self.fps),
+                             loop=0)
+
+
+def movie_formats() -> dict[str, bool]:
+    """The movie formats by extension, and whether this machine can write them (mp4 needs the
+    ffmpeg program, which matplotlib's FFMpegWriter runs)."""
+    return {"gif": True, "mp4": FFMpegWriter.isAvailable()}
+
+
+def save_movie(result: Result, path: str | os.PathLike, *, fps: float = 10.0,
+               dpi: int = 100) -> int:
+    """Animate the stored frames of a run (one movie frame per stored frame, ``fps`` a
+    second): the grains (x wrapped into the box), the base at each frame's offset, and the
+    run's stratum arrows (the profile, as in :func:`plot_snapshot`) riding on the base. The
+    format follows the extension: .gif (PillowWriter) or .mp4 (FFMpegWriter, needs ffmpeg).
+    Written atomically; returns the number of frames."""
+    from sawflow import _core
+
+    path = os.fspath(path)
+    ext = os.path.splitext(path)[1].lstrip(".").lower()
+    formats = movie_formats()
+    if ext not in formats:
+        raise ValueError(f"{path}: a movie is .gif or .mp4, not {ext or 'no extension'!r}")
+    if not formats[ext]:
+        raise ValueError(f"{path}: writing .{ext} needs the ffmpeg program, which is not "
+                         "installed here; write a .gif instead")
+    if not np.isfinite(fps) or fps <= 0:
+        raise ValueError(f"fps = {fps!r}: expected a number of frames per second > 0")
+    fr = result.frames
+    n = len(fr.time)
+    if n == 0:
+        raise ValueError(f"{result.path or 'the run'} holds no frames to animate")
+    s = result.scene
+    width = s.box.width
+    d = np.asarray(fr.diameters)
+    tops = fr.positions[..., 1] + 0.5 * d
+    top = float(tops.max()) if tops.size else float(np.max(fr.base_offset)) + 1.0
+    bottom = float(np.min(fr.base_offset)) - 1.0
+    margin = 0.16 * width
+    aspect = (top + 1.0 - bottom) / (width + margin)
+    fig = new_figure(figsize=(10.0, max(2.5, 10.0 * aspect + 1.0)), layout="constrained")
+    ax = fig.add_subplot()
+    ax.set_xlim(0.0, width + margin)
+    ax.set_ylim(bottom, top + 1.0)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    ax.axvline(width, color="0.8", lw=0.8)
+
+    def grain_offsets(i):
+        return np.column_stack([np.mod(fr.positions[i, :, 0], width), fr.positions[i, :, 1]])
+
+    grains = _circles(ax, *grain_offsets(0).T, d, facecolors="tab:orange", edgecolors="0.3",
+                      linewidths=0.3)
+    base_disks = base_line = None
+    g = _core.build_base_geometry(s.to_core().base, width) if s.base.kind != "none" else None
+    if g is not None and s.base.surface == "disks" and len(g.disk_x):
+        base_disks = _circles(ax, g.disk_x, g.disk_y + fr.base_offset[0],
+                              np.full(len(g.disk_x), g.disk_diameter), facecolors="0.35",
+                              edgecolors="none")
+    elif g is not None:
+        (base_line,) = ax.plot(g.vertex_x, g.vertex_y + fr.base_offset[0], color="0.25", lw=1.5)
+    p = result.profile
+    populated = p.count > 0
+    arrows = None
+    if np.any(populated):
+        v, zs = p.velocity[populated], p.z[populated]
+        vmax = float(np.max(np.abs(v))) or 1.0
+        length = 0.4 * margin * v / vmax
+        x0 = width + 0.5 * margin
+        arrows = ax.quiver(np.full(len(v), x0) - 0.5 * length, zs + fr.base_offset[0], length,
+                           np.zeros_like(length), angles="xy", scale_units="xy", scale=1.0,
+                           width=0.003, color=np.where(v >= 0, "tab:blue", "tab:red"))
+        ax.text(x0, top + 0.3, f"|v| max {vmax:.3g}", ha="center", va="bottom", fontsize=8)
+    title = ax.set_title("")
+
+    def draw(i):
+        offset = float(fr.base_offset[i])
+        grains.set_offsets(grain_offsets(i))
+        if base_disks is not None:
+            base_disks.set_offsets(np.column_stack([g.disk_x, np.asarray(g.disk_y) + offset]))
+        if base_line is not None:
+            base_line.set_ydata(np.asarray(g.vertex_y) + offset)
+        if arrows is not None:
+            xy = arrows.get_offsets()
+            xy[:, 1] = zs + offset
+            arrows.set_offsets(xy)
+        title.set_text(f"{_label(result)}: frame {i + 1}/{n}, t = {fr.time[i]:.4g} "
+                       f"(arrows: stratum flow, flow = {result.flow:.4g} ± {result.flow_err:.2g})")
+
+    if ext == "gif":
+        writer = _GifWriter(fps=fps)
+    else:
+        # -f mp4: the temporary name's extension does not say the format
+        writer = FFMpegWriter(fps=fps, extra_args=["-vcodec", "h264", "-pix_fmt", "yuv420p",
+                                                   "-f", "mp4"])
+
+    def write(tmp: str) -> None:
+        with writer.saving(fig, tmp, dpi):
+            for i in range(n):
+                draw(i)
+                writer.grab_frame()
+
+    replace_atomically(path, write)
+    return n

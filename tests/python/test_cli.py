@@ -1,4 +1,5 @@
-"""The command line, in subprocesses: `python -m sawflow run|plot|demo`."""
+"""The command line, in subprocesses: `python -m sawflow run|plot|demo` (info, overlays and
+movies: test_cli_info_plot.py)."""
 
 import h5py
 import pytest
