@@ -18,12 +18,18 @@
                    [--no-progress]
     sawflow report -d DIR [-o REPORT.md]
 
+Messages of the library (logger "sawflow": a run's setup summary, warnings such as top-wall
+hits) are printed on stderr as ``sawflow: <message>`` / ``sawflow: warning: <message>``;
+``--quiet`` keeps the warnings only (so does a run's ``--no-progress`` for its summary),
+``--verbose`` adds debugging detail.
+
 Errors print ``sawflow: error: <message>`` and exit with status 2 for bad input (scene, options,
 files) or 1 when a run fails (e.g. a numerical blow-up); nothing is written then. A sweep
 whose points partly failed writes its dataset, lists the failures and exits with status 1.
 """
 
 import argparse
+import logging
 import os
 import sys
 import time
@@ -47,6 +53,9 @@ def _parser() -> argparse.ArgumentParser:
     from sawflow import __version__
 
     p.add_argument("--version", action="version", version=f"sawflow {__version__}")
+    p.add_argument("-q", "--quiet", action="store_true",
+                   help="print warnings and errors only (no run summary)")
+    p.add_argument("-v", "--verbose", action="store_true", help="print debugging messages too")
     sub = p.add_subparsers(dest="command", required=True,
                            metavar="{run,info,plot,demo,scene,sweep,figure,report}")
 
@@ -473,8 +482,32 @@ def _cmd_report(args) -> int:
     return 0
 
 
+class _Formatter(logging.Formatter):
+    def format(self, record: logging.LogRecord) -> str:
+        level = "" if record.levelno <= logging.INFO else f"{record.levelname.lower()}: "
+        return f"sawflow: {level}{record.getMessage()}"
+
+
 def main(argv=None) -> int:
     args = _parser().parse_args(argv)
+    # A stderr handler on the "sawflow" logger for the duration of the command (main() may be
+    # called in-process: the logger is left as it was found).
+    logger = logging.getLogger("sawflow")
+    level = logging.DEBUG if args.verbose else logging.WARNING if args.quiet else logging.INFO
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setFormatter(_Formatter())
+    handler.setLevel(level)
+    old_level = logger.level
+    logger.addHandler(handler)
+    logger.setLevel(level)
+    try:
+        return _main(args)
+    finally:
+        logger.removeHandler(handler)
+        logger.setLevel(old_level)
+
+
+def _main(args) -> int:
     command = {"run": _cmd_run, "info": _cmd_info, "plot": _cmd_plot, "demo": _cmd_demo, "scene": _cmd_scene,
                "sweep": _cmd_sweep, "figure": _cmd_figure, "report": _cmd_report}[args.command]
     try:

@@ -5,12 +5,16 @@ then ``measure.cycles`` cycles are measured one at a time, by either engine (``e
 or ``"hard"``). Checkpoints (``RUN.h5.part``) are taken only between cycles, where the engine
 can take them; a resumed run continues from the last one and ends with the same bits as a run
 that was never interrupted.
+
+Messages go to the ``logging`` logger "sawflow": the run's setup summary at INFO (DEBUG when
+``progress=False``, so quiet runs say nothing), top-wall hits at WARNING. Without any logging
+configuration Python prints WARNING and above on stderr; the CLI installs a handler.
 """
 
 import contextlib
+import logging
 import os
 import time as _time
-import warnings
 from typing import Any, Callable
 
 import numpy as np
@@ -23,6 +27,8 @@ from sawflow.scene import Scene
 __all__ = ["run", "summarize"]
 
 ENGINES = {"soft": SoftEngine, "hard": HardEngine}
+
+log = logging.getLogger("sawflow")
 
 
 def _check_count(name: str, value: Any) -> int:
@@ -190,7 +196,9 @@ def run(scene: Scene | str | os.PathLike | None, engine: str | None = None,
     The scene is validated first: nothing is written for an invalid scene. The engine runs
     ``measure.equilibration`` cycles (discarded), then ``measure.cycles`` measured cycles one at
     a time, with a progress bar when ``progress`` is true. ``callback(i, record)`` is called
-    after measured cycle i (0-based) with its ``CycleRecord``.
+    after measured cycle i (0-based) with its ``CycleRecord``. The run's setup summary is
+    logged (logger "sawflow") at INFO, at DEBUG when ``progress`` is false; grains hitting the
+    top wall at WARNING.
 
     Summary:
 
@@ -420,6 +428,7 @@ def _execute_locked(plan: _Plan) -> Result:
     n_grains = eng.size
     total = scene.measure.cycles
     records = plan.records
+    log.log(logging.INFO if progress else logging.DEBUG, "%s", _setup_summary(plan))
     if records is None:
         records = _Records()
         with _progress(scene.measure.equilibration, 0, progress, "equilibrate") as bar:
@@ -460,15 +469,37 @@ def _execute_locked(plan: _Plan) -> Result:
                        eng.statistics)
     hits = int(result.cycles["top_wall_hits"].sum())
     if hits:
-        warnings.warn(f"grains hit the top wall at box.height = {scene.box.height} {hits} times; "
-                      "the layer is not held by gravity alone (raise box.height)",
-                      RuntimeWarning, stacklevel=2)
+        log.warning("grains hit the top wall at box.height = %g %d times in %d measured cycles; "
+                    "the layer is not held by gravity alone (raise box.height)",
+                    scene.box.height, hits, total)
     if output is not None:
         result.path = output
         _io.write_result(result, output, measured_cycles=total)
         if part is not None and os.path.exists(part):
             os.remove(part)
     return result
+
+
+def _setup_summary(plan: _Plan) -> str:
+    s, eng = plan.scene, plan.engine
+    base = f"s = {s.base.teeth}" if s.base.kind == "sawtooth" else f"base {s.base.kind}"
+    step = f", dt = {eng.dt:g}" if plan.engine_name == "soft" else ""
+    text = (f"run: {plan.engine_name} engine, {eng.size} grains, h = {s.grains.layers}, {base}, "
+            f"f = {s.drive.frequency:g}, A = {s.drive.amplitude:g}, box {s.box.width:g} x "
+            f"{s.box.height:g}{step}; {s.measure.equilibration} equilibration + "
+            f"{s.measure.cycles} measured cycles in {s.measure.blocks} blocks")
+    if plan.output is not None:
+        text += f"; output {plan.output}"
+    if plan.records is not None:
+        text += f"; resumed from {plan.part} after {len(plan.records)} measured cycles"
+    if plan.checkpoint_every or plan.checkpoint_seconds is not None:
+        every = [f"every {plan.checkpoint_every} cycles"] if plan.checkpoint_every else []
+        if plan.checkpoint_seconds is not None:
+            every.append(f"every {plan.checkpoint_seconds:g} s")
+        text += f"; checkpoints {' and '.join(every)}"
+    if plan.frames_every:
+        text += f"; a frame every {plan.frames_every} cycles"
+    return text
 
 
 def _write_checkpoint(part: str, scene: Scene, engine: str, eng, records: _Records,

@@ -1,0 +1,65 @@
+"""Messages through the logger "sawflow": the run's setup summary (INFO, DEBUG when
+progress=False), top-wall hits (WARNING); the CLI's handler prints them on stderr."""
+
+import logging
+import warnings
+
+import sawflow
+from conftest import TINY_HARD, cli, tiny_hard_scene
+
+# The tiny hard layer under a drive that throws it against a low lid (4 cycles).
+HITTING = {"box.height": 8.0, "drive.amplitude": 2.0, "drive.frequency": 0.8}
+
+
+def _sawflow_records(caplog):
+    return [r for r in caplog.records if r.name == "sawflow"]
+
+
+def test_setup_summary_at_info(caplog, tmp_path):
+    caplog.set_level(logging.DEBUG, logger="sawflow")
+    sawflow.run(tiny_hard_scene(), engine="hard", output=tmp_path / "r.h5", progress=True,
+                checkpoint_every=2, frames_every=1)
+    (summary,) = [r for r in _sawflow_records(caplog) if r.getMessage().startswith("run: ")]
+    assert summary.levelno == logging.INFO
+    text = summary.getMessage()
+    assert "hard engine, 20 grains, h = 2, s = 2, f = 0.5" in text
+    assert "0 equilibration + 4 measured cycles in 2 blocks" in text
+    assert f"output {tmp_path / 'r.h5'}" in text and "checkpoints every 2 cycles" in text
+
+
+def test_quiet_without_progress(caplog):
+    caplog.set_level(logging.DEBUG, logger="sawflow")
+    sawflow.run(tiny_hard_scene(), engine="hard", progress=False)
+    records = _sawflow_records(caplog)
+    assert [r.levelno for r in records] == [logging.DEBUG]
+    assert records[0].getMessage().startswith("run: hard engine")
+
+
+def test_top_wall_hits_are_a_logged_warning(caplog):
+    caplog.set_level(logging.WARNING, logger="sawflow")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")        # no RuntimeWarning any more
+        r = sawflow.run(tiny_hard_scene(**HITTING), engine="hard", progress=False)
+    hits = int(r.cycles["top_wall_hits"].sum())
+    assert hits > 0
+    (warning,) = _sawflow_records(caplog)
+    assert warning.levelno == logging.WARNING
+    assert (f"grains hit the top wall at box.height = 8 {hits} times in 4 measured cycles"
+            in warning.getMessage())
+
+
+def test_cli_prints_the_messages(tmp_path):
+    scene = tmp_path / "s.toml"
+    scene.write_text(sawflow.Scene().replace(**{**TINY_HARD, **HITTING}).to_toml())
+    p = cli("run", scene, "-o", tmp_path / "a.h5", "--engine", "hard")
+    assert p.returncode == 0, p.stderr
+    assert "sawflow: run: hard engine, 20 grains" in p.stderr
+    assert "sawflow: warning: grains hit the top wall at box.height = 8" in p.stderr
+    p = cli("run", scene, "-o", tmp_path / "b.h5", "--engine", "hard", "--no-progress")
+    assert p.returncode == 0, p.stderr
+    assert "run: hard engine" not in p.stderr and "warning: grains hit the top wall" in p.stderr
+    p = cli("-q", "run", scene, "-o", tmp_path / "c.h5", "--engine", "hard")
+    assert p.returncode == 0 and "run: hard engine" not in p.stderr
+    assert "warning: grains hit the top wall" in p.stderr
+    p = cli("-v", "run", scene, "-o", tmp_path / "d.h5", "--engine", "hard", "--no-progress")
+    assert p.returncode == 0 and "sawflow: run: hard engine" in p.stderr   # DEBUG shown
