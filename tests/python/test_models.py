@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 import sawflow
-from sawflow.io import write_result
+from sawflow.io import DIGEST_ATTR, write_result
 from sawflow.result import ENERGY_CHANNEL_KEYS
 
 from conftest import small_scene, tiny_hard_scene
@@ -72,6 +72,7 @@ def test_file_without_channels_loads_without_them(tmp_path, run_file):
     with h5py.File(out, "a") as f:
         for k in ENERGY_CHANNEL_KEYS:
             del f[f"cycles/energy/{k}"]
+        del f.attrs[DIGEST_ATTR]   # files from before the channels had no content digest either
     loaded = sawflow.load(out)
     assert not set(ENERGY_CHANNEL_KEYS) & loaded.energy.keys()
     np.testing.assert_array_equal(loaded.energy["dissipated"], r.energy["dissipated"])
@@ -116,6 +117,7 @@ def test_fluidization_absent_without_gravity_or_data(tmp_path, run_file):
     write_result(r, out)
     with h5py.File(out, "a") as f:
         del f["cycles/energy/kinetic_fluctuation"]
+        del f.attrs[DIGEST_ATTR]   # files from before the measure had no content digest either
     assert sawflow.load(out).fluidization is None
     bulk = sawflow.Scene().replace(**{"base.kind": "none", "box.periodic_y": True, "gravity": 0.0,
                                       "box.width": 12.0, "box.height": 12.0, "grains.columns": 10,

@@ -96,8 +96,13 @@ def test_stated_range_is_the_enforced_range(key):
 @pytest.mark.parametrize("key", CHOICES)
 def test_stated_choices_are_the_accepted_ones(key):
     choices = [c.strip() for c in META[key]["allowed"].split("|")]
+    # Choices that need another key: base.kind = "none" a bulk box, hard.tangential = "soft" the
+    # soft restitution it shares its tables with.
+    needs = {"none": {"box.periodic_y": True, "gravity": 0.0}}
+    if key == "hard.tangential":
+        needs["soft"] = {"hard.restitution": "soft"}
     for c in choices:
-        changes = {"box.periodic_y": True, "gravity": 0.0} if c == "none" else {}
+        changes = needs.get(c, {})
         sawflow.Scene().replace(**{**changes, key: c}).validate()
     with pytest.raises(ValueError, match=re.escape(key)):
         sawflow.Scene().replace(**{key: "bogus"}).validate()
