@@ -58,6 +58,7 @@ from typing import Any, Iterator, Mapping, Sequence
 import numpy as np
 
 from sawflow import io as _io
+from sawflow.result import ENERGY_CHANNEL_KEYS
 from sawflow.scene import Scene, _check_value, field_type
 
 __all__ = ["Sweep", "sweep", "load_sweep", "SweepPoint", "POINT_FORMAT", "DATASET_NAME",
@@ -538,6 +539,10 @@ _VARIABLES = {
     "dissipated": ("eps", "energy dissipated per grain and cycle (mean over measured cycles)"),
     "kinetic_lowest": ("eps", "kinetic energy per grain at the base's lowest point (mean over "
                               "measured cycles)"),
+    "fluidization": ("1", "granular temperature at the base's lowest point over m g d "
+                          "(Result.fluidization; NaN without gravity or for older run files)"),
+    **{k: ("eps", f"energy dissipated per grain and cycle, channel {k[len('dissipated_'):]} "
+                  "(NaN for run files older than the channels)") for k in ENERGY_CHANNEL_KEYS},
     "profile_velocity": ("d/tau", "stratum flow velocity: block mean of member displacement / "
                                   "(members period); NaN above the point's top stratum"),
     "profile_error": ("d/tau", "standard error of the stratum's block means"),
@@ -560,6 +565,8 @@ def _point_values(path: str) -> dict[str, Any]:
         "top_wall_hits": float(np.sum(r.cycles["top_wall_hits"])),
         "work_base": mean(r.energy["work_base"]), "dissipated": mean(r.energy["dissipated"]),
         "kinetic_lowest": mean(r.energy["kinetic"]),
+        "fluidization": math.nan if r.fluidization is None else float(r.fluidization),
+        **{k: mean(r.energy[k]) if k in r.energy else math.nan for k in ENERGY_CHANNEL_KEYS},
         "profile": r.profile, "stratum": r.scene.measure.stratum, "statistics": r.statistics,
     }
 

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import sawflow
-from sawflow.result import same_values
+from sawflow.result import ENERGY_CHANNEL_KEYS, same_values
 from sawflow.sweeps import DATASET_NAME, POINTS_DIR, SPEC_NAME, Sweep, point_digest
 from conftest import cli, tiny_hard_scene
 
@@ -127,7 +127,8 @@ def test_dataset_layout(finished):
     assert list(ds["drive.frequency"].values) == [0.5, 0.6]
     np.testing.assert_allclose(ds["z"].values, (np.arange(ds.sizes["z"]) + 0.5) * 1.2)
     for name in ("flow", "flow_err", "wall_seconds", "profile_velocity", "profile_error",
-                 "profile_count", "error", "run_file", "dissipated", "statistics_steps"):
+                 "profile_count", "error", "run_file", "dissipated", "statistics_steps",
+                 "fluidization", *ENERGY_CHANNEL_KEYS):
         assert name in ds, name
         assert "long_name" in ds[name].attrs and "units" in ds[name].attrs, name
     assert ds["flow"].attrs["units"] == "d/tau"
@@ -153,6 +154,11 @@ def test_each_point_equals_a_plain_run(finished):
         # The dataset holds the run file's numbers, bit for bit.
         assert float(ds["flow"].sel(sel)) == plain.flow
         assert float(ds["flow_err"].sel(sel)) == plain.flow_err
+        assert float(ds["fluidization"].sel(sel)) == plain.fluidization
+        n = len(plain.diameters)
+        channels = [float(ds[k].sel(sel)) for k in ENERGY_CHANNEL_KEYS]
+        assert channels == [float(np.mean(plain.energy[k])) / n for k in ENERGY_CHANNEL_KEYS]
+        assert sum(channels) == pytest.approx(float(ds["dissipated"].sel(sel)), rel=1e-12)
         m = len(plain.profile.z)
         np.testing.assert_array_equal(ds["profile_velocity"].sel(sel).values[:m],
                                       plain.profile.velocity)
