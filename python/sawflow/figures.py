@@ -217,13 +217,15 @@ def load_figure_sweep(name: str, directory: str | os.PathLike):
 
 def preset_of(name: str, ds) -> str:
     """Which preset produced this dataset ("custom" when its sweep is none of them)."""
-    toml = ds.attrs.get("sweep_toml", "")
+    import sawflow
+
+    try:   # read back, so that a sweep written before a scene key existed still matches
+        spec = sawflow.Sweep.from_toml_string(ds.attrs.get("sweep_toml", ""))
+    except ValueError:
+        return "custom"
     for preset in PRESETS:
-        try:
-            if figure_sweep(name, preset).to_toml() == toml:
-                return preset
-        except ValueError:
-            continue
+        if figure_sweep(name, preset) == spec:
+            return preset
     return "custom"
 
 

@@ -25,6 +25,10 @@ Python checks only the shape of the input: unknown tables and keys, and types (a
 number is expected, a float for an integer count, a number for a flag, a malformed restitution
 table). Every range check lives in one place, the C++ ``validate()`` of ``core/scene.hpp``,
 which :meth:`Scene.validate` calls. Integers are accepted for float fields and stored as floats.
+
+A new key must default to the behaviour of the code before it (sweeps name their points by the
+keys that differ from the defaults, so finished points stay valid); changing an existing default
+changes the result of every scene that relies on it, so it bumps ``sawflow.sweeps.POINT_FORMAT``.
 """
 
 

@@ -16,7 +16,8 @@ engine. As TOML::
 
 :func:`sweep` runs every point as an ordinary ``sawflow.run`` with its own run file in
 ``DIR/points/``, named by a digest of what determines its result (the point's full scene, the
-engine and :data:`POINT_FORMAT`), through ``dask.distributed``: a ``LocalCluster`` of one
+engine and :data:`POINT_FORMAT`; only the keys that differ from their defaults count, so a
+scene key added in a later version leaves finished points valid), through ``dask.distributed``: a ``LocalCluster`` of one
 single-threaded worker process per core unless a ``client`` (or a scheduler address) is
 given. Directory layout::
 
@@ -64,11 +65,14 @@ from sawflow.scene import Scene, _check_value, field_type
 __all__ = ["Sweep", "sweep", "load_sweep", "SweepPoint", "POINT_FORMAT", "DATASET_NAME",
            "SPEC_NAME", "POINTS_DIR"]
 
-# Bumped when what a point's run file holds, or how a point is run, changes: points of another
-# format are then run anew (their files have other names). Run-file layout 3 (H5MD frames with
-# velocities, units, /base) left it at 1: the dataset reads nothing that changed, and points
-# of layout 2 still load; their checkpoints are refused by read_partial and run afresh.
-POINT_FORMAT = 1
+# Bumped when what a point's run file holds, how a point is run, or the default of any scene key
+# changes: points of another format are then run anew (their files have other names). The
+# digest covers the scene's keys that differ from their defaults, so a new key whose default
+# keeps the old behaviour leaves every finished point valid. (2: the digest of the non-default
+# keys; 1 was of the full scene text.) Run-file layout 3 (H5MD frames with velocities, units,
+# /base) needed no bump: the dataset reads nothing that changed, and points of layout 2 still
+# load; their checkpoints are refused by read_partial and run afresh.
+POINT_FORMAT = 2
 SPEC_NAME = "sweep.toml"
 DATASET_NAME = "sweep.nc"
 POINTS_DIR = "points"
@@ -326,9 +330,28 @@ class Sweep:
 
 
 def point_digest(scene: Scene, engine: str) -> str:
-    """The name of a point's files: sha256 of the point format, the engine and the full scene."""
-    text = f"sawflow sweep point format {POINT_FORMAT}\nengine = {engine}\n{scene.to_toml()}"
+    """The name of a point's files: sha256 of the point format, the engine and the scene's keys
+    that differ from their defaults (a key added later, at a default that keeps the old
+    behaviour, changes no digest; a changed default bumps POINT_FORMAT)."""
+    import tomli_w
+
+    text = (f"sawflow sweep point format {POINT_FORMAT}\nengine = {engine}\n"
+            f"{tomli_w.dumps(non_default_keys(scene))}")
     return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def non_default_keys(scene: Scene) -> dict[str, Any]:
+    """The scene's values that differ from ``Scene()``'s, as a nested dict (tables in order)."""
+    default, values = Scene().to_dict(), scene.to_dict()
+    out: dict[str, Any] = {}
+    for name, value in values.items():
+        if isinstance(value, dict):
+            changed = {k: v for k, v in value.items() if v != default[name][k]}
+            if changed:
+                out[name] = changed
+        elif value != default[name]:
+            out[name] = value
+    return out
 
 
 # ---- one point (runs on a Dask worker) --------------------------------------------------

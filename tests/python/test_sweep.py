@@ -306,3 +306,17 @@ def test_sweep_killed_and_run_again_gives_the_uninterrupted_dataset(tmp_path, cl
     assert same_dataset(again, reference)
     assert finished_before <= {f.name for f in points.glob("*.h5")}
     assert not list(points.glob("*.h5.part"))
+
+
+def test_digest_depends_only_on_the_keys_that_differ_from_their_defaults():
+    from sawflow.sweeps import non_default_keys
+
+    scene = tiny_hard_scene(**{"drive.frequency": 0.6})
+    assert non_default_keys(scene) == {
+        "box": {"width": 10.0}, "grains": {"columns": 10, "layers": 2}, "base": {"teeth": 2},
+        "drive": {"frequency": 0.6}, "measure": {"cycles": 4, "blocks": 2}}
+    # A key set to its default is no key at all; a changed value changes the digest.
+    same = scene.replace(**{"contact.gamma_s": 5.0, "hard.tangential": "walton"})
+    assert point_digest(same, "soft") == point_digest(scene, "soft")
+    assert point_digest(scene.replace(**{"contact.gamma_s": 4.0}), "soft") != \
+        point_digest(scene, "soft")
