@@ -343,18 +343,18 @@ def content_digest(f: h5py.File) -> str:
 
     def add(name: str, obj) -> None:
         h.update(b"\x00obj " + name.encode())
-        for k in sorted(obj.attrs):
+        for k, v in sorted(obj.attrs.items()):
             if name == "/" and k == DIGEST_ATTR:
                 continue
-            h.update(b"\x00attr " + k.encode() + b"=" + _value_bytes(obj.attrs[k]))
+            h.update(b"\x00attr " + k.encode() + b"=" + _value_bytes(v))
         if isinstance(obj, h5py.Dataset):
             h.update(b"\x00data " + _value_bytes(obj[()]))
 
     add("/", f)
-    names: list[str] = []
-    f.visit(names.append)
-    for name in sorted(names):
-        add(name, f[name])
+    objects: list[tuple[str, Any]] = []
+    f.visititems(lambda name, obj: objects.append((name, obj)))   # no second lookup by name
+    for name, obj in sorted(objects, key=lambda item: item[0]):
+        add(name, obj)
     return h.hexdigest()
 
 

@@ -377,19 +377,22 @@ CHECKPOINT_SECONDS = 60.0
 
 
 def run_point(scene_toml: str, engine: str, points_dir: str,
-              checkpoint_seconds: float = CHECKPOINT_SECONDS) -> str:
+              checkpoint_seconds: float = CHECKPOINT_SECONDS) -> tuple[str, dict | None]:
     """Run one point unless its file exists (resuming its checkpoint if there is one); returns
-    "done", "ran" or "failed". A run that fails (ValueError or RuntimeError from sawflow.run)
-    leaves its message in ``<digest>.error``. Module-level, so Dask can ship it to workers."""
+    ("done", None), ("failed", None) or ("ran", the dataset's values of the point, taken from
+    the Result that was just written, which loads back from the file bit for bit, so that the
+    client need not read the file again). A run that fails (ValueError or RuntimeError from
+    sawflow.run) leaves its message in ``<digest>.error``. Module-level, so Dask can ship it to
+    workers."""
     from sawflow.run import run
 
     scene = Scene.from_toml_string(scene_toml)
     p = _paths(points_dir, point_digest(scene, engine))
     with _held(p["lock"]):
         if os.path.exists(p["run"]):
-            return "done"
+            return "done", None
         if os.path.exists(p["error"]):
-            return "failed"
+            return "failed", None
         resume = os.path.exists(p["part"])
         if resume:
             try:
@@ -399,21 +402,21 @@ def run_point(scene_toml: str, engine: str, points_dir: str,
                 resume = False
         try:
             try:
-                run(scene, engine=engine, output=p["run"], progress=False,
-                    checkpoint_seconds=checkpoint_seconds, resume=resume)
+                result = run(scene, engine=engine, output=p["run"], progress=False,
+                             checkpoint_seconds=checkpoint_seconds, resume=resume)
             except _io.CheckpointError:
                 if not resume:
                     raise
                 os.remove(p["part"])   # damaged or inconsistent: the point starts afresh
-                run(scene, engine=engine, output=p["run"], progress=False,
-                    checkpoint_seconds=checkpoint_seconds)
+                result = run(scene, engine=engine, output=p["run"], progress=False,
+                             checkpoint_seconds=checkpoint_seconds)
         except (ValueError, RuntimeError) as exc:
             message = f"{type(exc).__name__}: {exc}"
             _io.replace_atomically(p["error"], lambda tmp: _write_text(tmp, message))
             if os.path.exists(p["part"]):
                 os.remove(p["part"])
-            return "failed"
-        return "ran"
+            return "failed", None
+        return "ran", _result_values(result)
 
 
 def _write_text(path: str, text: str) -> None:
@@ -470,6 +473,7 @@ def sweep(spec: Sweep | str | os.PathLike, directory: str | os.PathLike, client:
 
     points = spec.expand()
     lost: dict[str, str] = {}   # digest -> message, for workers lost under a point
+    fresh: dict[str, dict] = {}   # digest -> dataset values of the points run now
     todo = [pt for pt in points if pt.runnable
             and not any(os.path.exists(_paths(points_dir, pt.digest)[k]) for k in ("run", "error"))]
     bar = _bar(len(points), len(points) - len(todo), progress)
@@ -477,17 +481,18 @@ def sweep(spec: Sweep | str | os.PathLike, directory: str | os.PathLike, client:
         if todo:
             with _dask_client(client) as c:
                 _submit_all(c, spec.engine, todo, points_dir, checkpoint_seconds, bar, progress,
-                            lost)
+                            lost, fresh)
     finally:
         bar.close()
-    ds = _assemble(spec, points, points_dir, lost)
+    ds = _assemble(spec, points, points_dir, lost, fresh)
     path = os.path.join(directory, DATASET_NAME)
     _io.replace_atomically(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
     return load_sweep(directory)
 
 
 def _submit_all(client, engine: str, todo: list[SweepPoint], points_dir: str,
-                checkpoint_seconds: float, bar, progress: bool, lost: dict[str, str]) -> None:
+                checkpoint_seconds: float, bar, progress: bool, lost: dict[str, str],
+                fresh: dict[str, dict]) -> None:
     from distributed import as_completed
 
     by_key = {}
@@ -501,29 +506,30 @@ def _submit_all(client, engine: str, todo: list[SweepPoint], points_dir: str,
         for fut in as_completed(futures):
             pt = by_key[fut.key]
             try:
-                fut.result()
+                status, values = fut.result()
+                if values is not None:
+                    fresh[pt.digest] = values
             except Exception as exc:  # a worker lost (KilledWorker), a pickling failure, ...
                 lost[pt.digest] = f"{type(exc).__name__}: {exc}"
             bar.update(1)
             if progress:
-                bar.write(_summary_line(pt, points_dir, lost), file=sys.stdout)
+                bar.write(_summary_line(pt, points_dir, lost, fresh), file=sys.stdout)
     except BaseException:
         client.cancel(futures)
         raise
 
 
-def _summary_line(pt: SweepPoint, points_dir: str, lost: Mapping[str, str]) -> str:
+def _summary_line(pt: SweepPoint, points_dir: str, lost: Mapping[str, str],
+                  fresh: Mapping[str, dict]) -> str:
     p = _paths(points_dir, pt.digest)
     if pt.digest in lost:
         return f"{pt.label()}: lost ({lost[pt.digest]})"
     if os.path.exists(p["error"]):
         with open(p["error"]) as fh:
             return f"{pt.label()}: failed: {fh.read()}"
-    from sawflow.io import load
-
-    r = load(p["run"])
-    return (f"{pt.label()}: flow = {r.flow:+.5f} ± {r.flow_err:.5f} "
-            f"({r.wall_seconds:.1f} s)")
+    v = fresh.get(pt.digest) or _point_values(p["run"])
+    return (f"{pt.label()}: flow = {v['flow']:+.5f} ± {v['flow_err']:.5f} "
+            f"({v['wall_seconds']:.1f} s)")
 
 
 class _NoBar:
@@ -576,9 +582,14 @@ _VARIABLES = {
 
 
 def _point_values(path: str) -> dict[str, Any]:
+    """The dataset's values of a point, from its run file."""
     from sawflow.io import load
 
-    r = load(path)
+    return _result_values(load(path))
+
+
+def _result_values(r) -> dict[str, Any]:
+    """The dataset's values of a point, from its Result (run or loaded: the same bits)."""
     n = len(r.frames.diameters)
     cycles = len(r.cycles["flow"])
     mean = (lambda a: float(np.mean(a)) / n) if cycles else (lambda a: math.nan)
@@ -595,7 +606,11 @@ def _point_values(path: str) -> dict[str, Any]:
 
 
 def _assemble(spec: Sweep, points: list[SweepPoint], points_dir: str,
-              lost: Mapping[str, str]) -> "xarray.Dataset":  # noqa: F821
+              lost: Mapping[str, str],
+              fresh: Mapping[str, dict] | None = None) -> "xarray.Dataset":  # noqa: F821
+    """The dataset, from the values of the points run now (``fresh``) and the run files of the
+    others."""
+    fresh = fresh or {}
     import xarray as xr
 
     from sawflow import __version__
@@ -616,7 +631,7 @@ def _assemble(spec: Sweep, points: list[SweepPoint], points_dir: str,
         if not pt.runnable:
             error[pt.index] = f"ValueError: {pt.scene_error}"
         elif os.path.exists(p["run"]):
-            v = _point_values(p["run"])
+            v = fresh.get(pt.digest) or _point_values(p["run"])
             for k in scalars:
                 values[k][pt.index] = v[k]
             profiles[pt.index] = v["profile"]

@@ -174,9 +174,10 @@ def test_sweep_point_with_a_damaged_checkpoint_starts_afresh(tmp_path):
     os.replace(part, p["part"])
     with h5py.File(p["part"], "a") as f:
         _flip_bit(f, "checkpoint/x", 3, 20)
-    assert run_point(scene.to_toml(), "soft", str(points), checkpoint_seconds=1e9) == "ran"
-    assert sawflow.load(p["run"]) .cycles["flow"].tolist() == \
-        sawflow.run(scene, progress=False).cycles["flow"].tolist()
+    status, values = run_point(scene.to_toml(), "soft", str(points), checkpoint_seconds=1e9)
+    plain = sawflow.run(scene, progress=False)
+    assert status == "ran" and values["flow"] == plain.flow
+    assert sawflow.load(p["run"]).cycles["flow"].tolist() == plain.cycles["flow"].tolist()
     assert not os.path.exists(p["part"])
 
 
