@@ -71,3 +71,45 @@ def test_hard_regularisation_script_prints_every_variant(capsys):
     for name, _ in script.VARIANTS:
         assert name in out
     assert "elastic share" in out
+
+
+def test_contact_time_by_ode_matches_the_linear_formula_and_scales_with_lambda():
+    common = _load("xval_common")
+    for lam in (1.0, 100.0):
+        tc, e_n = common.binary_collision("linear", 1.0, lam=lam)
+        assert tc == pytest.approx(common.linear_contact_time(1000.0, 5.0, lam), rel=1e-6)
+        assert e_n == pytest.approx(0.7023, abs=1e-3)   # exp(-eta pi / omega), same at every lambda
+    # WCA: t_c(v) at lambda is t_c1(v / sqrt(lambda)) / sqrt(lambda) (core/contact_laws.hpp)
+    t1, _ = common.binary_collision("wca", 0.1)
+    t100, _ = common.binary_collision("wca", 1.0, lam=100.0)
+    assert t100 == pytest.approx(t1 / 10.0, rel=1e-5)
+    assert 0.15 < common.binary_collision("wca", 1.0)[0] / (1 / 0.6) < 0.2   # ~ T/5 at f = 0.6
+
+
+def test_stiff_limit_script_writes_table_and_figure(tmp_path, capsys):
+    script = _load("stiff_limit")
+    assert script.main(["--preset", "tiny", "--columns", "20", "--lambdas", "1", "100",
+                        "-o", str(tmp_path)]) == 0
+    png, md = tmp_path / "stiff_limit.png", tmp_path / "stiff_limit.md"
+    assert 0 < png.stat().st_size < 200_000
+    text = md.read_text()
+    assert capsys.readouterr().out.strip() == text.strip()
+    soft = sawflow.load_sweep(tmp_path / "soft_linear")
+    hard = sawflow.load_sweep(tmp_path / "hard_matched")
+    run = sawflow.load(tmp_path / "hard_matched" / str(hard["run_file"].values.ravel()[0]))
+    assert run.scene.hard.restitution == "soft" and run.scene.hard.tangential == "soft"
+    assert run.scene.contact.repulsion == "linear"
+    rows = {line.split("|")[4].strip(): [c.strip() for c in line.split("|")[1:-1]]
+            for line in text.splitlines() if line.startswith("| 1 | 10 |")}
+    assert set(rows) == {"linear, lambda = 1", "linear, lambda = 100", "WCA (paper), lambda = 1",
+                         "hard, matched"}
+    stiff = soft.sel({"contact.stiffness_scale": 100.0}).squeeze()
+    flow, err = (float(v) for v in rows["linear, lambda = 100"][6].split("±"))
+    assert flow == pytest.approx(float(stiff["flow"]), abs=6e-4)
+    assert err == pytest.approx(float(stiff["flow_err"]), abs=6e-4)
+    assert float(rows["linear, lambda = 100"][4]) == pytest.approx(0.0070691, abs=1e-6)
+    h = hard.squeeze()
+    z = (float(stiff["flow"]) - float(h["flow"])) / np.hypot(float(stiff["flow_err"]),
+                                                              float(h["flow_err"]))
+    assert float(rows["linear, lambda = 100"][8]) == pytest.approx(z, abs=0.06)
+    assert "## Verdict per scene" in text and "h = 1, s = 10, f = 0.6:" in text

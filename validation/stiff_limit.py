@@ -1,0 +1,274 @@
+"""The stiff limit (issue 8): the soft engine's flow against its contact time, with the hard
+engine's flow under the matched model as the t_c = 0 value.
+
+    python validation/stiff_limit.py --preset quick -o runs/stiff --workers 1
+
+For every thin-layer scene (h, s, f) of the preset it runs three sweeps (``sawflow.sweep`` on
+Dask, one LocalCluster of ``--workers`` single-threaded workers for all of them; a run file per
+point in ``OUT/<sweep>/points``, finished points reused):
+
+* ``soft_linear``: the soft engine with the linear law (contact.repulsion = "linear", k = 1000,
+  gamma_n = gamma_s = 5, mu = 0.5) at contact.stiffness_scale lambda over the preset's values.
+  lambda multiplies k by lambda and gamma_n, gamma_s by sqrt(lambda) (and divides soft.dt by
+  sqrt(lambda)), so e_n and the tangential outcome of a binary collision stay exactly those of
+  lambda = 1 while the contact time t_c = pi / omega, omega = sqrt(k/m_red - eta^2),
+  eta = gamma_n / (2 m_red), m_red = 1/2 (two unit grains), falls as 1/sqrt(lambda);
+* ``hard_matched``: the event-driven engine with hard.restitution = "soft" and
+  hard.tangential = "soft" under the same [contact] (the outcome of the exact binary collision
+  of the linear law, tabulated): the t_c -> 0 limit of the soft engine's collision rule;
+* ``soft_wca``: the soft engine at the paper's parameters (WCA, gamma = 5, lambda = 1), whose
+  contact time depends on the impact speed (computed here by ODE for v = 0.3, 1, 3) and is a
+  sizeable fraction of a drive period. It is a marked point, not part of the linear sequence
+  (its e_n, about 0.2 at low speed, differs from the linear law's 0.70).
+
+Writes ``OUT/stiff_limit.md`` (the table with errors, fits and the verdict per scene) and
+``OUT/stiff_limit.png`` (flow against t_c per scene, error bars, the hard value as a band at
+t_c -> 0), and prints the Markdown. Convergence is judged by (i) the difference soft - hard in
+units of the combined standard error at each lambda and (ii) weighted fits
+flow(t_c) = a + b t_c^p at p = 1 and p = 2, whose intercept a is compared with the hard value.
+Nothing is tuned; failed points are listed as such.
+"""
+
+import argparse
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import sawflow  # noqa: E402
+from sawflow import plots  # noqa: E402
+import xval_common as xc  # noqa: E402
+
+PRESETS = {
+    # ~5 min of one core on the project's machine
+    "quick": dict(layers=[1, 2], teeth=[10, 30], frequencies=[0.6],
+                  lambdas=[1.0, 10.0, 100.0, 1000.0], cycles=300, equilibration=30),
+    "full": dict(layers=[1, 2, 3], teeth=[10, 20, 30], frequencies=[0.5, 0.6],
+                 lambdas=[1.0, 3.0, 10.0, 30.0, 100.0, 300.0, 1000.0, 3000.0], cycles=1000,
+                 equilibration=100),
+    # for the tests: measures nothing
+    "tiny": dict(layers=[1], teeth=[10], frequencies=[0.6], lambdas=[1.0, 10.0, 100.0],
+                 cycles=6, equilibration=0),
+}
+WCA_SPEEDS = (0.3, 1.0, 3.0)   # impact speeds for the WCA contact time (central value: 1)
+SWEEPS = ("soft_linear", "hard_matched", "soft_wca")
+KEYS = ("grains.layers", "base.teeth", "drive.frequency")
+
+
+def sweeps_for(p: dict, columns: int | None = None) -> dict[str, sawflow.Sweep]:
+    base = {"measure.cycles": p["cycles"], "measure.equilibration": p["equilibration"],
+            "measure.blocks": min(10, p["cycles"])}
+    if columns is not None:   # a narrower box (the tests)
+        base.update({"grains.columns": columns, "box.width": float(columns)})
+    scene = sawflow.Scene().replace(**base)
+    axes = {"grains.layers": p["layers"], "base.teeth": p["teeth"],
+            "drive.frequency": p["frequencies"]}
+    linear = scene.replace(**{"contact.repulsion": "linear"})
+    return {
+        "soft_linear": sawflow.Sweep(linear, axes={**axes, "contact.stiffness_scale": p["lambdas"]},
+                                     engine="soft"),
+        "hard_matched": sawflow.Sweep(linear.replace(**{"hard.restitution": "soft",
+                                                        "hard.tangential": "soft"}),
+                                      axes=axes, engine="hard"),
+        "soft_wca": sawflow.Sweep(scene.replace(**{"contact.repulsion": "wca"}), axes=axes,
+                                  engine="soft"),
+    }
+
+
+def run_all(p: dict, out: str, client=None, progress: bool = False,
+            columns: int | None = None) -> dict:
+    specs = sweeps_for(p, columns)
+    return {name: sawflow.sweep(spec, os.path.join(out, name), client=client, progress=progress)
+            for name, spec in specs.items()}
+
+
+def _scene_key(rec: dict) -> tuple:
+    return tuple(rec[k] for k in KEYS)
+
+
+def analyse(datasets: dict, contact: sawflow.Scene) -> dict:
+    """{(h, s, f): {"soft": [(lam, t_c, rec)], "hard": rec, "wca": rec, "fits": [...],
+    "z": [(lam, z)]}} plus the WCA contact times under key "wca_tc"."""
+    c = contact.contact
+    scenes: dict[tuple, dict] = {}
+    for rec in xc.records(datasets["soft_linear"]):
+        lam = float(rec["contact.stiffness_scale"])
+        tc = xc.linear_contact_time(c.k, c.gamma_n, lam)
+        scenes.setdefault(_scene_key(rec), {"soft": []})["soft"].append((lam, tc, rec))
+    for name, tag in (("hard_matched", "hard"), ("soft_wca", "wca")):
+        for rec in xc.records(datasets[name]):
+            scenes.setdefault(_scene_key(rec), {"soft": []})[tag] = rec
+    wca_tc = {v: xc.binary_collision("wca", v, gamma_n=c.gamma_n) for v in WCA_SPEEDS}
+    for key, sc in scenes.items():
+        sc["soft"].sort(key=lambda t: -t[1])
+        hard = sc.get("hard")
+        ok = [(lam, tc, r) for lam, tc, r in sc["soft"] if math.isfinite(r["flow"])]
+        hard_ok = hard is not None and math.isfinite(hard["flow"])
+        sc["z"] = [(lam, (r["flow"] - hard["flow"]) / math.hypot(r["flow_err"], hard["flow_err"])
+                    if hard_ok else math.nan) for lam, tc, r in ok]
+        sc["fits"] = []
+        if len(ok) >= 3:
+            for power in (1.0, 2.0):
+                fit = xc.weighted_fit([t for _, t, _ in ok], [r["flow"] for *_, r in ok],
+                                      [r["flow_err"] for *_, r in ok], power)
+                fit["z_a"] = ((fit["a"] - hard["flow"]) / math.hypot(fit["a_err"], hard["flow_err"])
+                              if hard_ok else math.nan)
+                sc["fits"].append(fit)
+        sc["verdict"] = _verdict(sc, hard_ok)
+    return {"scenes": scenes, "wca_tc": wca_tc}
+
+
+def _verdict(sc: dict, hard_ok: bool) -> str:
+    if not hard_ok:
+        return "no hard value (failed point)"
+    if not sc["z"]:
+        return "no soft value"
+    z = sc["z"]
+    stiffest_lam, stiffest_z = z[-1]
+    # the softest lambda from which every stiffer point is within 2 combined errors of hard
+    from_lam = None
+    for i in range(len(z)):
+        if all(abs(v) < 2 for _, v in z[i:]):
+            from_lam = z[i][0]
+            break
+    text = (f"stiffest (lambda = {stiffest_lam:g}): {stiffest_z:+.1f} combined s.e. from hard; "
+            + (f"within 2 s.e. for every lambda >= {from_lam:g}" if from_lam is not None
+               else "not within 2 s.e. at the stiffest lambda"))
+    lin = [f for f in sc["fits"] if f["p"] == 1.0]
+    if lin:
+        f = lin[0]
+        text += (f"; linear fit a = {f['a']:+.3f} ± {f['a_err']:.3f} ({f['z_a']:+.1f} s.e. from "
+                 f"hard), slope b = {f['b']:+.2f} ± {f['b_err']:.2f} per unit t_c "
+                 f"({abs(f['b']) / f['b_err']:.1f} s.e. from 0), chi2/dof = {f['chi2_dof']:.2f}")
+    return text
+
+
+def report(res: dict, p: dict) -> str:
+    wca = res["wca_tc"]
+    lines = ["# The stiff limit: soft engine flow against contact time, hard engine at t_c = 0",
+             "",
+             f"{p['cycles']} measured cycles after {p['equilibration']}; errors: standard error "
+             f"of the block means (measure.blocks = {min(10, p['cycles'])}). Soft linear law "
+             "k = 1000, gamma_n = gamma_s = 5, mu = 0.5 scaled by contact.stiffness_scale "
+             "lambda (e_n = 0.702 and the tangential outcome fixed); t_c = pi/omega for two "
+             "unit grains. Hard: hard.restitution = \"soft\", hard.tangential = \"soft\" with the "
+             "same [contact]. WCA: the paper's parameters (lambda = 1, gamma = 5); its "
+             "grain-grain contact time by ODE is "
+             + ", ".join(f"{wca[v][0]:.3f} (e_n {wca[v][1]:.2f}) at v = {v:g}" for v in WCA_SPEEDS)
+             + ". z = (soft - hard) / sqrt(err_soft^2 + err_hard^2).", ""]
+    rows = []
+    for key in sorted(res["scenes"]):
+        sc = res["scenes"][key]
+        h, s, f = key
+        period = 1.0 / f
+        hard = sc.get("hard")
+        zs = dict(sc["z"])
+        for lam, tc, r in sc["soft"]:
+            rows.append([h, s, f"{f:g}", f"linear, lambda = {lam:g}", f"{tc:.5f}",
+                         f"{tc / period:.4f}", xc.pm(r["flow"], r["flow_err"]),
+                         f"{r['fluidization']:.2f}",
+                         f"{zs[lam]:+.1f}" if lam in zs and math.isfinite(zs[lam]) else
+                         (r["error"][:60] or "-"), f"{r['wall_seconds']:.0f}"])
+        for tag, label, tc in (("wca", "WCA (paper), lambda = 1", wca[1.0][0]),
+                               ("hard", "hard, matched", 0.0)):
+            r = sc.get(tag)
+            if r is None:
+                continue
+            z = "-"
+            if tag == "wca" and hard is not None and math.isfinite(r["flow"] + hard["flow"]):
+                z = f"{(r['flow'] - hard['flow']) / math.hypot(r['flow_err'], hard['flow_err']):+.1f}"
+            if not math.isfinite(r["flow"]):
+                z = r["error"][:60]
+            rows.append([h, s, f"{f:g}", label, f"{tc:.5f}", f"{tc / period:.4f}",
+                         xc.pm(r["flow"], r["flow_err"]), f"{r['fluidization']:.2f}", z,
+                         f"{r['wall_seconds']:.0f}" if math.isfinite(r["wall_seconds"]) else "-"])
+    lines.append(xc.markdown_table(["h", "s", "f", "model", "t_c", "t_c / T", "flow ± s.e.",
+                                    "fluidization", "z vs hard", "wall s"], rows))
+    lines += ["", "## Fits flow(t_c) = a + b t_c^p (weighted, linear-law points)", ""]
+    frows = []
+    for key in sorted(res["scenes"]):
+        for fit in res["scenes"][key]["fits"]:
+            frows.append([*key[:2], f"{key[2]:g}", f"{fit['p']:g}",
+                          xc.pm(fit["a"], fit["a_err"]), f"{fit['b']:+.2f} ± {fit['b_err']:.2f}",
+                          f"{fit['chi2_dof']:.2f}", f"{fit['z_a']:+.1f}"])
+    lines.append(xc.markdown_table(["h", "s", "f", "p", "a (t_c -> 0)", "b", "chi2/dof",
+                                    "(a - hard)/s.e."], frows))
+    lines += ["", "## Verdict per scene", ""]
+    for key in sorted(res["scenes"]):
+        lines.append(f"- h = {key[0]}, s = {key[1]}, f = {key[2]:g}: {res['scenes'][key]['verdict']}")
+    return "\n".join(lines) + "\n"
+
+
+def figure(res: dict, path: str) -> None:
+    keys = sorted(res["scenes"])
+    n = len(keys)
+    ncols = min(n, 3)
+    nrows = math.ceil(n / ncols)
+    fig = plots.new_figure(figsize=(3.6 * ncols, 3.0 * nrows), layout="constrained")
+    wca = res["wca_tc"]
+    for i, key in enumerate(keys):
+        ax = fig.add_subplot(nrows, ncols, i + 1)
+        sc = res["scenes"][key]
+        pts = [(tc, r) for _, tc, r in sc["soft"] if math.isfinite(r["flow"])]
+        xs = [tc for tc, _ in pts] + [wca[1.0][0]]
+        lo, hi = min(xs) / 3.0, max(xs) * 1.5
+        hard = sc.get("hard")
+        if hard is not None and math.isfinite(hard["flow"]):
+            ax.axhspan(hard["flow"] - hard["flow_err"], hard["flow"] + hard["flow_err"],
+                       color="C3", alpha=0.25, lw=0, label="hard, matched (t_c → 0) ± s.e.")
+            ax.axhline(hard["flow"], color="C3", lw=1.0)
+        if pts:
+            ax.errorbar([tc for tc, _ in pts], [r["flow"] for _, r in pts],
+                        yerr=[r["flow_err"] for _, r in pts], fmt="o-", color="C0", capsize=3,
+                        label="soft, linear, λ scaled")
+        r = sc.get("wca")
+        if r is not None and math.isfinite(r["flow"]):
+            x0 = wca[1.0][0]
+            ax.errorbar([x0], [r["flow"]], yerr=[r["flow_err"]],
+                        xerr=[[x0 - wca[3.0][0]], [wca[0.3][0] - x0]], fmt="*", ms=11,
+                        color="C2", capsize=3, label="soft, WCA (paper)")
+        ax.set_xscale("log")
+        ax.set_xlim(lo, hi)
+        ax.set_title(f"h = {key[0]}, s = {key[1]}, f = {key[2]:g}", fontsize=9)
+        ax.set_xlabel("grain–grain contact time t_c")
+        ax.set_ylabel("overall flow")
+        if i == 0:
+            ax.legend(fontsize=7)
+    plots.save_figure(fig, path, dpi=90)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--preset", choices=sorted(PRESETS), default="quick")
+    ap.add_argument("--layers", type=int, nargs="+")
+    ap.add_argument("--teeth", type=int, nargs="+")
+    ap.add_argument("--frequencies", type=float, nargs="+")
+    ap.add_argument("--lambdas", type=float, nargs="+")
+    ap.add_argument("--cycles", type=int)
+    ap.add_argument("--columns", type=int, default=None,
+                    help="grains per layer (and box width); default the paper's 90")
+    ap.add_argument("--workers", type=int, default=1, help="local Dask workers (default 1)")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a running Dask scheduler instead of a local cluster")
+    ap.add_argument("-o", "--output", default="validation-runs/stiff-limit")
+    ap.add_argument("--progress", action="store_true")
+    args = ap.parse_args(argv)
+    p = dict(PRESETS[args.preset])
+    for k in ("layers", "teeth", "frequencies", "lambdas", "cycles"):
+        if getattr(args, k) is not None:
+            p[k] = getattr(args, k)
+    os.makedirs(args.output, exist_ok=True)
+    with xc.dask_client(args.workers, args.scheduler) as client:
+        datasets = run_all(p, args.output, client, args.progress, args.columns)
+    res = analyse(datasets, sawflow.Scene())
+    text = report(res, p)
+    with open(os.path.join(args.output, "stiff_limit.md"), "w") as fh:
+        fh.write(text)
+    figure(res, os.path.join(args.output, "stiff_limit.png"))
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,113 @@
+"""Shared pieces of the cross-validation scripts (issue 8): a Dask client of N single-threaded
+workers, the points of a sweep dataset as plain records, the binary-collision contact time, and
+Markdown tables.
+
+The scripts import it as a sibling module (``validation/`` is put on ``sys.path`` by each)."""
+
+import itertools
+import math
+from contextlib import contextmanager
+
+import numpy as np
+
+# Values a record carries from a sweep dataset (NaN where the point failed).
+RECORD_VARIABLES = ("flow", "flow_err", "fluidization", "wall_seconds", "dissipated",
+                    "kinetic_lowest", "work_base", "dissipated_normal_grain",
+                    "dissipated_tangential_grain", "dissipated_normal_base",
+                    "dissipated_tangential_base")
+
+
+@contextmanager
+def dask_client(workers: int = 1, scheduler: str | None = None):
+    """A dask.distributed Client: on ``scheduler`` if given, else on a LocalCluster of
+    ``workers`` single-threaded worker processes (one cluster for all of a script's sweeps)."""
+    from distributed import Client, LocalCluster
+    if scheduler:
+        with Client(scheduler) as c:
+            yield c
+        return
+    with LocalCluster(n_workers=workers, threads_per_worker=1, dashboard_address=":0",
+                      processes=True) as cluster, Client(cluster) as c:
+        yield c
+
+
+def records(ds) -> list[dict]:
+    """One dict per grid point of a sweep dataset: the swept keys' values, the variables of
+    RECORD_VARIABLES (floats) and ``error`` (the failure message, "" for a finished point)."""
+    keys = [k for k in ds["flow"].dims]
+    out = []
+    for combo in itertools.product(*(range(ds.sizes[k]) for k in keys)):
+        sel = dict(zip(keys, combo))
+        point = ds.isel(sel)
+        rec = {k: point[k].values.item() for k in keys}
+        for v in RECORD_VARIABLES:
+            rec[v] = float(point[v].values) if v in point else math.nan
+        rec["error"] = str(point["error"].values)
+        out.append(rec)
+    return out
+
+
+def linear_contact_time(k: float, gamma_n: float, lam: float = 1.0, m_red: float = 0.5) -> float:
+    """t_c = pi / omega of the linear spring-dashpot, omega = sqrt(k'/m_red - eta^2),
+    eta = gamma_n' / (2 m_red), with k' = lam k and gamma_n' = sqrt(lam) gamma_n (the scaling of
+    contact.stiffness_scale); m_red = 1/2 for two unit grains. Infinite when overdamped."""
+    eta = math.sqrt(lam) * gamma_n / (2.0 * m_red)
+    w2 = lam * k / m_red - eta * eta
+    return math.pi / math.sqrt(w2) if w2 > 0 else math.inf
+
+
+def binary_collision(repulsion: str, v: float, lam: float = 1.0, gamma_n: float = 5.0,
+                     k: float = 1000.0, m_red: float = 0.5, sigma: float = 1.0) -> tuple[float, float]:
+    """Head-on binary collision of the soft engine's normal law, by ODE (scipy): contact time
+    (time spent within the law's range) and normal restitution e_n, at impact speed v.
+
+    The force is the [contact] law's repulsion (WCA: 48 eps/r [(s/r)^12 - (s/r)^6 / 2] with
+    eps = lam, cut at 2^(1/6) s; linear: lam k (s - r)) minus gamma_n sqrt(lam) times the normal
+    relative velocity, as in core/contact_laws.hpp. (sawflow._core does not expose its own
+    exact collision to Python; for the linear law this reproduces linear_contact_time.)"""
+    from scipy.integrate import solve_ivp
+    rng = 2.0 ** (1.0 / 6.0) * sigma if repulsion == "wca" else sigma
+    g = gamma_n * math.sqrt(lam)
+
+    def force(r):
+        if repulsion == "wca":
+            sr6 = (sigma / r) ** 6
+            return 48.0 * lam / r * (sr6 * sr6 - 0.5 * sr6)
+        return lam * k * (sigma - r)
+
+    def rhs(_t, y):
+        return [y[1], (force(y[0]) - g * y[1]) / m_red]
+
+    def leave(_t, y):
+        return y[0] - rng
+    leave.terminal, leave.direction = True, 1
+    sol = solve_ivp(rhs, [0.0, 100.0], [rng, -v], events=leave, rtol=1e-10, atol=1e-12,
+                    max_step=0.01 / math.sqrt(lam))
+    if not len(sol.t_events[0]):
+        return math.inf, 0.0
+    return float(sol.t_events[0][0]), float(sol.y_events[0][0][1] / v)
+
+
+def weighted_fit(x, y, err, powers) -> dict:
+    """Weighted least squares of y = a + b x^p at fixed p: a, b, their errors, chi^2/dof."""
+    x, y, err = (np.asarray(v, float) for v in (x, y, err))
+    w = 1.0 / np.maximum(err, 1e-12) ** 2
+    A = np.column_stack([np.ones_like(x), x ** powers])
+    cov = np.linalg.inv(A.T @ (A * w[:, None]))
+    a, b = cov @ (A.T @ (w * y))
+    resid = y - (a + b * x ** powers)
+    dof = max(len(x) - 2, 1)
+    return {"p": powers, "a": float(a), "b": float(b), "a_err": float(math.sqrt(cov[0, 0])),
+            "b_err": float(math.sqrt(cov[1, 1])), "chi2_dof": float(np.sum(w * resid ** 2) / dof)}
+
+
+def markdown_table(header: list[str], rows: list[list]) -> str:
+    lines = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return "\n".join(lines)
+
+
+def pm(value: float, err: float, digits: int = 3) -> str:
+    if not math.isfinite(value):
+        return "failed"
+    return f"{value:+.{digits}f} ± {err:.{digits}f}"
