@@ -156,7 +156,9 @@ def report(res: dict, p: dict) -> str:
              "same [contact]. WCA: the paper's parameters (lambda = 1, gamma = 5); its "
              "grain-grain contact time by ODE is "
              + ", ".join(f"{wca[v][0]:.3f} (e_n {wca[v][1]:.2f}) at v = {v:g}" for v in WCA_SPEEDS)
-             + ". z = (soft - hard) / sqrt(err_soft^2 + err_hard^2).", ""]
+             + ". z = (soft - hard) / sqrt(err_soft^2 + err_hard^2). The WCA row's z is against the "
+             "same hard value (the linear law's matched model): WCA has another e_n(v), so it "
+             "says how far the paper's model is from that limit, not whether it converges.", ""]
     rows = []
     for key in sorted(res["scenes"]):
         sc = res["scenes"][key]
@@ -203,7 +205,7 @@ def report(res: dict, p: dict) -> str:
 def figure(res: dict, path: str) -> None:
     keys = sorted(res["scenes"])
     n = len(keys)
-    ncols = min(n, 3)
+    ncols = 2 if n in (2, 4) else min(n, 3)
     nrows = math.ceil(n / ncols)
     fig = plots.new_figure(figsize=(3.6 * ncols, 3.0 * nrows), layout="constrained")
     wca = res["wca_tc"]
