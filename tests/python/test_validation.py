@@ -113,3 +113,36 @@ def test_stiff_limit_script_writes_table_and_figure(tmp_path, capsys):
                                                               float(h["flow_err"]))
     assert float(rows["linear, lambda = 100"][8]) == pytest.approx(z, abs=0.06)
     assert "## Verdict per scene" in text and "h = 1, s = 10, f = 0.6:" in text
+
+
+def test_thin_layers_script_writes_sign_table_figure_and_records_stopped_points(tmp_path, capsys):
+    script = _load("thin_layers")
+    assert script.main(["--preset", "tiny", "--columns", "20", "--teeth", "5", "-o",
+                        str(tmp_path)]) == 0
+    assert 0 < (tmp_path / "thin_layers.png").stat().st_size < 200_000
+    text = (tmp_path / "thin_layers.md").read_text()
+    assert capsys.readouterr().out.strip() == text.strip()
+    datasets = {n: sawflow.load_sweep(tmp_path / n) for n in script.SWEEPS}
+    recs = {n: {k: float(ds[k].values.ravel()[0]) for k in ("flow", "flow_err", "fluidization")}
+            for n, ds in datasets.items()}
+    row = [c.strip() for c in next(line for line in text.splitlines()
+                                   if line.startswith("| 1 | 5 |")).split("|")[1:-1]]
+    for col, name in enumerate(script.SWEEPS, start=3):
+        r = recs[name]
+        assert float(row[col].split("±")[0]) == pytest.approx(r["flow"], abs=6e-4)
+        expected = "+" if r["flow"] > 2 * r["flow_err"] else "−" if r["flow"] < -2 * r["flow_err"] else "0"
+        assert f"({expected}; T {r['fluidization']:.2f})" in row[col]
+    stiff = sawflow.load(tmp_path / "hard_stiff" / str(datasets["hard_stiff"]["run_file"].values.ravel()[0]))
+    assert stiff.scene.contact.repulsion == "linear" and stiff.scene.contact.stiffness_scale == 100.0
+    assert stiff.scene.hard.tangential == "soft"
+    # the agreement counts add up to the points run
+    rate_rows = [line.split("|") for line in text.splitlines() if line.startswith("| paper |")]
+    assert sum(int(r[3]) for r in rate_rows) == 1
+
+    # a hard point stopped by a cost cap is recorded, reported, and counted as failed
+    out2 = tmp_path / "capped"
+    assert script.main(["--preset", "tiny", "--columns", "20", "--teeth", "5",
+                        "--hard-max-event-rate", "1", "-o", str(out2)]) == 0
+    text2 = (out2 / "thin_layers.md").read_text()
+    assert "event storm" in text2 and "hard_paper:" in text2
+    assert "| paper | not fluidized | 0 | 0 | no such points | 0 | 0 | 1 |" in text2
