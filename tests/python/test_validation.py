@@ -146,3 +146,31 @@ def test_thin_layers_script_writes_sign_table_figure_and_records_stopped_points(
     text2 = (out2 / "thin_layers.md").read_text()
     assert "event storm" in text2 and "hard_paper:" in text2
     assert "| paper | not fluidized | 0 | 0 | no such points | 0 | 0 | 1 |" in text2
+
+
+def test_dissipation_trends_script_writes_tables_and_figure(tmp_path, capsys):
+    script = _load("dissipation_trends")
+    assert script.main(["--preset", "tiny", "--columns", "20", "-o", str(tmp_path)]) == 0
+    assert 0 < (tmp_path / "dissipation_trends.png").stat().st_size < 200_000
+    text = (tmp_path / "dissipation_trends.md").read_text()
+    assert capsys.readouterr().out.strip() == text.strip()
+    for engine in ("soft", "hard"):
+        ds = sawflow.load_sweep(tmp_path / f"gamma_s_{engine}")
+        smooth, rough = (ds.sel({"contact.gamma_s": g}) for g in (0.0, 5.0))
+        # no tangential damping, no tangential dissipation; with it, some
+        for ch in script.TANGENTIAL:
+            assert float(smooth[ch]) == 0.0 and float(rough[ch]) > 0.0
+        row = next(line for line in text.splitlines()
+                   if line.startswith(f"| gamma_s | {engine} | contact.gamma_s = 5.0 |"))
+        cells = [c.strip() for c in row.split("|")[1:-1]]
+        assert float(cells[3].split("±")[0]) == pytest.approx(float(rough["dissipated"]), abs=6e-5)
+        share = sum(float(rough[ch]) for ch in script.TANGENTIAL) / float(rough["dissipated"])
+        assert float(cells[6]) == pytest.approx(share, abs=6e-3)
+    words = {"up", "down", "flat", "non-monotonic"}
+    direction_rows = [[c.strip() for c in line.split("|")[1:-1]] for line in text.splitlines()
+                      if line.startswith("| gamma_s |")]
+    direction_rows = [r for r in direction_rows if r[1] in words]
+    assert len(direction_rows) == 1 and direction_rows[0][2] in words
+    assert script.direction([1.0, 2.0, 3.0], [0.1] * 3) == "up"
+    assert script.direction([3.0, 1.0, 2.0], [0.1] * 3) == "non-monotonic"
+    assert script.direction([1.0, 1.1], [0.1, 0.1]) == "flat"

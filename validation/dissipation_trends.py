@@ -1,0 +1,229 @@
+"""Energy-dissipation trends in both engines (issue 8).
+
+    python validation/dissipation_trends.py --preset quick -o runs/dissipation --workers 1
+
+From one thin-layer base scene (the paper's parameters: WCA, gamma_n = gamma_s = 5, mu = 0.5)
+it varies one parameter at a time and runs each one-axis sweep with the soft engine and with
+the hard engine under the matched model (hard.restitution = "soft", hard.tangential = "soft",
+same [contact]; ``sawflow.sweep`` on Dask, one LocalCluster of ``--workers`` workers):
+
+* ``gamma_s``: contact.gamma_s from 0 to the paper's 5 (the paper: "the main effect of rotation
+  and the associated damping is to increase energy dissipation");
+* ``gamma_n``: contact.gamma_n (e_n of a gentle WCA contact falls as it grows);
+* ``frequency``: drive.frequency;
+* ``layers``: grains.layers;
+* ``repulsion``: WCA against the linear law (k = 1000) ("similar results").
+
+Measured per point: the dissipation per grain and per cycle D (the run's ``dissipated``), the
+kinetic energy per grain at the base's lowest point K, the rate D / K (per cycle), the share of
+the tangential channels, and the flow. Errors of D are standard errors of 10 block means of the
+per-cycle values in the run file. A trend's direction is "up" or "down" when the values are
+monotonic and the two ends differ by more than 2 combined standard errors, "flat" when the ends
+are within that, else "non-monotonic".
+
+Writes ``OUT/dissipation_trends.md`` (every point, and a table of each trend's direction per
+engine for D and for D/K) and ``OUT/dissipation_trends.png``, and prints the Markdown.
+Nothing is tuned.
+"""
+
+import argparse
+import math
+import os
+import sys
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+import numpy as np  # noqa: E402
+
+import sawflow  # noqa: E402
+from sawflow import plots  # noqa: E402
+import xval_common as xc  # noqa: E402
+
+PRESETS = {
+    "quick": dict(base={"grains.layers": 2, "base.teeth": 20, "drive.frequency": 0.6},
+                  trends={"gamma_s": ("contact.gamma_s", [0.0, 1.0, 2.5, 5.0]),
+                          "gamma_n": ("contact.gamma_n", [1.0, 2.5, 5.0, 10.0]),
+                          "frequency": ("drive.frequency", [0.5, 0.6, 0.7]),
+                          "layers": ("grains.layers", [1, 2, 3]),
+                          "repulsion": ("contact.repulsion", ["wca", "linear"])},
+                  cycles=80, equilibration=10),
+    "full": dict(base={"grains.layers": 2, "base.teeth": 20, "drive.frequency": 0.6},
+                 trends={"gamma_s": ("contact.gamma_s", [0.0, 0.5, 1.0, 2.0, 3.0, 4.0, 5.0]),
+                         "gamma_n": ("contact.gamma_n", [1.0, 2.0, 3.5, 5.0, 7.5, 10.0]),
+                         "frequency": ("drive.frequency", [0.4, 0.5, 0.6, 0.7]),
+                         "layers": ("grains.layers", [1, 2, 3, 4]),
+                         "repulsion": ("contact.repulsion", ["wca", "linear"])},
+                 cycles=1000, equilibration=100),
+    "tiny": dict(base={"grains.layers": 1, "base.teeth": 10, "drive.frequency": 0.7},
+                 trends={"gamma_s": ("contact.gamma_s", [0.0, 5.0]),
+                         "repulsion": ("contact.repulsion", ["wca", "linear"])},
+                 cycles=6, equilibration=0),
+}
+ENGINES = ("soft", "hard")
+TANGENTIAL = ("dissipated_tangential_grain", "dissipated_tangential_base")
+
+
+def sweeps_for(p: dict, columns: int | None = None) -> dict[tuple[str, str], sawflow.Sweep]:
+    base = {**p["base"], "measure.cycles": p["cycles"],
+            "measure.equilibration": p["equilibration"], "measure.blocks": min(10, p["cycles"])}
+    if columns is not None:
+        base.update({"grains.columns": columns, "box.width": float(columns)})
+    scene = sawflow.Scene().replace(**base)
+    hard = scene.replace(**{"hard.restitution": "soft", "hard.tangential": "soft"})
+    out = {}
+    for trend, (key, values) in p["trends"].items():
+        out[(trend, "soft")] = sawflow.Sweep(scene, axes={key: values}, engine="soft")
+        out[(trend, "hard")] = sawflow.Sweep(hard, axes={key: values}, engine="hard")
+    return out
+
+
+def _block_error(per_cycle: np.ndarray, blocks: int) -> float:
+    means = [b.mean() for b in np.array_split(per_cycle, blocks) if len(b)]
+    return float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else math.nan
+
+
+def point_values(ds, directory: str) -> list[dict]:
+    """Per point of a one-axis sweep: its value, D, D's error, K, D/K, tangential share, flow."""
+    key = ds["flow"].dims[0]
+    out = []
+    for rec in xc.records(ds):
+        v = {"value": rec[key], "error": rec["error"], "flow": rec["flow"],
+             "flow_err": rec["flow_err"], "D": rec["dissipated"], "K": rec["kinetic_lowest"]}
+        v["D_err"] = math.nan
+        i = list(ds[key].values).index(rec[key])
+        run_file = str(ds["run_file"].values[i])
+        if run_file and math.isfinite(v["D"]):
+            r = sawflow.load(os.path.join(directory, run_file))
+            n = len(r.diameters)
+            v["D_err"] = _block_error(np.asarray(r.energy["dissipated"]) / n,
+                                      r.scene.measure.blocks)
+        v["DK"] = v["D"] / v["K"] if v["K"] > 0 else math.nan
+        tang = sum(rec[k] for k in TANGENTIAL)
+        v["tangential_share"] = tang / v["D"] if v["D"] > 0 else math.nan
+        out.append(v)
+    return out
+
+
+def direction(vals: list[float], errs: list[float]) -> str:
+    if len(vals) < 2 or not all(math.isfinite(x) for x in vals):
+        return "failed point"
+    d = np.diff(vals)
+    e = math.hypot(errs[0], errs[-1]) if all(math.isfinite(x) for x in errs) else 0.0
+    if abs(vals[-1] - vals[0]) <= 2 * e:
+        return "flat"
+    if np.all(d > 0):
+        return "up"
+    if np.all(d < 0):
+        return "down"
+    return "non-monotonic"
+
+
+def analyse(datasets: dict, out_dir: str) -> dict:
+    res = {}
+    for (trend, engine), ds in datasets.items():
+        res[(trend, engine)] = point_values(ds, os.path.join(out_dir, f"{trend}_{engine}"))
+    return res
+
+
+def report(res: dict, p: dict) -> str:
+    b = p["base"]
+    lines = ["# Energy-dissipation trends in both engines", "",
+             f"Base scene h = {b['grains.layers']}, s = {b['base.teeth']}, "
+             f"f = {b['drive.frequency']:g}, WCA, gamma_n = gamma_s = 5, mu = 0.5; "
+             f"{p['cycles']} measured cycles after {p['equilibration']}. Hard engine: matched "
+             "model (restitution and tangential tables of the same soft contact). D: dissipation "
+             "per grain and cycle (± s.e. of block means); K: kinetic energy per grain at the "
+             "base's lowest point; D/K per cycle; tangential share of D. "
+             "Direction: up/down when monotonic and the ends differ by > 2 combined s.e.", ""]
+    rows = []
+    for (trend, engine), pts in res.items():
+        key = p["trends"][trend][0]
+        for v in pts:
+            if v["error"]:
+                rows.append([trend, engine, f"{key} = {v['value']}", "failed: "
+                             + v["error"].strip()[:80], "", "", "", ""])
+                continue
+            rows.append([trend, engine, f"{key} = {v['value']}", xc.pm(v["D"], v["D_err"], 4),
+                         f"{v['K']:.4f}", f"{v['DK']:.3f}", f"{v['tangential_share']:.2f}",
+                         xc.pm(v["flow"], v["flow_err"])])
+    lines.append(xc.markdown_table(["trend", "engine", "point", "D", "K", "D/K",
+                                    "tangential share", "flow ± s.e."], rows))
+    lines += ["", "## Direction of each trend (as the parameter grows)", ""]
+    drows = []
+    for trend in p["trends"]:
+        row = [trend]
+        for engine in ENGINES:
+            pts = res[(trend, engine)]
+            row.append(direction([v["D"] for v in pts], [v["D_err"] for v in pts]))
+        for engine in ENGINES:
+            pts = res[(trend, engine)]
+            row.append(direction([v["DK"] for v in pts], [0.0] * len(pts)))
+        for engine in ENGINES:
+            signs = ["+" if v["flow"] > 2 * v["flow_err"] else "−" if v["flow"] < -2 * v["flow_err"]
+                     else "0" if math.isfinite(v["flow"]) else "x" for v in res[(trend, engine)]]
+            row.append(" ".join(signs))
+        row.append("same" if row[1] == row[2] else "differ")
+        drows.append(row)
+    lines.append(xc.markdown_table(["trend", "D soft", "D hard", "D/K soft", "D/K hard",
+                                    "flow signs soft", "flow signs hard", "D: engines"], drows))
+    lines += ["", "(D/K has no error estimate here: its direction is that of the values, "
+              "'flat' only when the ends are equal.)"]
+    return "\n".join(lines) + "\n"
+
+
+def figure(res: dict, p: dict, path: str) -> None:
+    trends = list(p["trends"])
+    fig = plots.new_figure(figsize=(3.0 * len(trends), 5.2), layout="constrained")
+    for j, trend in enumerate(trends):
+        key, values = p["trends"][trend]
+        x = list(range(len(values))) if isinstance(values[0], str) else values
+        for row, (q, qerr, label) in enumerate((("D", "D_err", "D per grain and cycle"),
+                                                 ("DK", None, "D / K_lowest per cycle"))):
+            ax = fig.add_subplot(2, len(trends), row * len(trends) + j + 1)
+            for n, engine in enumerate(ENGINES):
+                pts = res[(trend, engine)]
+                ax.errorbar(x, [v[q] for v in pts],
+                            yerr=[v[qerr] for v in pts] if qerr else None,
+                            fmt="o-" if engine == "soft" else "s--", color=f"C{n}", capsize=3,
+                            label=engine)
+            if isinstance(values[0], str):
+                ax.set_xticks(x, values)
+            ax.set_xlabel(key, fontsize=8)
+            if j == 0:
+                ax.set_ylabel(label, fontsize=8)
+            if row == 0 and j == 0:
+                ax.legend(fontsize=7)
+    plots.save_figure(fig, path, dpi=80)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--preset", choices=sorted(PRESETS), default="quick")
+    ap.add_argument("--cycles", type=int)
+    ap.add_argument("--columns", type=int, default=None,
+                    help="grains per layer (and box width); default the paper's 90")
+    ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS")
+    ap.add_argument("-o", "--output", default="validation-runs/dissipation-trends")
+    ap.add_argument("--progress", action="store_true")
+    args = ap.parse_args(argv)
+    p = dict(PRESETS[args.preset])
+    if args.cycles is not None:
+        p["cycles"] = args.cycles
+    os.makedirs(args.output, exist_ok=True)
+    specs = sweeps_for(p, args.columns)
+    with xc.dask_client(args.workers, args.scheduler) as client:
+        datasets = {k: sawflow.sweep(spec, os.path.join(args.output, f"{k[0]}_{k[1]}"),
+                                     client=client, progress=args.progress)
+                    for k, spec in specs.items()}
+    res = analyse(datasets, args.output)
+    text = report(res, p)
+    with open(os.path.join(args.output, "dissipation_trends.md"), "w") as fh:
+        fh.write(text)
+    figure(res, p, os.path.join(args.output, "dissipation_trends.png"))
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
