@@ -167,7 +167,9 @@ def report(res: dict, p: dict) -> str:
     lines.append(xc.markdown_table(["trend", "D soft", "D hard", "D/K soft", "D/K hard",
                                     "flow signs soft", "flow signs hard", "D: engines"], drows))
     lines += ["", "(D/K has no error estimate here: its direction is that of the values, "
-              "'flat' only when the ends are equal.)"]
+              "'flat' only when the ends are equal. For repulsion, 'up' and 'down' go from the "
+              "first value listed to the second. Flow signs at 2 s.e., one per point in the "
+              "order of the parameter values.)"]
     return "\n".join(lines) + "\n"
 
 

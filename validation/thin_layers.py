@@ -39,12 +39,14 @@ import sys
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
+import numpy as np  # noqa: E402
+
 import sawflow  # noqa: E402
 from sawflow import plots  # noqa: E402
 import xval_common as xc  # noqa: E402
 
 PRESETS = {
-    "quick": dict(layers=[1, 2], teeth=[5, 20, 60], frequencies=[0.5, 0.7], cycles=100,
+    "quick": dict(layers=[1, 2, 3], teeth=[5, 20, 60], frequencies=[0.5, 0.7], cycles=100,
                   equilibration=10, stiff_lambda=1000.0),
     "full": dict(layers=[1, 2, 3, 4], teeth=[5, 10, 20, 30, 40, 60],
                  frequencies=[0.4, 0.5, 0.6, 0.7], cycles=1000, equilibration=100,
@@ -159,6 +161,26 @@ def report(res: dict, p: dict, threshold: float) -> str:
                       r["failed"]])
     lines.append(xc.markdown_table(["pair", "points", "run", "both significant", "same sign",
                                     "one significant", "neither", "failed"], rrows))
+    lines += ["", "## Signs per engine, and the magnitudes: z = (hard - soft) / combined s.e.",
+              ""]
+    srows = []
+    for pair, (soft, hard) in PAIRS.items():
+        zs = []
+        for _, recs in sorted(res["points"].items()):
+            a, b = recs[soft], recs[hard]
+            if math.isfinite(a["flow"] + b["flow"]):
+                zs.append((b["flow"] - a["flow"]) / math.hypot(a["flow_err"], b["flow_err"]))
+        counts = []
+        for name in (soft, hard):
+            ss = [sign(recs[name]) for recs in res["points"].values()]
+            counts.append(f"{ss.count(1)} + / {ss.count(-1)} − / {ss.count(0)} n.s. / "
+                          f"{ss.count(None)} failed")
+        within = sum(abs(z) < 2 for z in zs)
+        srows.append([pair, counts[0], counts[1], f"{within}/{len(zs)}",
+                      f"{float(np.median(np.abs(zs))):.1f}" if zs else "-",
+                      " ".join(f"{z:+.1f}" for z in zs)])
+    lines.append(xc.markdown_table(["pair", "soft signs", "hard signs", "abs(z) < 2",
+                                    "median abs(z)", "z per point (table order)"], srows))
     failed = [(key, n, recs[n]["error"]) for key, recs in sorted(res["points"].items())
               for n in SWEEPS if recs[n]["error"]]
     lines += ["", "## Failed or stopped points", ""]

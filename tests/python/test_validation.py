@@ -136,8 +136,9 @@ def test_thin_layers_script_writes_sign_table_figure_and_records_stopped_points(
     assert stiff.scene.contact.repulsion == "linear" and stiff.scene.contact.stiffness_scale == 100.0
     assert stiff.scene.hard.tangential == "soft"
     # the agreement counts add up to the points run
-    rate_rows = [line.split("|") for line in text.splitlines() if line.startswith("| paper |")]
-    assert sum(int(r[3]) for r in rate_rows) == 1
+    rate_rows = [line.split("|") for line in text.splitlines() if line.startswith("| paper |")
+                 and line.split("|")[2].strip() in ("fluidized", "not fluidized")]
+    assert len(rate_rows) == 2 and sum(int(r[3]) for r in rate_rows) == 1
 
     # a hard point stopped by a cost cap is recorded, reported, and counted as failed
     out2 = tmp_path / "capped"
