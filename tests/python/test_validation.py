@@ -71,3 +71,107 @@ def test_hard_regularisation_script_prints_every_variant(capsys):
     for name, _ in script.VARIANTS:
         assert name in out
     assert "elastic share" in out
+
+
+def test_contact_time_by_ode_matches_the_linear_formula_and_scales_with_lambda():
+    common = _load("xval_common")
+    for lam in (1.0, 100.0):
+        tc, e_n = common.binary_collision("linear", 1.0, lam=lam)
+        assert tc == pytest.approx(common.linear_contact_time(1000.0, 5.0, lam), rel=1e-6)
+        assert e_n == pytest.approx(0.7023, abs=1e-3)   # exp(-eta pi / omega), same at every lambda
+    # WCA: t_c(v) at lambda is t_c1(v / sqrt(lambda)) / sqrt(lambda) (core/contact_laws.hpp)
+    t1, _ = common.binary_collision("wca", 0.1)
+    t100, _ = common.binary_collision("wca", 1.0, lam=100.0)
+    assert t100 == pytest.approx(t1 / 10.0, rel=1e-5)
+    assert 0.15 < common.binary_collision("wca", 1.0)[0] / (1 / 0.6) < 0.2   # ~ T/5 at f = 0.6
+
+
+def test_stiff_limit_script_writes_table_and_figure(tmp_path, capsys):
+    script = _load("stiff_limit")
+    assert script.main(["--preset", "tiny", "--columns", "20", "--lambdas", "1", "100",
+                        "-o", str(tmp_path)]) == 0
+    png, md = tmp_path / "stiff_limit.png", tmp_path / "stiff_limit.md"
+    assert 0 < png.stat().st_size < 200_000
+    text = md.read_text()
+    assert capsys.readouterr().out.strip() == text.strip()
+    soft = sawflow.load_sweep(tmp_path / "soft_linear")
+    hard = sawflow.load_sweep(tmp_path / "hard_matched")
+    run = sawflow.load(tmp_path / "hard_matched" / str(hard["run_file"].values.ravel()[0]))
+    assert run.scene.hard.restitution == "soft" and run.scene.hard.tangential == "soft"
+    assert run.scene.contact.repulsion == "linear"
+    rows = {line.split("|")[4].strip(): [c.strip() for c in line.split("|")[1:-1]]
+            for line in text.splitlines() if line.startswith("| 1 | 10 |")}
+    assert set(rows) == {"linear, lambda = 1", "linear, lambda = 100", "WCA (paper), lambda = 1",
+                         "hard, matched"}
+    stiff = soft.sel({"contact.stiffness_scale": 100.0}).squeeze()
+    flow, err = (float(v) for v in rows["linear, lambda = 100"][6].split("±"))
+    assert flow == pytest.approx(float(stiff["flow"]), abs=6e-4)
+    assert err == pytest.approx(float(stiff["flow_err"]), abs=6e-4)
+    assert float(rows["linear, lambda = 100"][4]) == pytest.approx(0.0070691, abs=1e-6)
+    h = hard.squeeze()
+    z = (float(stiff["flow"]) - float(h["flow"])) / np.hypot(float(stiff["flow_err"]),
+                                                              float(h["flow_err"]))
+    assert float(rows["linear, lambda = 100"][8]) == pytest.approx(z, abs=0.06)
+    assert "## Verdict per scene" in text and "h = 1, s = 10, f = 0.6:" in text
+
+
+def test_thin_layers_script_writes_sign_table_figure_and_records_stopped_points(tmp_path, capsys):
+    script = _load("thin_layers")
+    assert script.main(["--preset", "tiny", "--columns", "20", "--teeth", "5", "-o",
+                        str(tmp_path)]) == 0
+    assert 0 < (tmp_path / "thin_layers.png").stat().st_size < 200_000
+    text = (tmp_path / "thin_layers.md").read_text()
+    assert capsys.readouterr().out.strip() == text.strip()
+    datasets = {n: sawflow.load_sweep(tmp_path / n) for n in script.SWEEPS}
+    recs = {n: {k: float(ds[k].values.ravel()[0]) for k in ("flow", "flow_err", "fluidization")}
+            for n, ds in datasets.items()}
+    row = [c.strip() for c in next(line for line in text.splitlines()
+                                   if line.startswith("| 1 | 5 |")).split("|")[1:-1]]
+    for col, name in enumerate(script.SWEEPS, start=3):
+        r = recs[name]
+        assert float(row[col].split("±")[0]) == pytest.approx(r["flow"], abs=6e-4)
+        expected = "+" if r["flow"] > 2 * r["flow_err"] else "−" if r["flow"] < -2 * r["flow_err"] else "0"
+        assert f"({expected}; T {r['fluidization']:.2f})" in row[col]
+    stiff = sawflow.load(tmp_path / "hard_stiff" / str(datasets["hard_stiff"]["run_file"].values.ravel()[0]))
+    assert stiff.scene.contact.repulsion == "linear" and stiff.scene.contact.stiffness_scale == 100.0
+    assert stiff.scene.hard.tangential == "soft"
+    # the agreement counts add up to the points run
+    rate_rows = [line.split("|") for line in text.splitlines() if line.startswith("| paper |")
+                 and line.split("|")[2].strip() in ("fluidized", "not fluidized")]
+    assert len(rate_rows) == 2 and sum(int(r[3]) for r in rate_rows) == 1
+
+    # a hard point stopped by a cost cap is recorded, reported, and counted as failed
+    out2 = tmp_path / "capped"
+    assert script.main(["--preset", "tiny", "--columns", "20", "--teeth", "5",
+                        "--hard-max-event-rate", "1", "-o", str(out2)]) == 0
+    text2 = (out2 / "thin_layers.md").read_text()
+    assert "event storm" in text2 and "hard_paper:" in text2
+    assert "| paper | not fluidized | 0 | 0 | no such points | 0 | 0 | 1 |" in text2
+
+
+def test_dissipation_trends_script_writes_tables_and_figure(tmp_path, capsys):
+    script = _load("dissipation_trends")
+    assert script.main(["--preset", "tiny", "--columns", "20", "-o", str(tmp_path)]) == 0
+    assert 0 < (tmp_path / "dissipation_trends.png").stat().st_size < 200_000
+    text = (tmp_path / "dissipation_trends.md").read_text()
+    assert capsys.readouterr().out.strip() == text.strip()
+    for engine in ("soft", "hard"):
+        ds = sawflow.load_sweep(tmp_path / f"gamma_s_{engine}")
+        smooth, rough = (ds.sel({"contact.gamma_s": g}) for g in (0.0, 5.0))
+        # no tangential damping, no tangential dissipation; with it, some
+        for ch in script.TANGENTIAL:
+            assert float(smooth[ch]) == 0.0 and float(rough[ch]) > 0.0
+        row = next(line for line in text.splitlines()
+                   if line.startswith(f"| gamma_s | {engine} | contact.gamma_s = 5.0 |"))
+        cells = [c.strip() for c in row.split("|")[1:-1]]
+        assert float(cells[3].split("±")[0]) == pytest.approx(float(rough["dissipated"]), abs=6e-5)
+        share = sum(float(rough[ch]) for ch in script.TANGENTIAL) / float(rough["dissipated"])
+        assert float(cells[6]) == pytest.approx(share, abs=6e-3)
+    words = {"up", "down", "flat", "non-monotonic"}
+    direction_rows = [[c.strip() for c in line.split("|")[1:-1]] for line in text.splitlines()
+                      if line.startswith("| gamma_s |")]
+    direction_rows = [r for r in direction_rows if r[1] in words]
+    assert len(direction_rows) == 1 and direction_rows[0][2] in words
+    assert script.direction([1.0, 2.0, 3.0], [0.1] * 3) == "up"
+    assert script.direction([3.0, 1.0, 2.0], [0.1] * 3) == "non-monotonic"
+    assert script.direction([1.0, 1.1], [0.1, 0.1]) == "flat"
