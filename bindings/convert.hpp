@@ -105,5 +105,6 @@ void export_scene(py::module_& m);
 void export_observers(py::module_& m);
 void export_soft_engine(py::module_& m);
 void export_hard_engine(py::module_& m);
+void export_soft_collision(py::module_& m);
 
 }  // namespace sawflow::bindings

@@ -7,4 +7,5 @@ PYBIND11_MODULE(_core, m) {
     sawflow::bindings::export_observers(m);
     sawflow::bindings::export_soft_engine(m);
     sawflow::bindings::export_hard_engine(m);
+    sawflow::bindings::export_soft_collision(m);
 }

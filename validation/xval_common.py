@@ -10,6 +10,8 @@ from contextlib import contextmanager
 
 import numpy as np
 
+import sawflow
+
 # Values a record carries from a sweep dataset (NaN where the point failed).
 RECORD_VARIABLES = ("flow", "flow_err", "fluidization", "wall_seconds", "dissipated",
                     "kinetic_lowest", "work_base", "dissipated_normal_grain",
@@ -58,34 +60,21 @@ def linear_contact_time(k: float, gamma_n: float, lam: float = 1.0, m_red: float
 
 def binary_collision(repulsion: str, v: float, lam: float = 1.0, gamma_n: float = 5.0,
                      k: float = 1000.0, m_red: float = 0.5, sigma: float = 1.0) -> tuple[float, float]:
-    """Head-on binary collision of the soft engine's normal law, by ODE (scipy): contact time
-    (time spent within the law's range) and normal restitution e_n, at impact speed v.
+    """Head-on binary collision of the soft engine's normal law: contact time (time spent within
+    the law's range) and normal restitution e_n at impact speed v, from the exact reference the
+    C++ tests and the hard engine's tables use (``sawflow._core.binary_collision``: GSL rk8pd on
+    core/soft_collision, with contact.stiffness_scale = lam applied). Infinite time and e_n = 0
+    when the contact is overdamped and the grains never separate."""
+    from sawflow import _core
 
-    The force is the [contact] law's repulsion (WCA: 48 eps/r [(s/r)^12 - (s/r)^6 / 2] with
-    eps = lam, cut at 2^(1/6) s; linear: lam k (s - r)) minus gamma_n sqrt(lam) times the normal
-    relative velocity, as in core/contact_laws.hpp. (sawflow._core does not expose its own
-    exact collision to Python; for the linear law this reproduces linear_contact_time.)"""
-    from scipy.integrate import solve_ivp
-    rng = 2.0 ** (1.0 / 6.0) * sigma if repulsion == "wca" else sigma
-    g = gamma_n * math.sqrt(lam)
-
-    def force(r):
-        if repulsion == "wca":
-            sr6 = (sigma / r) ** 6
-            return 48.0 * lam / r * (sr6 * sr6 - 0.5 * sr6)
-        return lam * k * (sigma - r)
-
-    def rhs(_t, y):
-        return [y[1], (force(y[0]) - g * y[1]) / m_red]
-
-    def leave(_t, y):
-        return y[0] - rng
-    leave.terminal, leave.direction = True, 1
-    sol = solve_ivp(rhs, [0.0, 100.0], [rng, -v], events=leave, rtol=1e-10, atol=1e-12,
-                    max_step=0.01 / math.sqrt(lam))
-    if not len(sol.t_events[0]):
+    contact = sawflow.Scene().replace(**{"contact.repulsion": repulsion, "contact.gamma_n": gamma_n,
+                                         "contact.k": k, "contact.stiffness_scale": lam}
+                                      ).to_core().contact
+    try:
+        r = _core.binary_collision(contact, v, sigma=sigma, m_red=m_red)
+    except (ValueError, RuntimeError):   # overdamped: the pair never leaves the law's range
         return math.inf, 0.0
-    return float(sol.t_events[0][0]), float(sol.y_events[0][0][1] / v)
+    return float(r.contact_time), float(r.restitution)
 
 
 def weighted_fit(x, y, err, powers) -> dict:

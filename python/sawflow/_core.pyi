@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Base', 'BaseGeometry', 'Box', 'Contact', 'CycleRecord', 'Drive', 'EnergyLedger', 'Grains', 'HardEngine', 'HardParams', 'Measure', 'Scene', 'SoftEngine', 'SoftParams', 'block_statistics', 'build_base_geometry', 'profile_height']
+__all__: list[str] = ['Base', 'BaseGeometry', 'Box', 'CollisionResult', 'Contact', 'CycleRecord', 'Drive', 'EnergyLedger', 'Grains', 'HardEngine', 'HardParams', 'Measure', 'Scene', 'SoftEngine', 'SoftParams', 'binary_collision', 'block_statistics', 'build_base_geometry', 'profile_height']
 class Box:
     periodic_y: bool
     def __init__(self) -> None:
@@ -154,6 +154,12 @@ class Contact:
     @mu.setter
     def mu(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
+    @property
+    def stiffness_scale(self) -> float:
+        ...
+    @stiffness_scale.setter
+    def stiffness_scale(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
+        ...
 class SoftParams:
     def __init__(self) -> None:
         ...
@@ -173,6 +179,7 @@ class SoftParams:
         ...
 class HardParams:
     restitution_law: str
+    tangential: str
     def __init__(self) -> None:
         ...
     def validate(self) -> None:
@@ -282,6 +289,21 @@ class EnergyLedger:
         ...
     @property
     def dissipated(self) -> float:
+        ...
+    @property
+    def dissipated_normal_base(self) -> float:
+        ...
+    @property
+    def dissipated_normal_grain(self) -> float:
+        ...
+    @property
+    def dissipated_tangential_base(self) -> float:
+        ...
+    @property
+    def dissipated_tangential_grain(self) -> float:
+        ...
+    @property
+    def kinetic_fluctuation(self) -> float:
         ...
     @property
     def kinetic_rotational(self) -> float:
@@ -475,6 +497,23 @@ class HardEngine:
     @property
     def x_unwrapped(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
+class CollisionResult:
+    @property
+    def contact_time(self) -> float:
+        ...
+    @property
+    def max_overlap(self) -> float:
+        ...
+    @property
+    def restitution(self) -> float:
+        ...
+    @property
+    def v_out(self) -> float:
+        ...
+def binary_collision(contact: Contact, v_in: typing.SupportsFloat | typing.SupportsIndex, sigma: typing.SupportsFloat | typing.SupportsIndex = 1.0, m_red: typing.SupportsFloat | typing.SupportsIndex = 0.5) -> CollisionResult:
+    """
+    The exact head-on collision (GSL rk8pd) of the [contact] law, stiffness_scale applied: normal restitution, contact time, exit speed and largest overlap at impact speed v_in, for pair diameter sigma and reduced mass m_red (1/2: two unit grains; a grain's mass against the infinitely massive base).
+    """
 def block_statistics(numerator: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], weight: typing.Annotated[numpy.typing.ArrayLike, numpy.float64], blocks: typing.SupportsInt | typing.SupportsIndex) -> tuple[float, float, int]:
     """
     Mean of block means of sum(numerator)/sum(weight) and its standard error: (mean, error, blocks_used).
