@@ -190,7 +190,8 @@ def run(scene: Scene | str | os.PathLike | None, engine: str | None = None,
         output: str | os.PathLike | None = None,
         progress: bool = True, checkpoint_every: int | None = None, resume: bool = False,
         frames_every: int | None = None, callback: Callable[[int, Any], None] | None = None,
-        checkpoint_seconds: float | None = None, overwrite: bool = False) -> Result:
+        checkpoint_seconds: float | None = None, overwrite: bool = False,
+        final_checkpoint: bool | None = None) -> Result:
     """Run a scene and return its :class:`~sawflow.result.Result`.
 
     The scene is validated first: nothing is written for an invalid scene. The engine runs
@@ -229,7 +230,8 @@ def run(scene: Scene | str | os.PathLike | None, engine: str | None = None,
     ``checkpoint_seconds = s`` (alone or with checkpoint_every) also writes one after the
     first cycle that ends s seconds of wall time or more after the last one (or the start),
     so long runs lose at most about s seconds when killed, whatever a cycle costs. Either
-    option stores the final engine checkpoint in the run file.
+    option stores the final engine checkpoint in the run file (to continue a finished run),
+    unless ``final_checkpoint=False``; ``final_checkpoint=True`` stores it without them.
     ``overwrite``: an existing ``output`` (or a checkpoint ``output.part`` of an unfinished
     run, when not resuming) is refused with ValueError unless this is true. While the run is
     live it holds an exclusive lock (``output.lock``, flock), so a second run on the same
@@ -238,12 +240,16 @@ def run(scene: Scene | str | os.PathLike | None, engine: str | None = None,
     always stored. If the engine fails (a blow-up), its exception propagates and no run file
     is written.
     """
-    return _execute(_prepare(scene, engine, output, progress, checkpoint_every, resume,
-                             frames_every, callback, checkpoint_seconds, overwrite))
+    plan = _prepare(scene, engine, output, progress, checkpoint_every, resume,
+                    frames_every, callback, checkpoint_seconds, overwrite)
+    plan.final_checkpoint = final_checkpoint
+    return _execute(plan)
 
 
 class _Plan:
     """A validated run, its engine built and (for a resume) restored; nothing written yet."""
+
+    final_checkpoint: bool | None = None   # None: stored when checkpointing (run's docstring)
 
 
 def _prepare(scene, engine, output, progress, checkpoint_every, resume, frames_every,
@@ -462,7 +468,8 @@ def _execute_locked(plan: _Plan) -> Result:
 
     if not (frames_every and total % frames_every == 0):
         records.add_frame(eng)   # the final state is always the last frame
-    checkpointed = checkpoint_every or checkpoint_seconds is not None
+    checkpointed = (checkpoint_every or checkpoint_seconds is not None
+                    if plan.final_checkpoint is None else plan.final_checkpoint)
     final_checkpoint = eng.checkpoint() if checkpointed else None
     result = summarize(scene, engine, records, n_grains, eng.period,
                        wall_before + _time.perf_counter() - started, final_checkpoint,

@@ -403,13 +403,14 @@ def run_point(scene_toml: str, engine: str, points_dir: str,
         try:
             try:
                 result = run(scene, engine=engine, output=p["run"], progress=False,
-                             checkpoint_seconds=checkpoint_seconds, resume=resume)
+                             checkpoint_seconds=checkpoint_seconds, resume=resume,
+                             final_checkpoint=False)
             except _io.CheckpointError:
                 if not resume:
                     raise
                 os.remove(p["part"])   # damaged or inconsistent: the point starts afresh
                 result = run(scene, engine=engine, output=p["run"], progress=False,
-                             checkpoint_seconds=checkpoint_seconds)
+                             checkpoint_seconds=checkpoint_seconds, final_checkpoint=False)
         except (ValueError, RuntimeError) as exc:
             message = f"{type(exc).__name__}: {exc}"
             _io.replace_atomically(p["error"], lambda tmp: _write_text(tmp, message))

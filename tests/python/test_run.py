@@ -246,3 +246,15 @@ def test_time_based_checkpoints_leave_the_result_unchanged(tmp_path):
             sawflow.run(scene, output=tmp_path / "x.h5", progress=False, checkpoint_seconds=bad)
     with pytest.raises(ValueError, match="need an output path"):
         sawflow.run(scene, progress=False, checkpoint_seconds=60)
+
+
+def test_final_checkpoint_stored_on_request_only(tmp_path):
+    scene = small_scene(**{"measure.cycles": 4, "measure.blocks": 2})
+    plain = sawflow.run(scene, progress=False)
+    bare = sawflow.run(scene, output=tmp_path / "bare.h5", progress=False, checkpoint_seconds=0,
+                       final_checkpoint=False)
+    assert bare.checkpoint is None and sawflow.load(tmp_path / "bare.h5").checkpoint is None
+    assert same_values(bare.cycles, plain.cycles) and bare.flow == plain.flow
+    kept = sawflow.run(scene, output=tmp_path / "kept.h5", progress=False, final_checkpoint=True)
+    assert kept.checkpoint is not None
+    assert sawflow.load(tmp_path / "kept.h5").checkpoint["cycle"] == kept.checkpoint["cycle"]
