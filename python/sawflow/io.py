@@ -242,7 +242,8 @@ def _write(path: str, attrs: Mapping[str, Any], datasets: Mapping[str, Any],
                 grp = f.require_group(g)
                 for k, v in a.items():
                     grp.attrs[k] = v
-            f.attrs[DIGEST_ATTR] = content_digest(f)
+            f.attrs[DIGEST_ATTR] = _written_digest(
+                attrs, datasets, {name: {"units": units[name]} for name in datasets}, group_attrs)
 
     replace_atomically(path, write)
 
@@ -337,24 +338,48 @@ def content_digest(f: h5py.File) -> str:
     """SHA-256 over everything in an open file: every object's name and attributes (but the
     digest attribute itself) and every dataset's dtype, shape and bytes, in name order. A
     flipped bit, a dataset cut short, a missing attribute all change it."""
+    objects: list[tuple[str, Any]] = []
+    f.visititems(lambda name, obj: objects.append((name, obj)))   # no second lookup by name
+    entries = [("/", dict(f.attrs), None)]
+    entries += [(name, dict(obj.attrs), obj[()] if isinstance(obj, h5py.Dataset) else None)
+                for name, obj in sorted(objects, key=lambda item: item[0])]
+    return _digest(entries)
+
+
+def _written_digest(attrs: Mapping[str, Any], datasets: Mapping[str, Any],
+                    dataset_attrs: Mapping[str, Mapping[str, Any]],
+                    group_attrs: Mapping[str, Mapping[str, Any]]) -> str:
+    """content_digest of the file that _write makes from these values, computed from them
+    instead of reading the file back (h5py returns what it was given: the same dtypes, shapes
+    and bytes, strings as str or bytes, which _value_bytes treats alike). Every load verifies
+    the stored digest against content_digest of the file, so any difference would show."""
+    groups: dict[str, Mapping[str, Any]] = {}
+    for name in [*datasets, *group_attrs]:
+        parts = name.split("/")
+        for i in range(1, len(parts) if name in datasets else len(parts) + 1):
+            groups.setdefault("/".join(parts[:i]), {})
+    for g, a in group_attrs.items():
+        groups[g] = a
+    entries = [("/", dict(attrs), None)]
+    items = [(g, dict(a), None) for g, a in groups.items()]
+    items += [(name, dict(dataset_attrs.get(name, {})), value) for name, value in datasets.items()]
+    entries += sorted(items, key=lambda item: item[0])
+    return _digest(entries)
+
+
+def _digest(entries) -> str:
+    """SHA-256 of (name, attributes, data or None) entries: the root first, then by name."""
     import hashlib
 
     h = hashlib.sha256()
-
-    def add(name: str, obj) -> None:
+    for name, attrs, data in entries:
         h.update(b"\x00obj " + name.encode())
-        for k, v in sorted(obj.attrs.items()):
+        for k, v in sorted(attrs.items()):
             if name == "/" and k == DIGEST_ATTR:
                 continue
             h.update(b"\x00attr " + k.encode() + b"=" + _value_bytes(v))
-        if isinstance(obj, h5py.Dataset):
-            h.update(b"\x00data " + _value_bytes(obj[()]))
-
-    add("/", f)
-    objects: list[tuple[str, Any]] = []
-    f.visititems(lambda name, obj: objects.append((name, obj)))   # no second lookup by name
-    for name, obj in sorted(objects, key=lambda item: item[0]):
-        add(name, obj)
+        if data is not None:
+            h.update(b"\x00data " + _value_bytes(data))
     return h.hexdigest()
 
 
