@@ -200,14 +200,8 @@ def figure(res: dict, p: dict, path: str) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--preset", choices=sorted(PRESETS), default="quick")
+    xc.add_run_options(ap, PRESETS, "validation-runs/dissipation-trends")
     ap.add_argument("--cycles", type=int)
-    ap.add_argument("--columns", type=int, default=None,
-                    help="grains per layer (and box width); default the paper's 90")
-    ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--scheduler", default=None, metavar="ADDRESS")
-    ap.add_argument("-o", "--output", default="validation-runs/dissipation-trends")
-    ap.add_argument("--progress", action="store_true")
     args = ap.parse_args(argv)
     p = dict(PRESETS[args.preset])
     if args.cycles is not None:
@@ -220,10 +214,8 @@ def main(argv=None) -> int:
                     for k, spec in specs.items()}
     res = analyse(datasets, args.output)
     text = report(res, p)
-    with open(os.path.join(args.output, "dissipation_trends.md"), "w") as fh:
-        fh.write(text)
+    xc.write_report(text, args.output, "dissipation_trends")
     figure(res, p, os.path.join(args.output, "dissipation_trends.png"))
-    print(text)
     return 0
 
 

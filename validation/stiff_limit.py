@@ -242,19 +242,12 @@ def figure(res: dict, path: str) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--preset", choices=sorted(PRESETS), default="quick")
+    xc.add_run_options(ap, PRESETS, "validation-runs/stiff-limit")
     ap.add_argument("--layers", type=int, nargs="+")
     ap.add_argument("--teeth", type=int, nargs="+")
     ap.add_argument("--frequencies", type=float, nargs="+")
     ap.add_argument("--lambdas", type=float, nargs="+")
     ap.add_argument("--cycles", type=int)
-    ap.add_argument("--columns", type=int, default=None,
-                    help="grains per layer (and box width); default the paper's 90")
-    ap.add_argument("--workers", type=int, default=1, help="local Dask workers (default 1)")
-    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                    help="a running Dask scheduler instead of a local cluster")
-    ap.add_argument("-o", "--output", default="validation-runs/stiff-limit")
-    ap.add_argument("--progress", action="store_true")
     args = ap.parse_args(argv)
     p = dict(PRESETS[args.preset])
     for k in ("layers", "teeth", "frequencies", "lambdas", "cycles"):
@@ -265,10 +258,8 @@ def main(argv=None) -> int:
         datasets = run_all(p, args.output, client, args.progress, args.columns)
     res = analyse(datasets, sawflow.Scene())
     text = report(res, p)
-    with open(os.path.join(args.output, "stiff_limit.md"), "w") as fh:
-        fh.write(text)
+    xc.write_report(text, args.output, "stiff_limit")
     figure(res, os.path.join(args.output, "stiff_limit.png"))
-    print(text)
     return 0
 
 

@@ -228,7 +228,7 @@ def figure(res: dict, p: dict, threshold: float, path: str) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--preset", choices=sorted(PRESETS), default="quick")
+    xc.add_run_options(ap, PRESETS, "validation-runs/thin-layers")
     ap.add_argument("--layers", type=int, nargs="+")
     ap.add_argument("--teeth", type=int, nargs="+")
     ap.add_argument("--frequencies", type=float, nargs="+")
@@ -239,12 +239,6 @@ def main(argv=None) -> int:
     ap.add_argument("--hard-max-event-rate", type=float, default=None,
                     help="hard.max_event_rate for the hard sweeps (a cost cap; default the "
                          "engine's)")
-    ap.add_argument("--columns", type=int, default=None,
-                    help="grains per layer (and box width); default the paper's 90")
-    ap.add_argument("--workers", type=int, default=1)
-    ap.add_argument("--scheduler", default=None, metavar="ADDRESS")
-    ap.add_argument("-o", "--output", default="validation-runs/thin-layers")
-    ap.add_argument("--progress", action="store_true")
     args = ap.parse_args(argv)
     p = dict(PRESETS[args.preset])
     for k in ("layers", "teeth", "frequencies", "cycles", "stiff_lambda"):
@@ -258,10 +252,8 @@ def main(argv=None) -> int:
                     for name, spec in specs.items()}
     res = analyse(datasets, args.fluidized)
     text = report(res, p, args.fluidized)
-    with open(os.path.join(args.output, "thin_layers.md"), "w") as fh:
-        fh.write(text)
+    xc.write_report(text, args.output, "thin_layers")
     figure(res, p, args.fluidized, os.path.join(args.output, "thin_layers.png"))
-    print(text)
     return 0
 
 

@@ -6,6 +6,7 @@ The scripts import it as a sibling module (``validation/`` is put on ``sys.path`
 
 import itertools
 import math
+import os
 from contextlib import contextmanager
 
 import numpy as np
@@ -100,3 +101,23 @@ def pm(value: float, err: float, digits: int = 3) -> str:
     if not math.isfinite(value):
         return "failed"
     return f"{value:+.{digits}f} ± {err:.{digits}f}"
+
+
+def add_run_options(ap, presets, default_output: str) -> None:
+    """The options every cross-validation script shares: the preset, the grains per layer, where
+    the sweeps run, the output directory and progress bars."""
+    ap.add_argument("--preset", choices=sorted(presets), default="quick")
+    ap.add_argument("--columns", type=int, default=None,
+                    help="grains per layer (and box width); default the paper's 90")
+    ap.add_argument("--workers", type=int, default=1, help="local Dask workers (default 1)")
+    ap.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                    help="a running Dask scheduler instead of a local cluster")
+    ap.add_argument("-o", "--output", default=default_output)
+    ap.add_argument("--progress", action="store_true")
+
+
+def write_report(text: str, output: str, name: str) -> None:
+    """The script's Markdown table as OUTPUT/NAME.md, and on stdout."""
+    with open(os.path.join(output, f"{name}.md"), "w") as fh:
+        fh.write(text)
+    print(text)
