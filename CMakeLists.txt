@@ -15,6 +15,9 @@ option(SAWFLOW_BUILD_BENCH "Build the C++ benchmarks" ON)
 # grain-step), but the binary then runs only on CPUs like the build machine and its trajectories
 # differ in the last bits (FMA).
 option(SAWFLOW_NATIVE "Optimise for the build machine's CPU (-march=native)" OFF)
+# The soft engine's hot loops also compiled for AVX-512, chosen at run time on CPUs that have it
+# (soft/simd_path.hpp); the same trajectories bit for bit, and the build still runs anywhere.
+option(SAWFLOW_SIMD_DISPATCH "Compile the soft engine's AVX-512 loops beside the portable ones" ON)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(GSL REQUIRED)
@@ -47,7 +50,12 @@ target_link_libraries(sawflow_soft PUBLIC sawflow::core OpenMP::OpenMP_CXX)
 # -fno-trapping-math: no program here reads floating-point exception flags, so a select may
 # evaluate both of its sides (the drift's wraps and reflections), which its vectorisation needs;
 # every value is still the IEEE one (unlike -ffast-math, nothing is reassociated or assumed finite).
-target_compile_options(sawflow_soft PRIVATE ${SAWFLOW_WARNINGS} -fno-math-errno -fno-trapping-math)
+# -ffp-contract=off: no multiply-add is fused, so the AVX-512 copy of the loops (soft/simd_path.hpp),
+# which has FMA, does the portable copy's operations exactly (the baseline has no FMA to fuse).
+target_compile_options(sawflow_soft PRIVATE ${SAWFLOW_WARNINGS} -fno-math-errno -fno-trapping-math -ffp-contract=off)
+if(NOT SAWFLOW_SIMD_DISPATCH)
+  target_compile_definitions(sawflow_soft PUBLIC SAWFLOW_NO_SIMD_DISPATCH)
+endif()
 
 # sawflow::hard — the event-driven engine (its "soft" restitution tables come from core's contact
 # model; it includes nothing of soft/).

@@ -1,37 +1,101 @@
 // Every combination of contact law and model flags, instantiated in one place
-// (shared/DESIGN.md, convention 3).
+// (shared/DESIGN.md, convention 3), from each copy of the contact loops (soft/simd_path.hpp).
+#include <stdexcept>
+#include <string>
 #include <type_traits>
 
 #include "soft/pair_forces.hpp"
 #include "soft/threaded_forces.hpp"
 
+#if SAWFLOW_SIMD_AVX512
+#include <immintrin.h>
+#endif
+
+#if SAWFLOW_SIMD_AVX512
+// The contact loops again, compiled for AVX-512.  Only the loops' own templates are defined
+// under the pragma; what they call (pair_force, the laws, std::) is defined above with the
+// default target and inlined into them, so no out-of-line function that the portable code could
+// end up calling is compiled for AVX-512.
+SAWFLOW_BEGIN_AVX512
+namespace sawflow::soft::avx512 {
+#define SAWFLOW_CONTACT_LOOPS_AVX512 1   // the loops' vector pass 1 (contact_loops.inc)
+#include "soft/contact_loops.inc"
+#undef SAWFLOW_CONTACT_LOOPS_AVX512
+}  // namespace sawflow::soft::avx512
+SAWFLOW_END_AVX512
+#endif
+
 namespace sawflow::soft {
 
 namespace {
 // The serial kernel, or the threaded one when the context carries its scratch for more than one
-// thread (the same forces bit for bit: soft/threaded_forces.hpp).
+// thread (the same forces bit for bit: soft/threaded_forces.hpp).  The threaded kernel is the
+// portable one on either path (its per-pair work is the same pair_force, so its bits are too).
 template <class Law, bool Damping, bool Tangential, bool Uniform>
 void contact_forces(ForceContext& c) {
     if (c.threaded && c.threaded->threads > 1) threaded_contact_forces<Law, Damping, Tangential, Uniform>(c);
     else compute_contact_forces<Law, Damping, Tangential, Uniform>(c);
 }
 
+#if SAWFLOW_SIMD_AVX512
+template <class Law, bool Damping, bool Tangential, bool Uniform>
+void contact_forces_avx512(ForceContext& c) {
+    if (c.threaded && c.threaded->threads > 1) threaded_contact_forces<Law, Damping, Tangential, Uniform>(c);
+    else avx512::compute_contact_forces<Law, Damping, Tangential, Uniform>(c);
+}
+#endif
+
 template <class Law, bool Damping, bool Tangential>
-ForceKernel kernel_for(bool uniform) {
+ForceKernel kernel_for(bool uniform, SimdPath path) {
+#if SAWFLOW_SIMD_AVX512
+    if (path == SimdPath::avx512)
+        return uniform ? contact_forces_avx512<Law, Damping, Tangential, true>
+                       : contact_forces_avx512<Law, Damping, Tangential, false>;
+#endif
+    (void)path;
     return uniform ? contact_forces<Law, Damping, Tangential, true> : contact_forces<Law, Damping, Tangential, false>;
 }
 
 template <class Law>
-ForceKernel kernel_for(bool damping, bool tangential, bool uniform) {
-    if (damping) return tangential ? kernel_for<Law, true, true>(uniform) : kernel_for<Law, true, false>(uniform);
-    return tangential ? kernel_for<Law, false, true>(uniform) : kernel_for<Law, false, false>(uniform);
+ForceKernel kernel_for(bool damping, bool tangential, bool uniform, SimdPath path) {
+    if (damping)
+        return tangential ? kernel_for<Law, true, true>(uniform, path) : kernel_for<Law, true, false>(uniform, path);
+    return tangential ? kernel_for<Law, false, true>(uniform, path) : kernel_for<Law, false, false>(uniform, path);
+}
+
+bool cpu_has_avx512() {
+#if SAWFLOW_SIMD_AVX512
+    // x86-64-v4's AVX-512 subsets (and the AVX2, FMA, BMI of v3 that every such CPU has).
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512dq") &&
+           __builtin_cpu_supports("avx512vl") && __builtin_cpu_supports("avx512bw") &&
+           __builtin_cpu_supports("avx512cd") && __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma") &&
+           __builtin_cpu_supports("bmi2");
+#else
+    return false;
+#endif
 }
 }  // namespace
 
-ForceKernel select_force_kernel(core::ContactLawKind law, bool damping, bool tangential, bool uniform) {
+bool simd_path_available(SimdPath path) {
+    static const bool avx512 = cpu_has_avx512();
+    return path == SimdPath::portable || (path == SimdPath::avx512 && avx512);
+}
+
+SimdPath native_simd_path() {
+    return simd_path_available(SimdPath::avx512) ? SimdPath::avx512 : SimdPath::portable;
+}
+
+const char* simd_path_name(SimdPath path) { return path == SimdPath::avx512 ? "avx512" : "portable"; }
+
+ForceKernel select_force_kernel(core::ContactLawKind law, bool damping, bool tangential, bool uniform, SimdPath path) {
+    if (!simd_path_available(path))
+        throw std::invalid_argument(std::string("simd path '") + simd_path_name(path) +
+                                    "' is not available: this build or CPU lacks it (available: portable" +
+                                    (simd_path_available(SimdPath::avx512) ? ", avx512)" : ")"));
     // The kernel builds its own evaluator from ForceContext::k (make_law), so k is not needed here.
     return core::visit_contact_law(law, 0.0, [&](const auto& evaluator) {
-        return kernel_for<std::decay_t<decltype(evaluator)>>(damping, tangential, uniform);
+        return kernel_for<std::decay_t<decltype(evaluator)>>(damping, tangential, uniform, path);
     });
 }
 

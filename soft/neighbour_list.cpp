@@ -5,7 +5,75 @@
 #include <stdexcept>
 #include <string>
 
+#if SAWFLOW_SIMD_AVX512
+#include <immintrin.h>
+#endif
+
 namespace sawflow::soft {
+
+#if SAWFLOW_SIMD_AVX512
+namespace {
+SAWFLOW_BEGIN_AVX512
+// collect_pairs' search (below) on the AVX-512 path: each run of candidates four at a time (runs
+// are short, 5-10 candidates: eight lanes were slower on thin layers), the
+// scalar visit's arithmetic lane by lane (the wrap a select of the same sum, the same square and
+// comparison), the kept partners packed to the front (vcompress) and stored at the count.  The
+// same pairs in the same order as the scalar loop.
+template <bool PeriodicY, bool Half>
+std::int32_t collect_pairs_avx512(std::size_t n, const std::int32_t* cs, const std::int32_t* cg, const std::int32_t* ss,
+                                  const std::int32_t* st, const double* cx, const double* cy,
+                                  const std::int32_t* grain_cell, const std::int32_t* grain_slot, double width,
+                                  double height, double rr_max, std::int32_t* out, std::int32_t* start) {
+    const __m256d vwidth = _mm256_set1_pd(width), vheight = _mm256_set1_pd(height);
+    const __m256d hw = _mm256_set1_pd(0.5 * width), neg_hw = _mm256_set1_pd(-(0.5 * width));
+    const __m256d hh = _mm256_set1_pd(0.5 * height), neg_hh = _mm256_set1_pd(-(0.5 * height));
+    const __m256d vrr_max = _mm256_set1_pd(rr_max);
+    std::int32_t m = 0;
+    for (std::size_t i = 0; i < n; ++i) {
+        start[i] = m;
+        const int c = grain_cell[i];
+        const std::int32_t slot = grain_slot[i];
+        const __m256d xi = _mm256_set1_pd(cx[slot]), yi = _mm256_set1_pd(cy[slot]);
+        const __m128i self = _mm_set1_epi32(static_cast<std::int32_t>(i));
+        auto visit = [&](std::int32_t k0, std::int32_t k1) {
+            for (std::int32_t k = k0; k < k1; k += 4) {
+                const __mmask8 lanes = k1 - k >= 4 ? __mmask8(0xf) : __mmask8((1u << (k1 - k)) - 1u);
+                __m256d dx = _mm256_sub_pd(xi, _mm256_maskz_loadu_pd(lanes, cx + k));
+                {
+                    const __mmask8 above = _mm256_cmp_pd_mask(dx, hw, _CMP_GT_OQ);
+                    const __mmask8 below = _mm256_cmp_pd_mask(dx, neg_hw, _CMP_LT_OQ);
+                    dx = _mm256_mask_sub_pd(dx, above, dx, vwidth);
+                    dx = _mm256_mask_add_pd(dx, below, dx, vwidth);
+                }
+                __m256d dy = _mm256_sub_pd(yi, _mm256_maskz_loadu_pd(lanes, cy + k));
+                if constexpr (PeriodicY) {
+                    const __mmask8 above = _mm256_cmp_pd_mask(dy, hh, _CMP_GT_OQ);
+                    const __mmask8 below = _mm256_cmp_pd_mask(dy, neg_hh, _CMP_LT_OQ);
+                    dy = _mm256_mask_sub_pd(dy, above, dy, vheight);
+                    dy = _mm256_mask_add_pd(dy, below, dy, vheight);
+                }
+                const __m128i j = _mm_maskz_loadu_epi32(lanes, cg + k);
+                const __m256d rr = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+                __mmask8 keep = _mm256_mask_cmp_pd_mask(lanes, rr, vrr_max, _CMP_LT_OQ);
+                if constexpr (!Half) keep &= _mm_cmpgt_epi32_mask(j, self);
+                _mm_storeu_si128(reinterpret_cast<__m128i*>(out + m), _mm_maskz_compress_epi32(keep, j));
+                m += __builtin_popcount(keep);
+            }
+        };
+        int s = ss[c];
+        if constexpr (Half) {
+            std::int32_t end = cs[c + 1];
+            if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
+            visit(slot + 1, end);
+        }
+        for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
+    }
+    start[n] = m;
+    return m;
+}
+SAWFLOW_END_AVX512
+}  // namespace
+#endif
 
 NeighbourList::NeighbourList(double width, double height, bool periodic_y, double list_range)
     : width_(width), height_(height), range_(list_range), periodic_y_(periodic_y) {
@@ -18,6 +86,13 @@ NeighbourList::NeighbourList(double width, double height, bool periodic_y, doubl
         throw std::invalid_argument("box.height = " + std::to_string(height_) +
                                     " is too low for a periodic box: it must be at least twice the "
                                     "neighbour range " + std::to_string(range_));
+}
+
+void NeighbourList::set_simd_path(SimdPath path) {
+    if (!simd_path_available(path))
+        throw std::invalid_argument(std::string("simd path '") + simd_path_name(path) +
+                                    "' is not available: this build or CPU lacks it");
+    simd_path_ = path;
 }
 
 void NeighbourList::build(const std::vector<double>& x, const std::vector<double>& y) {
@@ -147,12 +222,21 @@ void NeighbourList::collect_pairs(std::size_t n) {
         for (int s = ss[c]; s < ss[c + 1]; ++s) cand += static_cast<std::size_t>(cs[st[2 * s + 1]] - cs[st[2 * s]]);
         bound += cand * static_cast<std::size_t>(cs[c + 1] - cs[c]);
     }
-    partners_.resize(bound);
+    partners_.resize(bound + 8);   // the AVX-512 search stores whole vectors at the count
     start_.resize(n + 1);
     std::int32_t* out = partners_.data();
     std::int32_t* start = start_.data();
 
     const double rr_max = range_ * range_;
+#if SAWFLOW_SIMD_AVX512
+    if (simd_path_ == SimdPath::avx512) {
+        const std::int32_t found =
+            collect_pairs_avx512<PeriodicY, Half>(n, cs, cg, ss, st, cx, cy, grain_cell_.data(), grain_slot_.data(),
+                                                  width_, height_, rr_max, out, start);
+        canonical_order(n, static_cast<std::size_t>(found));
+        return;
+    }
+#endif
     const double width = width_, height = height_, half_w = 0.5 * width_, half_h = 0.5 * height_;
     std::int32_t m = 0;
     for (std::size_t i = 0; i < n; ++i) {

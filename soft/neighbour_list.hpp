@@ -12,6 +12,8 @@
 #include <cstdint>
 #include <vector>
 
+#include "soft/simd_path.hpp"
+
 namespace sawflow::soft {
 
 class NeighbourList {
@@ -29,6 +31,10 @@ public:
     // The count carried over from a checkpoint (the list itself is rebuilt from the state).
     void set_builds(std::int64_t n) { builds_ = n; }
     double list_range() const { return range_; }
+    // The copy of the pair search that builds the list (soft/simd_path.hpp): the same list either
+    // way.  native_simd_path() unless set; a path this build or CPU lacks is refused.
+    SimdPath simd_path() const { return simd_path_; }
+    void set_simd_path(SimdPath path);
 
 private:
     void build_stencil(int ncx, int ncy, bool half);
@@ -47,6 +53,7 @@ private:
     std::vector<double> cell_x_, cell_y_;   // positions in cell order (contiguous in the pair search)
     int stencil_ncx_ = -1, stencil_ncy_ = -1;   // grid the stencil was built for (it depends on nothing else)
     std::int64_t builds_ = 0;
+    SimdPath simd_path_ = native_simd_path();
 };
 
 }  // namespace sawflow::soft

@@ -92,6 +92,8 @@ public:
     NeighbourList nlist;
     bool rebuild_pending = true;
     std::vector<double> x_built, y_built;   // unwrapped x and y at the last neighbour-list build
+    // The copy of the hot loops that runs (soft/simd_path.hpp; the same trajectory either way).
+    SimdPath simd_path = native_simd_path();
     ForceKernel kernel = nullptr;   // chosen by set_masses: it depends on the diameters too
     double uniform_diameter = 0.0;  // every grain's diameter if they are all equal, else 0
     ForceContext ctx;
@@ -234,7 +236,7 @@ void SoftEngineImpl::forces_of_given_state() {
 void SoftEngineImpl::set_masses() {
     const bool uniform = !sigma.empty() && std::all_of(sigma.begin(), sigma.end(), [&](double d) { return d == sigma[0]; });
     uniform_diameter = uniform ? sigma[0] : 0.0;
-    kernel = select_force_kernel(contact_law, damping, tangential, uniform);
+    kernel = select_force_kernel(contact_law, damping, tangential, uniform, simd_path);
     for (std::size_t i = 0; i < sigma.size(); ++i) {
         mass[i] = sigma[i] * sigma[i];          // 2D: mass scales with area, unit diameter = unit mass
         inertia[i] = mass[i] * sigma[i] * sigma[i] / 8.0;   // uniform disk, I = m R^2 / 2
@@ -328,6 +330,53 @@ void SoftEngineImpl::compute_forces() {
     }
 }
 
+namespace {
+
+// The second half kick of grains [i0, i1), elementwise (it vectorises), from the portable copy
+// or the AVX-512 one (soft/simd_path.hpp: the same operations, so the same bits).
+struct KickArrays {
+    double *__restrict vx, *__restrict vy, *__restrict w;
+    const double *__restrict fx, *__restrict fy, *__restrict torque, *__restrict inv_mass, *__restrict inv_inertia;
+};
+
+[[gnu::always_inline]] inline void kick_body(const KickArrays& a, std::size_t i0, std::size_t i1, double half, double g,
+                                             bool tangential) {
+    double *__restrict vx = a.vx, *__restrict vy = a.vy, *__restrict w = a.w;
+    const double *__restrict fx = a.fx, *__restrict fy = a.fy, *__restrict im = a.inv_mass;
+    for (std::size_t i = i0; i < i1; ++i) {
+        vx[i] += half * fx[i] * im[i];
+        vy[i] += half * (fy[i] * im[i] - g);
+    }
+    if (tangential) {
+        const double *__restrict t = a.torque, *__restrict ii = a.inv_inertia;
+        for (std::size_t i = i0; i < i1; ++i) w[i] += half * t[i] * ii[i];
+    }
+}
+
+void kick(const KickArrays& a, std::size_t i0, std::size_t i1, double half, double g, bool tangential) {
+    kick_body(a, i0, i1, half, g, tangential);
+}
+
+#if SAWFLOW_SIMD_AVX512
+SAWFLOW_BEGIN_AVX512
+void kick_avx512(const KickArrays& a, std::size_t i0, std::size_t i1, double half, double g, bool tangential) {
+    kick_body(a, i0, i1, half, g, tangential);
+}
+SAWFLOW_END_AVX512
+#endif
+
+using KickFunction = void (*)(const KickArrays&, std::size_t, std::size_t, double, double, bool);
+
+KickFunction select_kick(SimdPath path) {
+#if SAWFLOW_SIMD_AVX512
+    if (path == SimdPath::avx512) return kick_avx512;
+#endif
+    (void)path;
+    return kick;
+}
+
+}  // namespace
+
 // Second half kick v_n = v_{n-1/2} + dt/2 a_n (skipped at construction and after set_state,
 // where v_n is given), then the ledger's W_n and D_n with the synchronised velocity v_n (see the
 // header); accumulate adds the step's trapezoid share to the totals.
@@ -343,18 +392,10 @@ void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate) {
     const int team_size = team();
     if (kick) {   // its own loop, which vectorises (the sums below keep their order: they cannot)
         // Elementwise, so a thread's slice is the serial loop on fewer grains.
-        const auto kick_slice = [&](std::size_t i0, std::size_t i1) {
-            double *__restrict vx_ = vx.data(), *__restrict vy_ = vy.data(), *__restrict w_ = w.data();
-            const double *__restrict fx_ = fx.data(), *__restrict fy_ = fy.data(), *__restrict im = inv_mass.data();
-            for (std::size_t i = i0; i < i1; ++i) {
-                vx_[i] += half * fx_[i] * im[i];
-                vy_[i] += half * (fy_[i] * im[i] - g);
-            }
-            if (tangential) {
-                const double *__restrict t_ = torque.data(), *__restrict ii = inv_inertia.data();
-                for (std::size_t i = i0; i < i1; ++i) w_[i] += half * t_[i] * ii[i];
-            }
-        };
+        const KickFunction kick_fn = select_kick(simd_path);
+        const KickArrays arrays{vx.data(), vy.data(), w.data(), fx.data(), fy.data(), torque.data(), inv_mass.data(),
+                                inv_inertia.data()};
+        const auto kick_slice = [&](std::size_t i0, std::size_t i1) { kick_fn(arrays, i0, i1, half, g, tangential); };
         if (team_size == 1) {
             kick_slice(0, n);
         } else {
@@ -432,8 +473,8 @@ struct DriftFlags {
 };
 
 template <bool PeriodicY, bool BottomWall, bool Tangential>
-DriftFlags drift(const DriftArrays& arrays, std::size_t n, double dt, double g, double width, double height,
-                 double limit2, double skin2) {
+[[gnu::always_inline]] inline DriftFlags drift_body(const DriftArrays& arrays, std::size_t n, double dt, double g,
+                                                    double width, double height, double limit2, double skin2) {
     // Local restrict pointers: what the compiler needs to see that the arrays do not overlap.
     double *__restrict x = arrays.x, *__restrict y = arrays.y, *__restrict vx = arrays.vx, *__restrict vy = arrays.vy,
                        *__restrict xu = arrays.xu, *__restrict vpx = arrays.vpx, *__restrict vpy = arrays.vpy,
@@ -502,9 +543,34 @@ DriftArrays offset(const DriftArrays& a, std::size_t i0) {
             a.inv_mass + i0, a.inv_inertia + i0, a.sigma + i0, a.x_built + i0, a.y_built + i0};
 }
 
+// The drift from the portable copy or the AVX-512 one (soft/simd_path.hpp: the same bits).
+template <bool PeriodicY, bool BottomWall, bool Tangential>
+DriftFlags drift(const DriftArrays& arrays, std::size_t n, double dt, double g, double width, double height,
+                 double limit2, double skin2) {
+    return drift_body<PeriodicY, BottomWall, Tangential>(arrays, n, dt, g, width, height, limit2, skin2);
+}
+
+#if SAWFLOW_SIMD_AVX512
+SAWFLOW_BEGIN_AVX512
+template <bool PeriodicY, bool BottomWall, bool Tangential>
+DriftFlags drift_avx512(const DriftArrays& arrays, std::size_t n, double dt, double g, double width, double height,
+                        double limit2, double skin2) {
+    return drift_body<PeriodicY, BottomWall, Tangential>(arrays, n, dt, g, width, height, limit2, skin2);
+}
+SAWFLOW_END_AVX512
+#endif
+
 using DriftFunction = DriftFlags (*)(const DriftArrays&, std::size_t, double, double, double, double, double, double);
 
-DriftFunction select_drift(bool periodic_y, bool bottom_wall, bool tangential) {
+DriftFunction select_drift(bool periodic_y, bool bottom_wall, bool tangential, SimdPath path) {
+#if SAWFLOW_SIMD_AVX512
+    if (path == SimdPath::avx512) {
+        if (periodic_y) return tangential ? drift_avx512<true, false, true> : drift_avx512<true, false, false>;
+        if (bottom_wall) return tangential ? drift_avx512<false, true, true> : drift_avx512<false, true, false>;
+        return tangential ? drift_avx512<false, false, true> : drift_avx512<false, false, false>;
+    }
+#endif
+    (void)path;
     if (periodic_y) return tangential ? drift<true, false, true> : drift<true, false, false>;
     if (bottom_wall) return tangential ? drift<false, true, true> : drift<false, true, false>;
     return tangential ? drift<false, false, true> : drift<false, false, false>;
@@ -520,7 +586,7 @@ void SoftEngineImpl::step_once() {
                              vpx.data(),     vpy.data(), fx.data(),    fy.data(),     w.data(),
                              wp.data(),      torque.data(), inv_mass.data(), inv_inertia.data(), sigma.data(),
                              x_built.data(), y_built.data()};
-    const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential);
+    const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential, simd_path);
     const double width = scene.box.width, height = scene.box.height, limit2 = v_limit * v_limit, skin2 = skin * skin;
     DriftFlags flags;
     const int team_size = team();
@@ -663,6 +729,14 @@ double SoftEngine::base_offset() const { return impl_->has_base ? impl_->drive.p
 core::EnergyLedger SoftEngine::energy() const { return impl_->ledger_now(); }
 std::int64_t SoftEngine::top_wall_hits() const { return impl_->top_hits_total; }
 std::int64_t SoftEngine::neighbour_rebuilds() const { return impl_->nlist.builds(); }
+SimdPath SoftEngine::simd_path() const { return impl_->simd_path; }
+void SoftEngine::set_simd_path(SimdPath path) {
+    // select_force_kernel refuses a path this build or CPU lacks, before anything changes.
+    const bool uniform = impl_->uniform_diameter != 0.0;
+    impl_->kernel = select_force_kernel(impl_->contact_law, impl_->damping, impl_->tangential, uniform, path);
+    impl_->nlist.set_simd_path(path);
+    impl_->simd_path = path;
+}
 int SoftEngine::threads() const { return impl_->threads; }
 void SoftEngine::set_threads(int threads) { impl_->threads = checked_threads(threads); }
 std::int64_t SoftEngine::grains_per_thread() const { return impl_->grains_per_thread; }

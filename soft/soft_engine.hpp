@@ -24,6 +24,7 @@
 #include "core/cycle_record.hpp"
 #include "core/energy_ledger.hpp"
 #include "core/scene.hpp"
+#include "soft/simd_path.hpp"
 
 namespace sawflow::soft {
 
@@ -93,6 +94,11 @@ public:
     void set_grains_per_thread(std::int64_t n);
     static int default_threads();
     static constexpr int max_threads = 1024;
+
+    // The copy of the hot loops a step runs (soft/simd_path.hpp): native_simd_path() unless set;
+    // every path gives the same trajectory bit for bit.  A path this build or CPU lacks is refused.
+    SimdPath simd_path() const;
+    void set_simd_path(SimdPath path);
 
     // Only at a cycle boundary (after advance_cycles, or at construction).
     SoftCheckpoint checkpoint() const;

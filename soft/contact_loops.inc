@@ -1,0 +1,318 @@
+// The contact loops of the soft engine (grain-grain over the neighbour list, grain-base over
+// base_bins, and the kernel that runs both), included by soft/pair_forces.hpp into
+// sawflow::soft and a second time by soft/force_kernels.cpp into sawflow::soft::avx512 under
+// `#pragma GCC target`, so that one source gives the portable loops and the AVX-512 ones
+// (soft/simd_path.hpp).  No include guard, no includes: it is a part of those namespaces.
+// Everything it calls per pair (entry_in_range, pair_force) lives in pair_forces.hpp, once.
+
+// Room the vector pass 1 needs past a block's end (it stores a whole vector at the count).
+constexpr std::int32_t kFilterSlack = 8;
+
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+// Pass 1 of grain_contacts (below) eight list entries at a time: entry_in_range's arithmetic
+// lane by lane (the same IEEE operations: a wrap is a select of the same sum, the square and
+// the comparison the same), the diameters and positions gathered, and the kept entries packed
+// to the front of the vectors (vcompress) and stored at the block's count, which advances by
+// their number: the kept contacts of the scalar loop, in its order, with its separations.
+template <bool Uniform, bool PeriodicY>
+[[gnu::always_inline]] inline std::int32_t filter_entries_avx512(const ForceContext& c, double range_factor,
+                                                                 std::int32_t k0, std::int32_t k1,
+                                                                 std::int32_t* ci, std::int32_t* cj, double* bdx,
+                                                                 double* bdy) {
+    const double half_w = 0.5 * c.width, half_h = 0.5 * c.height;
+    const __m512d width = _mm512_set1_pd(c.width), height = _mm512_set1_pd(c.height);
+    const __m512d hw = _mm512_set1_pd(half_w), neg_hw = _mm512_set1_pd(-half_w);
+    const __m512d hh = _mm512_set1_pd(half_h), neg_hh = _mm512_set1_pd(-half_h);
+    const __m512d factor = _mm512_set1_pd(range_factor), half = _mm512_set1_pd(0.5);
+    const __m512d uniform_sum = _mm512_set1_pd(c.sigma_uniform + c.sigma_uniform);
+    std::int32_t m = 0;
+    for (std::int32_t k = k0; k < k1; k += 8) {
+        const __mmask8 lanes = k1 - k >= 8 ? __mmask8(0xff) : __mmask8((1u << (k1 - k)) - 1u);
+        const __m256i i = _mm256_maskz_loadu_epi32(lanes, c.owners + k);
+        const __m256i j = _mm256_maskz_loadu_epi32(lanes, c.partners + k);
+        const __m512d zero = _mm512_setzero_pd();
+        __m512d dx = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.x, 8),
+                                   _mm512_mask_i32gather_pd(zero, lanes, j, c.x, 8));
+        {
+            const __mmask8 above = _mm512_cmp_pd_mask(dx, hw, _CMP_GT_OQ);
+            const __mmask8 below = _mm512_cmp_pd_mask(dx, neg_hw, _CMP_LT_OQ);
+            dx = _mm512_mask_sub_pd(dx, above, dx, width);
+            dx = _mm512_mask_add_pd(dx, below, dx, width);
+        }
+        __m512d dy = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.y, 8),
+                                   _mm512_mask_i32gather_pd(zero, lanes, j, c.y, 8));
+        if constexpr (PeriodicY) {
+            const __mmask8 above = _mm512_cmp_pd_mask(dy, hh, _CMP_GT_OQ);
+            const __mmask8 below = _mm512_cmp_pd_mask(dy, neg_hh, _CMP_LT_OQ);
+            dy = _mm512_mask_sub_pd(dy, above, dy, height);
+            dy = _mm512_mask_add_pd(dy, below, dy, height);
+        }
+        __m512d sum;
+        if constexpr (Uniform) sum = uniform_sum;
+        else
+            sum = _mm512_add_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.sigma, 8),
+                                _mm512_mask_i32gather_pd(zero, lanes, j, c.sigma, 8));
+        const __m512d rc = _mm512_mul_pd(factor, _mm512_mul_pd(half, sum));
+        const __m512d rr = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+        const __mmask8 kept = _mm512_mask_cmp_pd_mask(lanes, rr, _mm512_mul_pd(rc, rc), _CMP_LT_OQ);
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(ci + m), _mm256_maskz_compress_epi32(kept, i));
+        _mm256_storeu_si256(reinterpret_cast<__m256i*>(cj + m), _mm256_maskz_compress_epi32(kept, j));
+        _mm512_storeu_pd(bdx + m, _mm512_maskz_compress_pd(kept, dx));
+        _mm512_storeu_pd(bdy + m, _mm512_maskz_compress_pd(kept, dy));
+        m += __builtin_popcount(kept);
+    }
+    return m;
+}
+#endif
+
+// Grain-grain contacts, in blocks of list entries and three passes per block, so that the
+// arithmetic runs without data-dependent branches and the compiler can vectorise it:
+//   1. every list entry (i, j) is written to the block, and the block's end index advances only
+//      if the pair is within range (about 60 % are: as a branch in a fused loop it is often
+//      mispredicted); only i, j and the separation are stored (the stores bound this pass: the
+//      diameters are gathered again in pass 2, for the kept entries only);
+//   2. the pair forces of the kept contacts, one independent evaluation each (vectorised; this
+//      needs -fno-math-errno, see CMakeLists.txt);
+//   3. the sums, in exactly the order of a loop over i and its partners: i's share accumulates
+//      in registers and is added to grain i after its last contact, j's share is subtracted at
+//      once; the overlap check and the energy sum go the same way.  The forces are therefore the
+//      same, bit for bit, as those of the plain double loop.
+template <class Law, bool Damping, bool Tangential, bool Uniform, bool PeriodicY>
+void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
+    constexpr std::int32_t kBlock = 128;
+    // Contacts of one block, structure of arrays (about 13 KB: stays in L1).  The vector pass 1
+    // stores whole vectors from the block's count on: kFilterSlack entries of room past the end.
+    std::int32_t ci[kBlock + kFilterSlack], cj[kBlock + kFilterSlack];
+    double bdx[kBlock + kFilterSlack], bdy[kBlock + kFilterSlack], bsi[kBlock], bsj[kBlock];
+    PairForceBlock<kBlock> pf_block;
+
+    const double range_factor = law.range(1.0);
+    const std::int32_t total = c.start[c.n];
+    std::int32_t row = -1;   // grain whose share is being accumulated
+    double fxi = 0.0, fyi = 0.0, fdxi = 0.0, fdyi = 0.0, ti = 0.0, txi = 0.0, tyi = 0.0;
+    auto flush_row = [&] {
+        if (row < 0) return;
+        c.fx[row] += fxi;
+        c.fy[row] += fyi;
+        c.fdx[row] += fdxi;
+        c.fdy[row] += fdyi;
+        if constexpr (Tangential) {
+            c.torque[row] += ti;
+            c.fgtx[row] += txi;
+            c.fgty[row] += tyi;
+        }
+    };
+
+    for (std::int32_t k0 = 0; k0 < total; k0 += kBlock) {
+        const std::int32_t k1 = std::min(total, k0 + kBlock);
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+        const std::int32_t m = filter_entries_avx512<Uniform, PeriodicY>(c, range_factor, k0, k1, ci, cj, bdx, bdy);
+#else
+        std::int32_t m = 0;
+        for (std::int32_t k = k0; k < k1; ++k) {   // pass 1
+            const std::int32_t i = c.owners[k], j = c.partners[k];
+            double dx, dy;
+            const bool kept = entry_in_range<Uniform, PeriodicY>(c, range_factor, i, j, dx, dy);
+            ci[m] = i;
+            cj[m] = j;
+            bdx[m] = dx;
+            bdy[m] = dy;
+            m += kept;
+        }
+#endif
+        for (std::int32_t q = 0; q < m; ++q) {   // pass 2 (velocities and diameters gathered here: contacts only)
+            const std::int32_t i = ci[q], j = cj[q];
+            PairForce pf;
+            const double si = diameter_of<Uniform>(c, i), sj = diameter_of<Uniform>(c, j);
+            const double r = std::sqrt(bdx[q] * bdx[q] + bdy[q] * bdy[q]);   // the same rr as pass 1's
+            if constexpr (!Uniform) {
+                bsi[q] = si;
+                bsj[q] = sj;
+            }
+            pair_force<Law, Damping, Tangential>(law, c, bdx[q], bdy[q], r, si, sj, c.vx[i] - c.vx[j],
+                                                 c.vy[i] - c.vy[j], Tangential ? c.w[i] : 0.0,
+                                                 Tangential ? c.w[j] : 0.0, pf);
+            pf_block.store(q, r, pf);
+        }
+        for (std::int32_t q = 0; q < m; ++q) {   // pass 3
+            const std::int32_t i = ci[q], j = cj[q];
+            if (i != row) {
+                flush_row();
+                row = i;
+                fxi = fyi = fdxi = fdyi = ti = txi = tyi = 0.0;
+            }
+            const PairForceBlock<kBlock>& f = pf_block;
+            const double sij = Uniform ? 0.5 * (c.sigma_uniform + c.sigma_uniform) : 0.5 * (bsi[q] + bsj[q]);
+            if (f.r[q] < worst * sij) {
+                worst = f.r[q] / sij;
+                c.overlap_i = i;
+                c.overlap_j = j;
+            }
+            u += f.energy[q];
+            fxi += f.fx[q];
+            fyi += f.fy[q];
+            c.fx[j] -= f.fx[q];
+            c.fy[j] -= f.fy[q];
+            fdxi += f.fdx[q];
+            fdyi += f.fdy[q];
+            c.fdx[j] -= f.fdx[q];
+            c.fdy[j] -= f.fdy[q];
+            if constexpr (Tangential) {
+                ti += f.tau_i[q];
+                c.torque[j] += f.tau_j[q];
+                txi += f.tx[q];
+                tyi += f.ty[q];
+                c.fgtx[j] -= f.tx[q];
+                c.fgty[j] -= f.ty[q];
+            }
+        }
+    }
+    flush_row();
+}
+
+// Grain-base contacts, blocked like the grain pairs: pass 1 (base_contacts) writes every
+// candidate disk of the grain's base cell (soft/base_bins.hpp) to the block and keeps those
+// within range without a branch; only the grain, the candidate and the separation are stored (a
+// grain's diameter, velocity and spin are gathered into the block at its flush, for the kept
+// contacts only: the stores bound pass 1); pass 2 evaluates the kept contacts independently
+// (vectorised: it reads only the block's arrays); pass 3 adds them up in exactly the order of a loop over the
+// grains and their disks, so the sums are those of the plain loop.
+template <class Law, bool Damping, bool Tangential, bool Uniform>
+struct BaseBlock {
+    static constexpr std::int32_t kSize = 128;
+    std::int32_t m = 0;
+    std::int32_t grain[kSize], cand[kSize];
+    double dx[kSize], dy[kSize], rr[kSize], si[kSize], vx[kSize], vy[kSize], w[kSize];
+
+    // Out of line: inlined, it would crowd pass 1's loop out of registers.
+    [[gnu::noinline]] void flush(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy,
+                                 double& base_fdy, double& base_fty) {
+        PairForceBlock<kSize> f;
+        const double sb = c.base_sigma, base_v = c.base_v;
+        for (std::int32_t q = 0; q < m; ++q) {   // the kept contacts' grain data, gathered
+            const std::int32_t i = grain[q];
+            si[q] = diameter_of<Uniform>(c, i);
+            vx[q] = c.vx[i];
+            vy[q] = c.vy[i] - base_v;
+            w[q] = Tangential ? c.w[i] : 0.0;
+        }
+        for (std::int32_t q = 0; q < m; ++q) {   // pass 2 (reads only the block: it vectorises)
+            PairForce pf;
+            const double r = std::sqrt(rr[q]);
+            pair_force<Law, Damping, Tangential>(law, c, dx[q], dy[q], r, si[q], sb, vx[q], vy[q], w[q], 0.0, pf);
+            f.store(q, r, pf);
+        }
+        // Room for this block's records, checked once per block rather than per contact.
+        std::vector<BaseContactDissipation>& records = *c.base_dissipation;
+        if (c.base_dissipation_count + static_cast<std::size_t>(m) > records.size())
+            records.resize(std::max(2 * records.size(), c.base_dissipation_count + kSize));
+        BaseContactDissipation* rec = records.data() + c.base_dissipation_count;
+        if (c.base_terms) {   // the threaded kernel's per-contact terms of the serial sums
+            std::vector<BaseContactTerms>& terms = *c.base_terms;
+            if (terms.size() < records.size()) terms.resize(records.size());
+            BaseContactTerms* term = terms.data() + c.base_dissipation_count;
+            for (std::int32_t q = 0; q < m; ++q) term[q] = {f.fy[q], f.fdy[q], f.ty[q], f.energy[q]};
+        }
+        c.base_dissipation_count += static_cast<std::size_t>(m);
+        for (std::int32_t q = 0; q < m; ++q) {   // pass 3
+            const std::int32_t i = grain[q];
+            const double sij = 0.5 * (si[q] + sb);
+            if (f.r[q] < worst * sij) {
+                worst = f.r[q] / sij;
+                c.overlap_i = i;
+                c.overlap_j = -1 - static_cast<std::int64_t>(c.base->cand_disk[cand[q]]);
+            }
+            u += f.energy[q];
+            c.fx[i] += f.fx[q];
+            c.fy[i] += f.fy[q];
+            c.fdx[i] += f.fdx[q];
+            c.fdy[i] += f.fdy[q];
+            if constexpr (Tangential) c.torque[i] += f.tau_i[q];
+            base_fy += f.fy[q];
+            base_fdy += f.fdy[q];
+            // Channels: fd = normal damping + t (pair_force adds t last, so fd - t is the normal
+            // part to rounding; recovered here to keep PairForce small).
+            rec[q] = {i, f.fdx[q] - f.tx[q], f.fdy[q] - f.ty[q], f.tx[q], f.ty[q], Tangential ? f.tau_i[q] : 0.0};
+            if constexpr (Tangential) base_fty += f.ty[q];
+        }
+        m = 0;
+    }
+};
+
+template <class Law, bool Damping, bool Tangential, bool Uniform>
+void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy, double& base_fdy,
+                   double& base_fty, std::int32_t grain_begin, std::int32_t grain_end) {
+    BaseBlock<Law, Damping, Tangential, Uniform> blk;
+    const BaseBins& b = *c.base;
+    const double sb = c.base_sigma, width = c.width, half_w = 0.5 * c.width;
+    const double range_factor = law.range(1.0);
+    const std::int32_t* cell_start = b.cell_start.data();
+    const double *cand_x = b.cand_x.data(), *cand_y = b.cand_y.data();
+    // Only about one grain in eight is within the band of the base's reach, in no order the
+    // branch predictor could learn: those are picked out first without a branch, a chunk at a
+    // time, and only they take the cell lookup and the candidate scan.
+    constexpr std::int32_t kChunk = 256;
+    std::int32_t near[kChunk];
+    const double lo = b.grid_bottom + c.base_y, hi = b.grid_top + c.base_y;
+    for (std::int32_t i0 = grain_begin; i0 < grain_end; i0 += kChunk) {
+        const std::int32_t i1 = std::min(grain_end, i0 + kChunk);
+        std::int32_t nn = 0;
+        for (std::int32_t i = i0; i < i1; ++i) {
+            near[nn] = i;
+            nn += (c.y[i] >= lo) & (c.y[i] < hi);
+        }
+        for (std::int32_t q = 0; q < nn; ++q) {   // pass 1
+            const std::int32_t i = near[q];
+            const double xi = c.x[i], yrel = c.y[i] - c.base_y;
+            const int cell = b.cell_of(xi, yrel);
+            if (cell < 0) continue;   // a grain at the band's edge that rounding put just outside
+            const double rc = range_factor * 0.5 * (diameter_of<Uniform>(c, i) + sb);
+            const double rc2 = rc * rc;
+            // The block's count in a register, written back only for a flush: kept in blk.m, its
+            // store and reload made a dependency through memory from each candidate to the next.
+            std::int32_t m = blk.m;
+            for (std::int32_t k = cell_start[cell], k_end = cell_start[cell + 1]; k < k_end; ++k) {
+                double dx = xi - cand_x[k];
+                if (dx > half_w) dx -= width;
+                else if (dx < -half_w) dx += width;
+                const double dy = yrel - cand_y[k];
+                const double rr = dx * dx + dy * dy;
+                blk.grain[m] = i;
+                blk.cand[m] = k;
+                blk.dx[m] = dx;
+                blk.dy[m] = dy;
+                blk.rr[m] = rr;
+                m += (rr < rc2);
+                if (m == blk.kSize) {
+                    blk.m = m;
+                    blk.flush(law, c, u, worst, base_fy, base_fdy, base_fty);
+                    m = 0;
+                }
+            }
+            blk.m = m;
+        }
+    }
+    blk.flush(law, c, u, worst, base_fy, base_fdy, base_fty);
+}
+
+template <class Law, bool Damping, bool Tangential, bool Uniform>
+void compute_contact_forces(ForceContext& c) {
+    const Law law = make_law<Law>(c);
+    double u = 0.0;
+    double worst = law.min_distance(1.0);   // smallest r/sigma below the limit seen so far
+
+    // The names in parentheses: no argument-dependent lookup, so the copy in sawflow::soft::avx512
+    // calls its own loops, not those of sawflow::soft (where ForceContext lives).
+    if (c.periodic_y) (grain_contacts<Law, Damping, Tangential, Uniform, true>)(law, c, u, worst);
+    else (grain_contacts<Law, Damping, Tangential, Uniform, false>)(law, c, u, worst);
+
+    double base_fy = 0.0, base_fdy = 0.0, base_fty = 0.0;
+    if (c.base && !c.base->empty())
+        (base_contacts<Law, Damping, Tangential, Uniform>)(law, c, u, worst, base_fy, base_fdy, base_fty, 0,
+                                                         static_cast<std::int32_t>(c.n));
+    c.potential_elastic = u;
+    c.base_force_y = base_fy;
+    c.base_dissipative_y = base_fdy;
+    c.base_tangential_y = base_fty;
+    c.overlap_ratio = worst;
+}

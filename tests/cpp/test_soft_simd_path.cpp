@@ -1,0 +1,229 @@
+// The soft engine's two copies of its hot loops (soft/simd_path.hpp), the portable one and the
+// AVX-512 one, give the same bits: every force kernel on one state, and whole trajectories
+// (drift, kick, forces, ledger) on scenes that take every drift variant.  On a CPU or build
+// without AVX-512 the comparisons are skipped (the portable path is then the only one).
+#include <cstring>
+#include <random>
+#include <string>
+#include <vector>
+
+#include <gtest/gtest.h>
+
+#include "core/base_geometry.hpp"
+#include "core/contact_laws.hpp"
+#include "core/drive.hpp"
+#include "core/scene.hpp"
+#include "soft/base_bins.hpp"
+#include "soft/neighbour_list.hpp"
+#include "soft/pair_forces.hpp"
+#include "soft/soft_engine.hpp"
+
+namespace {
+
+using sawflow::core::Scene;
+using namespace sawflow::soft;
+
+bool same_bits(const std::vector<double>& a, const std::vector<double>& b) {
+    return a.size() == b.size() && std::memcmp(a.data(), b.data(), a.size() * sizeof(double)) == 0;
+}
+
+bool same_bits(double a, double b) { return std::memcmp(&a, &b, sizeof(double)) == 0; }
+
+TEST(SimdPath, PortableIsAlwaysAvailableAndTheNativePathToo) {
+    EXPECT_TRUE(simd_path_available(SimdPath::portable));
+    EXPECT_TRUE(simd_path_available(native_simd_path()));
+    EXPECT_STREQ(simd_path_name(SimdPath::portable), "portable");
+    EXPECT_STREQ(simd_path_name(SimdPath::avx512), "avx512");
+    Scene s;
+    s.grains.layers = 1;
+    s.base.teeth = 10;
+    SoftEngine e(s);
+    EXPECT_EQ(e.simd_path(), native_simd_path());
+    e.set_simd_path(SimdPath::portable);
+    EXPECT_EQ(e.simd_path(), SimdPath::portable);
+    if (!simd_path_available(SimdPath::avx512)) {
+        EXPECT_THROW(e.set_simd_path(SimdPath::avx512), std::invalid_argument);
+        EXPECT_THROW(select_force_kernel(sawflow::core::ContactLawKind::wca, true, true, false, SimdPath::avx512),
+                     std::invalid_argument);
+    }
+}
+
+struct Outputs {
+    std::vector<double> fx, fy, fdx, fdy, torque, fgtx, fgty, base;
+    double potential = 0.0, base_fy = 0.0, base_fdy = 0.0, base_fty = 0.0, overlap_ratio = 0.0;
+};
+
+// One evaluation of a paper-scene state (h = 4, s = 10, mid-cycle: grain and base contacts) by
+// the kernel with these flags from the given path.
+Outputs evaluate(const std::string& repulsion, double diameter_min, bool damping, bool tangential, bool uniform,
+                 SimdPath path) {
+    Scene s;
+    s.grains.layers = 4;
+    s.base.teeth = 10;
+    s.drive.frequency = 0.5;
+    s.grains.diameter_min = diameter_min;
+    s.contact.repulsion = repulsion;
+    SoftEngine e(s);
+    e.set_simd_path(SimdPath::portable);
+    e.advance_cycles(2);
+    e.advance_to(e.time() + 0.3 * e.period());
+    const std::vector<double> x = e.x(), y = e.y(), vx = e.vx(), vy = e.vy(), w = e.omega(), sigma = e.diameter();
+    const sawflow::core::ScaledContact contact = sawflow::core::scaled_contact(s.contact);
+    const double range = sawflow::core::visit_contact_law(contact, [](const auto& law) { return law.range(1.0); });
+    NeighbourList nlist(s.box.width, s.box.height, false, range * s.grains.diameter_max + s.soft.skin);
+    nlist.build(x, y);
+    const BaseBins bins(sawflow::core::build_base_geometry(s.base, s.box.width), s.box.width,
+                        range * 0.5 * (s.grains.diameter_max + s.base.disk_diameter));
+    const sawflow::core::DriveMotion drive(s.drive);
+    const std::size_t n = x.size();
+    Outputs out;
+    for (auto* v : {&out.fx, &out.fy, &out.fdx, &out.fdy, &out.torque, &out.fgtx, &out.fgty}) v->assign(n, 0.0);
+    std::vector<BaseContactDissipation> records;
+    ForceContext c;
+    c.n = n;
+    c.x = x.data();
+    c.y = y.data();
+    c.vx = vx.data();
+    c.vy = vy.data();
+    c.w = w.data();
+    c.sigma = sigma.data();
+    c.sigma_uniform = sigma[0];
+    c.set_neighbours(nlist);
+    c.width = s.box.width;
+    c.height = s.box.height;
+    c.base = &bins;
+    c.base_y = drive.position(e.time());
+    c.base_v = drive.velocity(e.time());
+    c.base_sigma = s.base.disk_diameter;
+    c.set_contact(contact);
+    c.fx = out.fx.data();
+    c.fy = out.fy.data();
+    c.fdx = out.fdx.data();
+    c.fdy = out.fdy.data();
+    c.torque = out.torque.data();
+    c.fgtx = out.fgtx.data();
+    c.fgty = out.fgty.data();
+    c.base_dissipation = &records;
+    select_force_kernel(contact.law, damping, tangential, uniform, path)(c);
+    for (std::size_t k = 0; k < c.base_dissipation_count; ++k) {
+        const BaseContactDissipation& b = records[k];
+        out.base.insert(out.base.end(), {static_cast<double>(b.grain), b.nx, b.ny, b.tx, b.ty, b.torque});
+    }
+    out.potential = c.potential_elastic;
+    out.base_fy = c.base_force_y;
+    out.base_fdy = c.base_dissipative_y;
+    out.base_fty = c.base_tangential_y;
+    out.overlap_ratio = c.overlap_ratio;
+    return out;
+}
+
+class SimdKernels : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(SimdKernels, EveryKernelGivesThePortableBits) {
+    if (!simd_path_available(SimdPath::avx512)) GTEST_SKIP() << "no AVX-512 path in this build or on this CPU";
+    for (const bool uniform : {false, true})
+        for (const bool damping : {false, true})
+            for (const bool tangential : {false, true}) {
+                const double dmin = uniform ? 1.0 : 0.9;
+                const Outputs a = evaluate(GetParam(), dmin, damping, tangential, uniform, SimdPath::portable);
+                const Outputs b = evaluate(GetParam(), dmin, damping, tangential, uniform, SimdPath::avx512);
+                SCOPED_TRACE("uniform " + std::to_string(uniform) + " damping " + std::to_string(damping) +
+                             " tangential " + std::to_string(tangential));
+                ASSERT_GT(a.base.size(), 20u);   // the state has base contacts
+                ASSERT_GT(a.potential, 0.0);     // and grain contacts
+                EXPECT_TRUE(same_bits(a.fx, b.fx));
+                EXPECT_TRUE(same_bits(a.fy, b.fy));
+                EXPECT_TRUE(same_bits(a.fdx, b.fdx));
+                EXPECT_TRUE(same_bits(a.fdy, b.fdy));
+                EXPECT_TRUE(same_bits(a.torque, b.torque));
+                EXPECT_TRUE(same_bits(a.fgtx, b.fgtx));
+                EXPECT_TRUE(same_bits(a.fgty, b.fgty));
+                EXPECT_TRUE(same_bits(a.base, b.base));
+                EXPECT_TRUE(same_bits(a.potential, b.potential));
+                EXPECT_TRUE(same_bits(a.base_fy, b.base_fy));
+                EXPECT_TRUE(same_bits(a.base_fdy, b.base_fdy));
+                EXPECT_TRUE(same_bits(a.base_fty, b.base_fty));
+                EXPECT_TRUE(same_bits(a.overlap_ratio, b.overlap_ratio));
+            }
+}
+
+INSTANTIATE_TEST_SUITE_P(Laws, SimdKernels, ::testing::Values("wca", "linear"));
+
+// The neighbour list's pair search on both paths: the same rows, partners and owners, on grids
+// that take the half stencil and the full one (a periodic box two cells high), periodic in y
+// and not.
+TEST(SimdPath, NeighbourListsAreTheSame) {
+    if (!simd_path_available(SimdPath::avx512)) GTEST_SKIP() << "no AVX-512 path in this build or on this CPU";
+    struct Box {
+        double width, height;
+        bool periodic_y;
+        int grains;
+    };
+    std::mt19937_64 rng(7);
+    for (const Box& box : {Box{30.0, 12.0, false, 300}, Box{30.0, 12.0, true, 300}, Box{12.0, 4.5, true, 40},
+                           Box{5.0, 20.0, false, 60}}) {
+        std::uniform_real_distribution<double> ux(0.0, box.width), uy(0.0, box.height);
+        std::vector<double> x(box.grains), y(box.grains);
+        for (int i = 0; i < box.grains; ++i) {
+            x[i] = ux(rng);
+            y[i] = uy(rng);
+        }
+        NeighbourList a(box.width, box.height, box.periodic_y, 1.72), b(box.width, box.height, box.periodic_y, 1.72);
+        a.set_simd_path(SimdPath::portable);
+        b.set_simd_path(SimdPath::avx512);
+        a.build(x, y);
+        b.build(x, y);
+        ASSERT_GT(a.partners().size(), static_cast<std::size_t>(box.grains));   // not vacuous
+        EXPECT_EQ(a.start(), b.start());
+        EXPECT_EQ(a.partners(), b.partners());
+        EXPECT_EQ(a.owners(), b.owners());
+    }
+}
+
+// Whole trajectories: a sawtooth scene (top wall), a floor without base (bottom and top walls),
+// a periodic box, each run on both paths from the same start.
+TEST(SimdPath, TrajectoriesAreTheSameBitForBit) {
+    if (!simd_path_available(SimdPath::avx512)) GTEST_SKIP() << "no AVX-512 path in this build or on this CPU";
+    Scene saw;
+    saw.grains.layers = 4;
+    saw.base.teeth = 10;
+    saw.drive.frequency = 0.5;
+    Scene floor = saw;
+    floor.base.kind = "none";
+    Scene bulk;
+    bulk.base.kind = "none";
+    bulk.box.periodic_y = true;
+    bulk.gravity = 0.0;
+    bulk.box.width = 12.0;
+    bulk.box.height = 12.0;
+    bulk.grains.columns = 10;
+    bulk.grains.layers = 8;
+    bulk.grains.initial_speed = 1.0;
+    Scene frictionless = saw;
+    frictionless.contact.mu = 0.0;
+    Scene linear = saw;
+    linear.contact.repulsion = "linear";
+    for (const Scene* s : {&saw, &floor, &bulk, &frictionless, &linear}) {
+        SoftEngine a(*s), b(*s);
+        a.set_simd_path(SimdPath::portable);
+        b.set_simd_path(SimdPath::avx512);
+        const auto ra = a.advance_cycles(2), rb = b.advance_cycles(2);
+        ASSERT_EQ(ra.size(), rb.size());
+        EXPECT_TRUE(same_bits(a.x(), b.x()));
+        EXPECT_TRUE(same_bits(a.y(), b.y()));
+        EXPECT_TRUE(same_bits(a.vx(), b.vx()));
+        EXPECT_TRUE(same_bits(a.vy(), b.vy()));
+        EXPECT_TRUE(same_bits(a.omega(), b.omega()));
+        EXPECT_TRUE(same_bits(a.x_unwrapped(), b.x_unwrapped()));
+        for (std::size_t k = 0; k < ra.size(); ++k) {
+            EXPECT_TRUE(same_bits(ra[k].flow, rb[k].flow));
+            EXPECT_TRUE(same_bits(ra[k].energy.work_base, rb[k].energy.work_base));
+            EXPECT_TRUE(same_bits(ra[k].energy.dissipated, rb[k].energy.dissipated));
+            EXPECT_TRUE(same_bits(ra[k].energy.potential_elastic, rb[k].energy.potential_elastic));
+        }
+        EXPECT_EQ(a.top_wall_hits(), b.top_wall_hits());
+        EXPECT_EQ(a.neighbour_rebuilds(), b.neighbour_rebuilds());
+    }
+}
+
+}  // namespace
