@@ -63,6 +63,34 @@ template <bool Uniform, bool PeriodicY>
     }
     return m;
 }
+
+// The operands of pass 2 of grain_contacts for its m kept contacts (ci, cj): the diameters
+// (unless Uniform), v_i - v_j and the spins (Tangential), gathered eight contacts at a time.
+template <bool Uniform, bool Tangential>
+[[gnu::always_inline]] inline void gather_contacts_avx512(const ForceContext& c, std::int32_t m, const std::int32_t* ci,
+                                                          const std::int32_t* cj, double* si, double* sj, double* dvx,
+                                                          double* dvy, double* wi, double* wj) {
+    const __m512d zero = _mm512_setzero_pd();
+    for (std::int32_t q = 0; q < m; q += 8) {
+        const __mmask8 lanes = m - q >= 8 ? __mmask8(0xff) : __mmask8((1u << (m - q)) - 1u);
+        const __m256i i = _mm256_maskz_loadu_epi32(lanes, ci + q);
+        const __m256i j = _mm256_maskz_loadu_epi32(lanes, cj + q);
+        if constexpr (!Uniform) {
+            _mm512_mask_storeu_pd(si + q, lanes, _mm512_mask_i32gather_pd(zero, lanes, i, c.sigma, 8));
+            _mm512_mask_storeu_pd(sj + q, lanes, _mm512_mask_i32gather_pd(zero, lanes, j, c.sigma, 8));
+        }
+        _mm512_mask_storeu_pd(dvx + q, lanes,
+                              _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.vx, 8),
+                                            _mm512_mask_i32gather_pd(zero, lanes, j, c.vx, 8)));
+        _mm512_mask_storeu_pd(dvy + q, lanes,
+                              _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.vy, 8),
+                                            _mm512_mask_i32gather_pd(zero, lanes, j, c.vy, 8)));
+        if constexpr (Tangential) {
+            _mm512_mask_storeu_pd(wi + q, lanes, _mm512_mask_i32gather_pd(zero, lanes, i, c.w, 8));
+            _mm512_mask_storeu_pd(wj + q, lanes, _mm512_mask_i32gather_pd(zero, lanes, j, c.w, 8));
+        }
+    }
+}
 #endif
 
 // Grain-grain contacts, in blocks of list entries and three passes per block, so that the
@@ -84,6 +112,9 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
     // stores whole vectors from the block's count on: kFilterSlack entries of room past the end.
     std::int32_t ci[kBlock + kFilterSlack], cj[kBlock + kFilterSlack];
     double bdx[kBlock + kFilterSlack], bdy[kBlock + kFilterSlack], bsi[kBlock], bsj[kBlock];
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+    double bdvx[kBlock], bdvy[kBlock], bwi[kBlock], bwj[kBlock];   // pass 2's gathered operands
+#endif
     PairForceBlock<kBlock> pf_block;
 
     const double range_factor = law.range(1.0);
@@ -120,6 +151,21 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
             m += kept;
         }
 #endif
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+        // Pass 2 in two steps: the kept contacts' diameters, relative velocities and spins
+        // gathered into the block eight at a time, then the forces from the block alone (the
+        // compiler vectorises that loop with contiguous loads; the operands are the scalar
+        // loop's: the same differences of the same values).
+        gather_contacts_avx512<Uniform, Tangential>(c, m, ci, cj, bsi, bsj, bdvx, bdvy, bwi, bwj);
+        for (std::int32_t q = 0; q < m; ++q) {
+            PairForce pf;
+            const double si = Uniform ? c.sigma_uniform : bsi[q], sj = Uniform ? c.sigma_uniform : bsj[q];
+            const double r = std::sqrt(bdx[q] * bdx[q] + bdy[q] * bdy[q]);   // the same rr as pass 1's
+            pair_force<Law, Damping, Tangential>(law, c, bdx[q], bdy[q], r, si, sj, bdvx[q], bdvy[q],
+                                                 Tangential ? bwi[q] : 0.0, Tangential ? bwj[q] : 0.0, pf);
+            pf_block.store(q, r, pf);
+        }
+#else
         for (std::int32_t q = 0; q < m; ++q) {   // pass 2 (velocities and diameters gathered here: contacts only)
             const std::int32_t i = ci[q], j = cj[q];
             PairForce pf;
@@ -134,6 +180,7 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
                                                  Tangential ? c.w[j] : 0.0, pf);
             pf_block.store(q, r, pf);
         }
+#endif
         for (std::int32_t q = 0; q < m; ++q) {   // pass 3
             const std::int32_t i = ci[q], j = cj[q];
             if (i != row) {
@@ -181,8 +228,10 @@ template <class Law, bool Damping, bool Tangential, bool Uniform>
 struct BaseBlock {
     static constexpr std::int32_t kSize = 128;
     std::int32_t m = 0;
-    std::int32_t grain[kSize], cand[kSize];
-    double dx[kSize], dy[kSize], rr[kSize], si[kSize], vx[kSize], vy[kSize], w[kSize];
+    // The AVX-512 pass 1 stores whole vectors at the count: kFilterSlack entries of room.
+    std::int32_t grain[kSize + kFilterSlack], cand[kSize + kFilterSlack];
+    double dx[kSize + kFilterSlack], dy[kSize + kFilterSlack], rr[kSize + kFilterSlack], si[kSize], vx[kSize],
+        vy[kSize], w[kSize];
 
     // Out of line: inlined, it would crowd pass 1's loop out of registers.
     [[gnu::noinline]] void flush(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy,
@@ -268,6 +317,44 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
             if (cell < 0) continue;   // a grain at the band's edge that rounding put just outside
             const double rc = range_factor * 0.5 * (diameter_of<Uniform>(c, i) + sb);
             const double rc2 = rc * rc;
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+            // The cell's candidates eight at a time (the last vector masked; a fixed count of
+            // vectors, for a trip count the branch predictor knows, was slower), the scalar loop's arithmetic
+            // lane by lane, the kept ones packed (vcompress) at the count.  A block is flushed
+            // when a vector might not fit; where the blocks end does not change the sums, which
+            // pass 3 makes in order across blocks.
+            {
+                const std::int32_t k_begin = cell_start[cell], count = cell_start[cell + 1] - k_begin;
+                const __m512d vxi = _mm512_set1_pd(xi), vyrel = _mm512_set1_pd(yrel), vrc2 = _mm512_set1_pd(rc2);
+                const __m512d vwidth = _mm512_set1_pd(width), hw = _mm512_set1_pd(half_w),
+                              neg_hw = _mm512_set1_pd(-half_w);
+                const __m256i grain_i = _mm256_set1_epi32(i);
+                const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+                for (std::int32_t off = 0; off < count; off += 8) {
+                    const std::int32_t left = count - off;
+                    const __mmask8 lanes =
+                        left >= 8 ? __mmask8(0xff) : (left <= 0 ? __mmask8(0) : __mmask8((1u << left) - 1u));
+                    const std::int32_t k = k_begin + off;
+                    __m512d dx = _mm512_sub_pd(vxi, _mm512_maskz_loadu_pd(lanes, cand_x + k));
+                    const __mmask8 above = _mm512_cmp_pd_mask(dx, hw, _CMP_GT_OQ);
+                    const __mmask8 below = _mm512_cmp_pd_mask(dx, neg_hw, _CMP_LT_OQ);
+                    dx = _mm512_mask_sub_pd(dx, above, dx, vwidth);
+                    dx = _mm512_mask_add_pd(dx, below, dx, vwidth);
+                    const __m512d dy = _mm512_sub_pd(vyrel, _mm512_maskz_loadu_pd(lanes, cand_y + k));
+                    const __m512d rr = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
+                    const __mmask8 kept = _mm512_mask_cmp_pd_mask(lanes, rr, vrc2, _CMP_LT_OQ);
+                    if (blk.m > blk.kSize - 8) blk.flush(law, c, u, worst, base_fy, base_fdy, base_fty);
+                    const std::int32_t m = blk.m;
+                    _mm256_storeu_si256(reinterpret_cast<__m256i*>(blk.grain + m), grain_i);
+                    _mm256_storeu_si256(reinterpret_cast<__m256i*>(blk.cand + m),
+                                        _mm256_maskz_compress_epi32(kept, _mm256_add_epi32(_mm256_set1_epi32(k), iota)));
+                    _mm512_storeu_pd(blk.dx + m, _mm512_maskz_compress_pd(kept, dx));
+                    _mm512_storeu_pd(blk.dy + m, _mm512_maskz_compress_pd(kept, dy));
+                    _mm512_storeu_pd(blk.rr + m, _mm512_maskz_compress_pd(kept, rr));
+                    blk.m = m + __builtin_popcount(kept);
+                }
+            }
+#else
             // The block's count in a register, written back only for a flush: kept in blk.m, its
             // store and reload made a dependency through memory from each candidate to the next.
             std::int32_t m = blk.m;
@@ -290,6 +377,7 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
                 }
             }
             blk.m = m;
+#endif
         }
     }
     blk.flush(law, c, u, worst, base_fy, base_fdy, base_fty);
