@@ -106,7 +106,11 @@ template <bool Uniform, bool Tangential>
 //      once; the overlap check and the energy sum go the same way.  The forces are therefore the
 //      same, bit for bit, as those of the plain double loop.
 template <class Law, bool Damping, bool Tangential, bool Uniform, bool PeriodicY>
-void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
+void grain_contacts(const Law& law, ForceContext& c, double& u_sum, double& worst_ratio) {
+    // The energy sum and the overlap ratio in locals, stored once at the end: through the
+    // references the compiler kept them in memory (the force stores might alias them), which
+    // made each contact's u += wait for the previous one's store.
+    double u = u_sum, worst = worst_ratio;
     constexpr std::int32_t kBlock = 128;
     // Contacts of one block, structure of arrays (about 13 KB: stays in L1).  The vector pass 1
     // stores whole vectors from the block's count on: kFilterSlack entries of room past the end.
@@ -215,6 +219,8 @@ void grain_contacts(const Law& law, ForceContext& c, double& u, double& worst) {
         }
     }
     flush_row();
+    u_sum = u;
+    worst_ratio = worst;
 }
 
 // Grain-base contacts, blocked like the grain pairs: pass 1 (base_contacts) writes every
@@ -234,8 +240,12 @@ struct BaseBlock {
         vy[kSize], w[kSize];
 
     // Out of line: inlined, it would crowd pass 1's loop out of registers.
-    [[gnu::noinline]] void flush(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy,
-                                 double& base_fdy, double& base_fty) {
+    [[gnu::noinline]] void flush(const Law& law, ForceContext& c, double& u_sum, double& worst_ratio,
+                                 double& base_fy_sum, double& base_fdy_sum, double& base_fty_sum) {
+        // The sums in locals, stored once at the end (as in grain_contacts: through the
+        // references they stayed in memory, a store-to-load chain from contact to contact).
+        double u = u_sum, worst = worst_ratio, base_fy = base_fy_sum, base_fdy = base_fdy_sum,
+               base_fty = base_fty_sum;
         PairForceBlock<kSize> f;
         const double sb = c.base_sigma, base_v = c.base_v;
         for (std::int32_t q = 0; q < m; ++q) {   // the kept contacts' grain data, gathered
@@ -285,6 +295,11 @@ struct BaseBlock {
             if constexpr (Tangential) base_fty += f.ty[q];
         }
         m = 0;
+        u_sum = u;
+        worst_ratio = worst;
+        base_fy_sum = base_fy;
+        base_fdy_sum = base_fdy;
+        base_fty_sum = base_fty;
     }
 };
 
