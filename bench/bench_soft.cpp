@@ -7,6 +7,9 @@
 //   bench_soft --cycles C      cycles timed per repeat (after 5 untimed warm-up cycles)
 //   bench_soft --repeats R     fresh engines timed per scene (default 5)
 //   bench_soft --skin S        Verlet skin (soft.skin; default the scene's)
+//   bench_soft --simd P        the copy of the hot loops the engines run: portable | avx512
+//                              (soft/simd_path.hpp; default the CPU's widest, printed in the
+//                              header; the trajectories are the same bit for bit)
 //   bench_soft --threads T     wide layers (h = 4, s = 10, box 3 to 300 times the paper's width,
 //                              N ~ 10^3 to 10^5) on 1 and T threads: wall ns per grain-step and
 //                              the speedup, each repeat timing the same engine on 1 thread then on
@@ -55,6 +58,7 @@ struct Timing {
 };
 
 double g_skin = Scene{}.soft.skin;   // the scene default unless --skin
+sawflow::soft::SimdPath g_simd = sawflow::soft::native_simd_path();   // unless --simd
 
 double process_cpu_seconds() {   // all threads of the process
     timespec ts{};
@@ -92,6 +96,7 @@ Timing time_scene(const Scene& s, int cycles, int repeats) {   // fresh engines,
     std::int64_t rebuilds = 0;
     for (int r = 0; r < repeats; ++r) {
         SoftEngine e(s);
+        e.set_simd_path(g_simd);
         e.advance_cycles(5);
         const std::int64_t steps0 = e.step(), builds0 = e.neighbour_rebuilds();
         const double c0 = thread_cpu_seconds();
@@ -153,7 +158,7 @@ double time_kernel(const Scene& scene, const SoftEngine& e, bool damping, bool t
     c.fgtx = fgtx.data();
     c.fgty = fgty.data();
     c.base_dissipation = &records;
-    const ForceKernel kernel = select_force_kernel(contact.law, damping, tangential, uniform);
+    const ForceKernel kernel = select_force_kernel(contact.law, damping, tangential, uniform, g_simd);
     std::vector<double> ns;
     for (int r = 0; r < 5; ++r) {
         const double t0 = thread_cpu_seconds();
@@ -256,6 +261,7 @@ void threads_table(int threads, int repeats) {
     for (double f : {3.0, 10.0, 30.0, 100.0, 300.0}) {
         const Scene s = paper_scene(4, 10, f);
         SoftEngine e(s, threads);
+        e.set_simd_path(g_simd);
         e.set_grains_per_thread(500);   // threads from N = 1000 on, to show where they start to pay
         e.advance_cycles(1);
         const std::int64_t steps = std::max<std::int64_t>(40, static_cast<std::int64_t>(4e6 / static_cast<double>(e.size())));
@@ -312,6 +318,18 @@ int main(int argc, char** argv) {
         else if (!std::strcmp(argv[i], "--cycles") && i + 1 < argc) cycles = std::stoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) repeats = std::stoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--skin") && i + 1 < argc) g_skin = std::stod(argv[++i]);
+        else if (!std::strcmp(argv[i], "--simd") && i + 1 < argc) {
+            const std::string path = argv[++i];
+            if (path != "portable" && path != "avx512") {
+                std::fprintf(stderr, "bench_soft: --simd must be portable or avx512, got '%s'\n", path.c_str());
+                return 2;
+            }
+            g_simd = path == "portable" ? sawflow::soft::SimdPath::portable : sawflow::soft::SimdPath::avx512;
+            if (!sawflow::soft::simd_path_available(g_simd)) {
+                std::fprintf(stderr, "bench_soft: --simd avx512 is not available on this CPU or build\n");
+                return 2;
+            }
+        }
         else if (!std::strcmp(argv[i], "--scene") && i + 1 < argc) {
             int h = 0, s = 0;
             if (std::sscanf(argv[++i], "%d,%d", &h, &s) != 2 || h < 1 || s < 1) {
@@ -321,7 +339,7 @@ int main(int argc, char** argv) {
             scenes.emplace_back(h, s);
         } else {
             std::fprintf(stderr,
-                         "usage: bench_soft [--scaling | --physics | --threads T] [--scene H,S]... [--cycles C] [--repeats R] [--skin S]\n");
+                         "usage: bench_soft [--scaling | --physics | --threads T] [--scene H,S]... [--cycles C] [--repeats R] [--skin S] [--simd portable|avx512]\n");
             return 2;
         }
     }
@@ -329,9 +347,9 @@ int main(int argc, char** argv) {
         std::fprintf(stderr, "bench_soft: --cycles and --repeats must be >= 1\n");
         return 2;
     }
-    std::printf("soft engine, f = 0.5, dt = 0.005, %d cycles per repeat, %d repeats; CPU ns per grain-step: median "
-                "[min, max], wall-time median\n",
-                cycles, repeats);
+    std::printf("soft engine, f = 0.5, dt = 0.005, %d cycles per repeat, %d repeats, %s loops; CPU ns per grain-step: "
+                "median [min, max], wall-time median\n",
+                cycles, repeats, sawflow::soft::simd_path_name(g_simd));
     if (threads) {
         threads_table(threads, repeats);
         return 0;
