@@ -185,6 +185,29 @@ void grain_contacts(const Law& law, ForceContext& c, double& u_sum, double& wors
             pf_block.store(q, r, pf);
         }
 #endif
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+        // The overlap test of pass 3 for the whole block first: worst only falls where a
+        // contact passes it, so if none does with the block's starting value, none does in the
+        // loop either, which then skips it.
+        bool deep = false;
+        {
+            const __m512d vworst = _mm512_set1_pd(worst), half = _mm512_set1_pd(0.5);
+            const __m512d uniform_sum = _mm512_set1_pd(c.sigma_uniform + c.sigma_uniform);
+            __mmask8 any = 0;
+            for (std::int32_t q = 0; q < m; q += 8) {
+                const __mmask8 lanes = m - q >= 8 ? __mmask8(0xff) : __mmask8((1u << (m - q)) - 1u);
+                const __m512d sum = Uniform ? uniform_sum
+                                            : _mm512_add_pd(_mm512_maskz_loadu_pd(lanes, bsi + q),
+                                                            _mm512_maskz_loadu_pd(lanes, bsj + q));
+                const __m512d sij = _mm512_mul_pd(half, sum);
+                any |= _mm512_mask_cmp_pd_mask(lanes, _mm512_maskz_loadu_pd(lanes, pf_block.r + q),
+                                               _mm512_mul_pd(vworst, sij), _CMP_LT_OQ);
+            }
+            deep = any != 0;
+        }
+#else
+        constexpr bool deep = true;
+#endif
         for (std::int32_t q = 0; q < m; ++q) {   // pass 3
             const std::int32_t i = ci[q], j = cj[q];
             if (i != row) {
@@ -194,7 +217,7 @@ void grain_contacts(const Law& law, ForceContext& c, double& u_sum, double& wors
             }
             const PairForceBlock<kBlock>& f = pf_block;
             const double sij = Uniform ? 0.5 * (c.sigma_uniform + c.sigma_uniform) : 0.5 * (bsi[q] + bsj[q]);
-            if (f.r[q] < worst * sij) {
+            if (deep && f.r[q] < worst * sij) {
                 worst = f.r[q] / sij;
                 c.overlap_i = i;
                 c.overlap_j = j;

@@ -51,12 +51,13 @@ TEST(SimdPath, PortableIsAlwaysAvailableAndTheNativePathToo) {
 struct Outputs {
     std::vector<double> fx, fy, fdx, fdy, torque, fgtx, fgty, base;
     double potential = 0.0, base_fy = 0.0, base_fdy = 0.0, base_fty = 0.0, overlap_ratio = 0.0;
+    std::int64_t overlap_i = -1, overlap_j = 0;
 };
 
 // One evaluation of a paper-scene state (h = 4, s = 10, mid-cycle: grain and base contacts) by
 // the kernel with these flags from the given path.
 Outputs evaluate(const std::string& repulsion, double diameter_min, bool damping, bool tangential, bool uniform,
-                 SimdPath path) {
+                 SimdPath path, bool deep_overlaps = false) {
     Scene s;
     s.grains.layers = 4;
     s.base.teeth = 10;
@@ -67,7 +68,13 @@ Outputs evaluate(const std::string& repulsion, double diameter_min, bool damping
     e.set_simd_path(SimdPath::portable);
     e.advance_cycles(2);
     e.advance_to(e.time() + 0.3 * e.period());
-    const std::vector<double> x = e.x(), y = e.y(), vx = e.vx(), vy = e.vy(), w = e.omega(), sigma = e.diameter();
+    std::vector<double> x = e.x(), y = e.y();
+    const std::vector<double> vx = e.vx(), vy = e.vy(), w = e.omega(), sigma = e.diameter();
+    if (deep_overlaps)   // grains 41 and 77 moved onto 40 and 76, deeper than the laws hold
+        for (const std::size_t k : {41u, 77u}) {
+            x[k] = x[k - 1] + 0.3;
+            y[k] = y[k - 1] + 0.1 * static_cast<double>(k % 3);
+        }
     const sawflow::core::ScaledContact contact = sawflow::core::scaled_contact(s.contact);
     const double range = sawflow::core::visit_contact_law(contact, [](const auto& law) { return law.range(1.0); });
     NeighbourList nlist(s.box.width, s.box.height, false, range * s.grains.diameter_max + s.soft.skin);
@@ -114,6 +121,8 @@ Outputs evaluate(const std::string& repulsion, double diameter_min, bool damping
     out.base_fdy = c.base_dissipative_y;
     out.base_fty = c.base_tangential_y;
     out.overlap_ratio = c.overlap_ratio;
+    out.overlap_i = c.overlap_i;
+    out.overlap_j = c.overlap_j;
     return out;
 }
 
@@ -145,6 +154,24 @@ TEST_P(SimdKernels, EveryKernelGivesThePortableBits) {
                 EXPECT_TRUE(same_bits(a.base_fty, b.base_fty));
                 EXPECT_TRUE(same_bits(a.overlap_ratio, b.overlap_ratio));
             }
+}
+
+// The deepest overlap beyond the law's limit (what the engine's blow-up report names) is the
+// same contact with the same ratio on both paths.
+TEST_P(SimdKernels, TheDeepestOverlapIsTheSame) {
+    if (!simd_path_available(SimdPath::avx512)) GTEST_SKIP() << "no AVX-512 path in this build or on this CPU";
+    for (const bool uniform : {false, true}) {
+        const double dmin = uniform ? 1.0 : 0.9;
+        const Outputs a = evaluate(GetParam(), dmin, true, true, uniform, SimdPath::portable, true);
+        const Outputs b = evaluate(GetParam(), dmin, true, true, uniform, SimdPath::avx512, true);
+        EXPECT_GE(a.overlap_i, 0);   // found
+        EXPECT_EQ(a.overlap_i, b.overlap_i);
+        EXPECT_EQ(a.overlap_j, b.overlap_j);
+        EXPECT_TRUE(same_bits(a.overlap_ratio, b.overlap_ratio));
+        EXPECT_TRUE(same_bits(a.fx, b.fx));
+        const Outputs none = evaluate(GetParam(), dmin, true, true, uniform, SimdPath::avx512, false);
+        EXPECT_EQ(none.overlap_i, -1);
+    }
 }
 
 INSTANTIATE_TEST_SUITE_P(Laws, SimdKernels, ::testing::Values("wca", "linear"));
