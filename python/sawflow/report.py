@@ -28,9 +28,10 @@ errors of its block means above (below) zero; nothing else is tuned. The rules, 
 
 The cross-validation of the two engines (issue 8) joins the report as its own section when
 its results are there: each script under ``validation/`` (``stiff_limit.py``,
-``thin_layers.py``, ``thin_layer_reversal.py``, ``dissipation_trends.py``) writes, beside its
-Markdown, ``OUT/<study>.json``, its verdict tables (the stiff-limit and thin-layer verdicts,
-the dissipation trends' directions) with the command that made them. The report takes every
+``thin_layers.py``, ``thin_layer_reversal.py``, ``dissipation_trends.py``,
+``tangential_damping.py``) writes, beside its Markdown, ``OUT/<study>.json``, its verdict tables
+(the stiff-limit and thin-layer verdicts, the dissipation trends' directions, the sign pattern
+and dissipation without tangential damping) with the command that made them. The report takes every
 such file in ``DIR`` or in a directory one level below it (``DIR/<anything>/<study>.json``),
 and those named by ``sawflow report --validation PATH`` (a directory searched the same way,
 or a file); the tables are copied as the scripts computed them.
@@ -58,7 +59,8 @@ LOW_SHARE = 0.25            # "low s", "low f": the lowest quarter of the sample
 SINGLE_GRAIN_WIDTH = 2.25   # "high s": tooth width (sigma) with room for a single grain
 NEAR_Z = 4.0                # "strong positive maxima near z = 4"
 # the cross-validation studies (validation/<study>.py writes OUT/<study>.json), in report order
-VALIDATION_STUDIES = ("stiff_limit", "thin_layers", "thin_layer_reversal", "dissipation_trends")
+VALIDATION_STUDIES = ("stiff_limit", "thin_layers", "thin_layer_reversal", "dissipation_trends",
+                      "tangential_damping")
 VALIDATION_FORMAT = 1
 
 F, S, H = _fg.F, _fg.S, _fg.H

@@ -1,5 +1,6 @@
 """The validation scripts run end to end (on tiny scenes; the real runs are behind -m slow)."""
 
+import json
 import math
 import importlib.util
 import pathlib
@@ -180,7 +181,6 @@ def test_thin_layers_script_writes_sign_table_figure_and_records_stopped_points(
     assert "event storm" in text2 and "hard_paper:" in text2
     assert "| paper | not fluidized | 0 | 0 | no such points | 0 | 0 | 1 |" in text2
     # its summary for sawflow report holds the same agreement table
-    import json
     summary = json.loads((out2 / "thin_layers.json").read_text())
     assert summary["sawflow_validation_summary"] == 1 and summary["study"] == "thin_layers"
     assert ["paper", "not fluidized", "0", "0", "no such points", "0", "0", "1"] in \
@@ -290,7 +290,49 @@ def test_thin_layer_reversal_script_writes_tables_figure_and_stopped_points(tmp_
     text2 = (out2 / "thin_layer_reversal.md").read_text()
     assert "event storm" in text2 and "onset, hard: h = 1, s = 10, f = 0.6" in text2
     assert "| 1 | 10 | 0.6 | 2.84 | stopped |" in text2
-    import json
     rows = json.loads((tmp_path / "thin_layer_reversal.json").read_text())["tables"][0]["rows"]
     assert [r[:2] for r in rows] == [["E1", "hard"], ["E1", "soft"], ["E2", "hard"], ["E2", "soft"]]
     assert all(f"- {r[0]} ({r[1]}): {r[2]}" in text for r in rows)
+
+
+def test_tangential_damping_script_compares_sign_patterns_and_dissipation(tmp_path, capsys):
+    script = _load("tangential_damping")
+    from sawflow import figures
+    # the figure's own sweep first, as `sawflow figure fig2 -d DIR --preset tiny` runs it
+    fig_dir = tmp_path / "figures"
+    fig_ds = sawflow.sweep(figures.figure_sweep("fig2", "tiny"),
+                           figures.figure_directory(fig_dir, "fig2"), progress=False)
+    out = tmp_path / "out"
+    assert script.main(["--preset", "tiny", "--engines", "soft", "-o", str(out),
+                        "--reuse-figure", str(fig_dir)]) == 0
+    assert not (out / "soft_gs5").exists()       # the figure's points were used as they are
+    assert 0 < (out / "tangential_damping.png").stat().st_size < 300_000
+    text = (out / "tangential_damping.md").read_text()
+    assert capsys.readouterr().out.strip() == text.strip()
+    smooth = sawflow.load_sweep(out / "soft_gs0")
+    for ch in ("dissipated_tangential_grain", "dissipated_tangential_base"):
+        assert np.all(smooth[ch].values == 0.0) and np.all(fig_ds[ch].values > 0.0)
+    # the sign table, recounted from the two datasets
+    signs = {}
+    for name, ds in (("5", fig_ds), ("0", smooth)):
+        flow, err = ds["flow"].values.ravel(), ds["flow_err"].values.ravel()
+        signs[name] = [int(np.sign(f)) if abs(f) > 2 * e else 0 for f, e in zip(flow, err)]
+    both = [(a, b) for a, b in zip(signs["5"], signs["0"]) if a and b]
+    summary = json.loads((out / "tangential_damping.json").read_text())
+    assert summary["study"] == "tangential_damping"
+    sign_row = summary["tables"][0]["rows"][0]
+    assert sign_row[0] == "soft" and sign_row[1] == f"{len(signs['5'])} (0)"
+    assert int(sign_row[2]) == len(both) and int(sign_row[3]) == sum(a == b for a, b in both)
+    one = sum(bool(a) != bool(b) for a, b in zip(signs["5"], signs["0"]))
+    assert int(sign_row[5]) == one
+    ratios = fig_ds["dissipated"].values.ravel() / smooth["dissipated"].values.ravel()
+    d_row = summary["tables"][1]["rows"][0]
+    assert d_row[1].startswith(f"{np.median(ratios):.3f} [{ratios.min():.3f}, {ratios.max():.3f}]")
+    assert sum(int(d_row[k]) for k in (2, 3, 4)) == len(ratios)
+    # the tables reach sawflow report's cross-validation section
+    from sawflow import report
+    rep = pathlib.Path(report.build_report(out, tmp_path / "r.md")).read_text()
+    assert "### Removing the tangential damping (fig2's grid)" in rep
+    assert script.compare({(1,): {"flow": 1.0, "flow_err": 0.1, "dissipated": 2.0, "D_err": 0.1}},
+                          {(1,): {"flow": -1.0, "flow_err": 0.1, "dissipated": 1.0, "D_err": 0.1}}
+                          )["verdict"] == "strongly affected"
