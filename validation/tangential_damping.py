@@ -283,7 +283,8 @@ def main(argv=None) -> int:
                       for e in args.engines}
     xc.write_report(report(res, args.figure, args.preset), args.output, "tangential_damping")
     xc.write_summary(args.output, "tangential_damping",
-                     f"Removing the tangential damping ({args.figure}'s grid)", argv, args.preset,
+                     f"Removing the tangential damping ({args.figure}'s grid, {args.preset} "
+                     f"preset, {' and '.join(args.engines)})", argv, args.preset,
                      [{"caption": f"The sign pattern at gamma_s = 5 and 0 ({args.figure}'s grid, "
                                   "signs at 2 s.e.)", "header": SIGN_HEADER,
                        "rows": sign_rows(res)},

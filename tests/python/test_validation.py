@@ -332,7 +332,7 @@ def test_tangential_damping_script_compares_sign_patterns_and_dissipation(tmp_pa
     # the tables reach sawflow report's cross-validation section
     from sawflow import report
     rep = pathlib.Path(report.build_report(out, tmp_path / "r.md")).read_text()
-    assert "### Removing the tangential damping (fig2's grid)" in rep
+    assert "### Removing the tangential damping (fig2's grid, tiny preset, soft)" in rep
     assert script.compare({(1,): {"flow": 1.0, "flow_err": 0.1, "dissipated": 2.0, "D_err": 0.1}},
                           {(1,): {"flow": -1.0, "flow_err": 0.1, "dissipated": 1.0, "D_err": 0.1}}
                           )["verdict"] == "strongly affected"
