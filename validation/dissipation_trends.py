@@ -77,11 +77,6 @@ def sweeps_for(p: dict, columns: int | None = None) -> dict[tuple[str, str], saw
     return out
 
 
-def _block_error(per_cycle: np.ndarray, blocks: int) -> float:
-    means = [b.mean() for b in np.array_split(per_cycle, blocks) if len(b)]
-    return float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else math.nan
-
-
 def point_values(ds, directory: str) -> list[dict]:
     """Per point of a one-axis sweep: its value, D, D's error, K, D/K, tangential share, flow."""
     key = ds["flow"].dims[0]
@@ -95,7 +90,7 @@ def point_values(ds, directory: str) -> list[dict]:
         if run_file and math.isfinite(v["D"]):
             r = sawflow.load(os.path.join(directory, run_file))
             n = len(r.diameters)
-            v["D_err"] = _block_error(np.asarray(r.energy["dissipated"]) / n,
+            v["D_err"] = xc.block_error(np.asarray(r.energy["dissipated"]) / n,
                                       r.scene.measure.blocks)
         v["DK"] = v["D"] / v["K"] if v["K"] > 0 else math.nan
         tang = sum(rec[k] for k in TANGENTIAL)

@@ -87,11 +87,6 @@ def sweep_directory(output: str, engine: str, gamma_s: float, figure: str,
     return os.path.join(output, f"{engine}_gs{gamma_s:g}")
 
 
-def _block_error(per_cycle: np.ndarray, blocks: int) -> float:
-    means = [b.mean() for b in np.array_split(per_cycle, blocks) if len(b)]
-    return float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else math.nan
-
-
 def point_records(ds, directory: str) -> dict[tuple, dict]:
     """Per grid point (the axis values, in the sweep's axis order): the record of
     xval_common.records with D's block standard error ``D_err`` added."""
@@ -101,7 +96,7 @@ def point_records(ds, directory: str) -> dict[tuple, dict]:
         rec["D_err"] = math.nan
         if str(run_file) and math.isfinite(rec["dissipated"]):
             r = sawflow.load(os.path.join(directory, str(run_file)))
-            rec["D_err"] = _block_error(np.asarray(r.energy["dissipated"]) / len(r.diameters),
+            rec["D_err"] = xc.block_error(np.asarray(r.energy["dissipated"]) / len(r.diameters),
                                         r.scene.measure.blocks)
         out[tuple(rec[k] for k in keys)] = rec
     return out

@@ -97,6 +97,13 @@ def weighted_fit(x, y, err, powers) -> dict:
             "b_err": float(math.sqrt(cov[1, 1])), "chi2_dof": float(np.sum(w * resid ** 2) / dof)}
 
 
+def block_error(per_cycle: np.ndarray, blocks: int) -> float:
+    """The standard error of the means of ``blocks`` consecutive blocks of a per-cycle series
+    (NaN with fewer than two blocks)."""
+    means = [b.mean() for b in np.array_split(per_cycle, blocks) if len(b)]
+    return float(np.std(means, ddof=1) / math.sqrt(len(means))) if len(means) > 1 else math.nan
+
+
 def significant_sign(rec: dict) -> int | None:
     """+1 / -1 when a record's |flow| > 2 s.e., 0 when not significant, None for a failed
     point (the sign convention of every cross-validation table)."""
