@@ -56,6 +56,14 @@ PRESETS = {
 }
 PAIRS = {"paper": ("soft_paper", "hard_paper"), "stiff": ("soft_stiff", "hard_stiff")}
 SWEEPS = ("soft_paper", "hard_paper", "soft_stiff", "hard_stiff")
+# the order the sweeps run in: cheapest first (the stiff soft sweep costs about sqrt(lambda)
+# times the paper's), so an interrupted run leaves the most sweeps finished for the next
+RUN_ORDER = ("soft_paper", "hard_paper", "hard_stiff", "soft_stiff")
+
+
+def sweep_names(pairs) -> list[str]:
+    """The sweeps of the selected pairs, in SWEEPS order."""
+    return [n for n in SWEEPS if any(n in PAIRS[p] for p in pairs)]
 KEYS = ("grains.layers", "base.teeth", "drive.frequency")
 
 
@@ -82,13 +90,14 @@ def sweeps_for(p: dict, columns: int | None = None,
 sign = xc.significant_sign
 
 
-def analyse(datasets: dict, threshold: float) -> dict:
+def analyse(datasets: dict, threshold: float, pairs=tuple(PAIRS)) -> dict:
     by_point: dict[tuple, dict] = {}
     for name, ds in datasets.items():
         for rec in xc.records(ds):
             by_point.setdefault(tuple(rec[k] for k in KEYS), {})[name] = rec
     rates = {}
-    for pair, (soft, hard) in PAIRS.items():
+    for pair in pairs:
+        soft, hard = PAIRS[pair]
         for label in ("fluidized", "not fluidized"):
             rates[(pair, label)] = {"both significant": 0, "agree": 0, "points": 0,
                                     "one significant": 0, "neither": 0, "failed": 0}
@@ -111,7 +120,7 @@ def analyse(datasets: dict, threshold: float) -> dict:
                 r["one significant"] += 1
             else:
                 r["neither"] += 1
-    return {"points": by_point, "rates": rates}
+    return {"points": by_point, "rates": rates, "pairs": list(pairs)}
 
 
 def _cell(rec: dict) -> str:
@@ -144,7 +153,8 @@ def z_rows(res: dict) -> list[list]:
     """Per pair: each engine's sign counts and the magnitudes' agreement, z = (hard - soft) /
     combined s.e."""
     srows = []
-    for pair, (soft, hard) in PAIRS.items():
+    for pair in res["pairs"]:
+        soft, hard = PAIRS[pair]
         zs = []
         for _, recs in sorted(res["points"].items()):
             a, b = recs[soft], recs[hard]
@@ -171,28 +181,29 @@ def report(res: dict, p: dict, threshold: float) -> str:
              f"significant; T = fluidization). A point is fluidized when both engines of the "
              f"pair have T >= {threshold:g}.", ""]
     rows = []
+    sweeps, pairs = sweep_names(res["pairs"]), res["pairs"]
     for key in sorted(res["points"]):
         recs = res["points"][key]
         row = [*key[:2], f"{key[2]:g}"]
-        row += [_cell(recs[n]) for n in SWEEPS]
-        for soft, hard in PAIRS.values():
-            sa, sb = sign(recs[soft]), sign(recs[hard])
+        row += [_cell(recs[n]) for n in sweeps]
+        for pair in pairs:
+            sa, sb = sign(recs[PAIRS[pair][0]]), sign(recs[PAIRS[pair][1]])
             row.append("failed" if sa is None or sb is None else
                        ("yes" if sa == sb else "no") if sa and sb else "n.s.")
-        row.append(f"{recs['hard_paper']['wall_seconds']:.0f} / "
-                   f"{recs['hard_stiff']['wall_seconds']:.0f}"
-                   if math.isfinite(recs['hard_paper']['wall_seconds'] +
-                                    recs['hard_stiff']['wall_seconds']) else "-")
+        walls = [recs[PAIRS[pair][1]]["wall_seconds"] for pair in pairs]
+        row.append(" / ".join(f"{w:.0f}" for w in walls) if all(map(math.isfinite, walls))
+                   else "-")
         rows.append(row)
-    lines.append(xc.markdown_table(["h", "s", "f", *SWEEPS, "same sign (paper)",
-                                    "same sign (stiff)", "hard wall s (paper / stiff)"], rows))
+    lines.append(xc.markdown_table(["h", "s", "f", *sweeps,
+                                    *(f"same sign ({pair})" for pair in pairs),
+                                    f"hard wall s ({' / '.join(pairs)})"], rows))
     lines += ["", "## Agreement of the signs (both flows significant at 2 s.e.)", ""]
     lines.append(xc.markdown_table(RATE_HEADER, rate_rows(res)))
     lines += ["", "## Signs per engine, and the magnitudes: z = (hard - soft) / combined s.e.",
               ""]
     lines.append(xc.markdown_table(Z_HEADER, z_rows(res)))
     failed = [(key, n, recs[n]["error"]) for key, recs in sorted(res["points"].items())
-              for n in SWEEPS if recs[n]["error"]]
+              for n in sweeps if recs[n]["error"]]
     lines += ["", "## Failed or stopped points", ""]
     lines += [f"- h = {k[0]}, s = {k[1]}, f = {k[2]:g}, {n}: {msg.strip()[:300]}"
               for k, n, msg in failed] or ["none"]
@@ -203,12 +214,13 @@ def figure(res: dict, p: dict, threshold: float, path: str) -> None:
     layers = sorted({k[0] for k in res["points"]})
     teeth = sorted({k[1] for k in res["points"]})
     freqs = sorted({k[2] for k in res["points"]})
-    fig = plots.new_figure(figsize=(2.6 * len(SWEEPS), 0.5 + 0.45 * len(freqs) * len(layers)
+    sweeps = sweep_names(res["pairs"])
+    fig = plots.new_figure(figsize=(2.6 * len(sweeps), 0.5 + 0.45 * len(freqs) * len(layers)
                                     + 0.6 * len(layers)), layout="constrained")
     style = {1: ("^", "C3"), -1: ("v", "C0"), 0: ("o", "0.6")}
     for i, h in enumerate(layers):
-        for j, name in enumerate(SWEEPS):
-            ax = fig.add_subplot(len(layers), len(SWEEPS), i * len(SWEEPS) + j + 1)
+        for j, name in enumerate(sweeps):
+            ax = fig.add_subplot(len(layers), len(sweeps), i * len(sweeps) + j + 1)
             for key, recs in res["points"].items():
                 if key[0] != h:
                     continue
@@ -246,6 +258,8 @@ def main(argv=None) -> int:
     ap.add_argument("--stiff-lambda", type=float, dest="stiff_lambda")
     ap.add_argument("--fluidized", type=float, default=0.1,
                     help="fluidization threshold of the split (default 0.1)")
+    ap.add_argument("--pairs", nargs="+", choices=list(PAIRS), default=list(PAIRS),
+                    help="which soft/hard pairs to run and report (default both)")
     xc.add_hard_cost_cap(ap)
     args = ap.parse_args(argv)
     p = dict(PRESETS[args.preset])
@@ -254,11 +268,12 @@ def main(argv=None) -> int:
             p[k] = getattr(args, k)
     os.makedirs(args.output, exist_ok=True)
     specs = sweeps_for(p, args.columns, args.hard_max_event_rate)
+    wanted = sweep_names(args.pairs)
     with xc.dask_client(args.workers, args.scheduler) as client:
-        datasets = {name: sawflow.sweep(spec, os.path.join(args.output, name), client=client,
-                                        progress=args.progress)
-                    for name, spec in specs.items()}
-    res = analyse(datasets, args.fluidized)
+        datasets = {name: sawflow.sweep(specs[name], os.path.join(args.output, name),
+                                        client=client, progress=args.progress)
+                    for name in RUN_ORDER if name in wanted}
+    res = analyse(datasets, args.fluidized, args.pairs)
     text = report(res, p, args.fluidized)
     xc.write_report(text, args.output, "thin_layers")
     grid = (f"h = {p['layers']}, s = {p['teeth']}, f = {p['frequencies']}; {p['cycles']} cycles; "

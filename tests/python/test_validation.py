@@ -176,9 +176,12 @@ def test_thin_layers_script_writes_sign_table_figure_and_records_stopped_points(
     # a hard point stopped by a cost cap is recorded, reported, and counted as failed
     out2 = tmp_path / "capped"
     assert script.main(["--preset", "tiny", "--columns", "20", "--teeth", "5",
-                        "--hard-max-event-rate", "1", "-o", str(out2)]) == 0
+                        "--hard-max-event-rate", "1", "--pairs", "paper", "-o", str(out2)]) == 0
     text2 = (out2 / "thin_layers.md").read_text()
     assert "event storm" in text2 and "hard_paper:" in text2
+    # --pairs paper: the stiff pair is neither run nor reported
+    assert not (out2 / "soft_stiff").exists() and not (out2 / "hard_stiff").exists()
+    assert "soft_stiff" not in text2 and "| stiff |" not in text2
     assert "| paper | not fluidized | 0 | 0 | no such points | 0 | 0 | 1 |" in text2
     # its summary for sawflow report holds the same agreement table
     summary = json.loads((out2 / "thin_layers.json").read_text())
