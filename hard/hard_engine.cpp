@@ -54,6 +54,14 @@ std::int64_t storm_window(std::size_t n) {
     return std::clamp<std::int64_t>(64 * static_cast<std::int64_t>(n), 1 << 10, 1 << 16);
 }
 
+// The motion of what carries a resting grain: the base's drive, or, in a box without a base, the
+// floor at y = 0, which does not move (the drive's frequency still sets the cycles).
+core::DriveMotion support_motion(const core::Scene& s) {
+    core::Drive d = s.drive;
+    if (core::base_kind(s.base) == core::BaseKind::none) d.amplitude = 0.0;
+    return core::DriveMotion(d);
+}
+
 core::Scene validated(const core::Scene& s) {
     s.validate();
     const double dmax = s.grains.diameter_max;
@@ -109,7 +117,8 @@ public:
     // rest; a flying grain meeting a resting one; releasing a resting grain and every resting
     // grain it carries (appended to `released`, to be predicted by the caller); the lift-off.
     bool comes_to_rest(std::size_t i, double te, double nx, double ny, bool flat, bool frictionless) const;
-    void enter_rest(std::size_t i, double te, double nx, double ny, bool on_base);
+    void enter_rest(std::size_t i, double te, double nx, double ny, bool on_base, bool frictionless);
+    void collide_floor(std::size_t i, double te);
     void collide_with_resting(std::size_t flying, std::size_t rest, double te);
     void release(std::size_t i, double te, std::vector<std::uint32_t>& released);
     void lift_off(double te);
@@ -135,7 +144,7 @@ public:
     [[noreturn]] void fail(const std::string& what) const;
 
     core::Scene scene;
-    core::DriveMotion drive;
+    core::DriveMotion drive;   // the base's motion (motionless without a base: the floor)
     core::BaseGeometry geometry;
     RestitutionLaw restitution;
     TangentialLaw tangential_law;   // hard.tangential = "soft": its tables; empty for "walton"
@@ -216,7 +225,7 @@ public:
 
 HardEngineImpl::HardEngineImpl(const core::Scene& s)
     : scene(validated(s)),
-      drive(scene.drive),
+      drive(support_motion(scene)),
       geometry(core::build_base_geometry(scene.base, scene.box.width)),
       restitution(scene),
       tangential_law(scene, restitution),
@@ -754,17 +763,19 @@ void HardEngineImpl::handle(std::size_t i, double te) {
         predict(i);
         return;
     case EventKind::TopWall:
-    case EventKind::Floor:
         // Specular and elastic: a reflecting wall, counted (a grain at the top wall means the box
         // is too low for the drive, as in the soft engine).
         advance(i, te);
         vy[i] = -vy[i];
         ++counter[i];
         ++stats.wall_reflections;
-        if (ev_kind[i] == EventKind::TopWall) {
-            ++top_hits_total;
-            ++observer.top_wall_hits;
-        }
+        ++top_hits_total;
+        ++observer.top_wall_hits;
+        predict(i);
+        return;
+    case EventKind::Floor:
+        advance(i, te);
+        collide_floor(i, te);
         predict(i);
         return;
     case EventKind::Cell:
@@ -866,7 +877,7 @@ void HardEngineImpl::collide_base(std::size_t i, double te) {
     const auto rest_on_base = [&](double nxv, double nyv) {
         if (!comes_to_rest(i, te, nxv, nyv, ev_kind[i] == EventKind::BaseSegment, smooth(tangential_rule(true))))
             return false;
-        enter_rest(i, te, nxv, nyv, true);
+        enter_rest(i, te, nxv, nyv, true, smooth(tangential_rule(true)));
         ++stats.base_collisions;
         return true;
     };
@@ -886,7 +897,7 @@ void HardEngineImpl::collide_base(std::size_t i, double te) {
     rigid_time[i] = te;
     rigid_grain[i] = 0;
     if (trapped) {
-        enter_rest(i, te, nxv, nyv, true);
+        enter_rest(i, te, nxv, nyv, true, smooth(tangential_rule(true)));
         ++stats.base_collisions;
         return;
     }
@@ -936,8 +947,7 @@ bool HardEngineImpl::comes_to_rest(std::size_t i, double te, double nx, double n
 // grain rests spinning) and the whole loss, the normal part and the residual tangential motion
 // below the threshold, is booked as normal, so that a frictionless scene's tangential channels
 // stay exactly zero.
-void HardEngineImpl::enter_rest(std::size_t i, double te, double nxv, double nyv, bool on_base) {
-    const bool frictionless = smooth(tangential_rule(on_base));
+void HardEngineImpl::enter_rest(std::size_t i, double te, double nxv, double nyv, bool on_base, bool frictionless) {
     const double ub = drive.velocity(te);
     const double vx0 = vx[i], vy0 = vy[i], w0 = w[i];
     const double w1 = frictionless ? w0 : 0.0;
@@ -961,6 +971,28 @@ void HardEngineImpl::enter_rest(std::size_t i, double te, double nxv, double nyv
     ++stats.rest_entries;
 }
 
+// The floor of a box without a base (y = 0, fixed) reflects a grain specularly and elastically,
+// as in the soft engine.  Under gravity the bounces of a bed's lowest grains on it die out all the
+// same (through their collisions with the grains above, which take their energy) in a finite time
+// with infinitely many events, as on a fixed base.  So a grain that meets the floor slower than
+// the threshold comes to rest on it (comes_to_rest with the floor's normal (0, 1), frictionless:
+// the floor exerts no tangential force, so only a grain whose motion along it is already slower
+// than the threshold rests; enter_rest books the energy of that motion as dissipated), and so does
+// one caught between the floor and a resting grain it met within tc (collide_with_resting).  The
+// floor does no work: it does not move (drive is motionless without a base).
+void HardEngineImpl::collide_floor(std::size_t i, double te) {
+    const bool trapped = rigid_grain[i] && te - rigid_time[i] < tc && base_holds(drive, g, te);
+    rigid_time[i] = te;
+    rigid_grain[i] = 0;
+    ++stats.wall_reflections;
+    if (trapped || (v_threshold > 0.0 && comes_to_rest(i, te, 0.0, 1.0, true, true))) {
+        enter_rest(i, te, 0.0, 1.0, true, true);
+        return;
+    }
+    vy[i] = -vy[i];
+    ++counter[i];
+}
+
 // A flying grain meets a resting one: it comes to rest on it (comes_to_rest, or trapped, below);
 // or, from above (or slower than the threshold), bounces off it as off the base; or, hit from
 // below, the resting grain is released, with every resting grain it carries, and the two
@@ -981,7 +1013,7 @@ void HardEngineImpl::collide_with_resting(std::size_t f, std::size_t r, double t
     rigid_time[f] = te;
     rigid_grain[f] = 1;
     if (trapped || (v_threshold > 0.0 && comes_to_rest(f, te, nxv, nyv, false, smooth(tangential_rule(false))))) {
-        enter_rest(f, te, nxv, nyv, false);
+        enter_rest(f, te, nxv, nyv, false, smooth(tangential_rule(false)));
         ++stats.grain_collisions;
         predict(f);
         predict(r);

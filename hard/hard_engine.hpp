@@ -35,6 +35,14 @@
 // resting grain comes to rest on it, so a bed at rest costs a few events per grain and cycle
 // (its cell crossings as the base carries it) instead of the collapse's 10^4 per unit time.
 // Which grains rest is part of the state (checkpoints carry it).
+//
+// The floor of a box without a base (base.kind = "none" under gravity) is such a support too: it
+// stays elastic and specular, but a bed's lowest grains, trapped between it and the grains above,
+// collapse onto it all the same (2e4 events per grain per cycle).  A grain meeting it slower than
+// the threshold, moving along it slower than the threshold (it has no friction), rests on it
+// (the last of its kinetic energy booked as grain-base dissipation), and the bed above settles
+// onto those grains as above; the floor never moves and does no work, so nothing lifts off.  (The
+// lid is no support: gravity pulls grains away from it.)
 #pragma once
 
 #include <cstdint>

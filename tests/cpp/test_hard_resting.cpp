@@ -233,4 +233,182 @@ TEST(HardResting, CheckpointWithRestingGrainsContinuesBitForBit) {
     }
 }
 
+// ---- the floor of a box without a base (base.kind = "none", gravity) -----------------------------
+
+// Two disks of diameter 0.99 (the lattice's two rows are 1 apart: they must not touch at the
+// start) in a box without a base, 3 wide.
+Scene floor_pair(double restitution) {
+    Scene s = sawflow::test::one_disk_on_flat_plate(3.0, 20.0);
+    s.base.kind = "none";
+    s.grains.layers = 2;
+    s.grains.diameter_min = s.grains.diameter_max = 0.99;
+    s.hard.restitution = restitution;
+    return s;
+}
+
+// A ball bouncing with restitution e on a grain at rest on the floor (which the ball's impulses
+// press onto the fixed floor: it acts as a fixed support, as the base does).  Dropped from a
+// height h above contact it arrives at v_0 = sqrt(2 g h) after v_0 / g; each bounce leaves with
+// e times its arrival speed, so the k-th impact (k = 0, 1, ...) is at speed v_k = e^k v_0, and
+// the flight before it lasts 2 v_k / g (k >= 1).  The first impact slower than
+// hard.velocity_threshold, the K-th with K = ceil(log(v_thr / v_0) / log e), brings it to rest, at
+//     t_rest = v_0 / g + sum_{k=1}^{K} 2 e^k v_0 / g = v_0 / g + (2 v_0 / g) e (1 - e^K) / (1 - e),
+// the threshold's truncation of the collapse's finite total (v_0 / g) (1 + e) / (1 - e) (the
+// infinite sum; for a ball leaving the support at v_0, the familiar 2 v_0 / (g (1 - e))).  Then
+// it costs nothing.  Every impact is booked as dissipation: (1 - e^2) m v_k^2 / 2 per bounce and
+// the rest m v_K^2 / 2 at rest, which telescopes to m v_0^2 / 2 = m g h: the ledger's
+// dissipation is exactly the potential energy lost, the support doing no work.
+TEST(HardResting, BallOnAGrainOnTheFloorRestsAtTheAnalyticTime) {
+    const double g = 5.0, h = 0.8;
+    for (const double e_n : {0.5, 0.8}) {
+        Scene s = floor_pair(e_n);
+        s.gravity = g;
+        s.hard.tc = 0.0;   // no TC model: every impact has the law's e (the last flights are ~1e-4 long)
+        HardEngine e(s);
+        // Grain 0 on the floor (it rests there at once), the ball h above contact with it.
+        const double d = 0.99, m = d * d, contact = 0.5 * d + d;
+        e.set_state({1.5, 1.5}, {0.5 * d, contact + h}, {0.0, 0.0}, {0.0, 0.0}, {0.0, 0.0}, {});
+        const auto e0 = e.energy();
+        const double v0 = std::sqrt(2.0 * g * h), vt = s.hard.velocity_threshold;
+        const int K = static_cast<int>(std::ceil(std::log(vt / v0) / std::log(e_n)));
+        ASSERT_LT(std::pow(e_n, K) * v0, vt);
+        ASSERT_GE(std::pow(e_n, K - 1) * v0, vt);
+        const double t_rest = v0 / g + (2.0 * v0 / g) * e_n * (1.0 - std::pow(e_n, K)) / (1.0 - e_n);
+        const double t_start = e.time();
+        // Just before the analytic rest the ball is still flying (above contact or moving); just
+        // after it rests on grain 0 at contact, with no velocity.
+        e.advance_to(t_start + t_rest - 1e-7);
+        ASSERT_EQ(e.statistics().rest_entries, 1) << "e " << e_n << ": only grain 0, on the floor, rests before";
+        e.advance_to(t_start + t_rest + 1e-7);
+        EXPECT_EQ(e.statistics().rest_entries, 2) << "e " << e_n;
+        EXPECT_EQ(e.statistics().grain_collisions, K + 1) << "e " << e_n << ": K bounces and the rest entry";
+        const auto v = e.vy();
+        EXPECT_EQ(v[1], 0.0);
+        EXPECT_EQ(e.vx()[1], 0.0);
+        EXPECT_NEAR(e.y()[1], contact, 1e-12);
+        std::printf("e = %.1f: at rest after %d bounces by t = %.12f (analytic %.12f; untruncated %.12f)\n", e_n, K,
+                    e.time(), t_start + t_rest, t_start + (v0 / g) * (1.0 + e_n) / (1.0 - e_n));
+        // The ledger: no work, the potential energy m g h dissipated, to rounding.
+        const auto e1 = e.energy();
+        EXPECT_EQ(e1.work_base, 0.0);
+        EXPECT_NEAR(e1.dissipated - e0.dissipated, m * g * h, 1e-12);
+        EXPECT_NEAR(e1.total(), e0.total() - m * g * h, 1e-12);
+        EXPECT_NEAR(e1.channels.tangential_grain, 0.0, 1e-15);   // the rest of each loss, to rounding
+        // At rest it costs nothing: no event in 5 cycles.
+        const std::int64_t events = e.statistics().events();
+        e.advance_cycles(5);
+        EXPECT_EQ(e.statistics().events(), events);
+        EXPECT_EQ(e.energy().total(), e1.total());
+        EXPECT_LE(e.max_overlap(), 1e-12);
+    }
+}
+
+// The floor itself stays elastic and specular (as in the soft engine): a grain arriving faster
+// than the threshold bounces back up to its height, for ever; one arriving slower rests on it
+// (its last m v^2 / 2 booked as grain-base dissipation); one sliding along the floor faster than
+// the threshold does not (the floor has no friction to stop it) and keeps bouncing.
+TEST(HardResting, FloorRestsOnlyWhatArrivesSlowerThanTheThreshold) {
+    Scene s = sawflow::test::one_disk_on_flat_plate(3.0, 20.0);
+    s.base.kind = "none";
+    {
+        HardEngine e(s);
+        e.set_state({1.5}, {2.5}, {0.0}, {0.0}, {0.0}, {});
+        const double e0 = e.energy().total();
+        e.advance_cycles(10);
+        EXPECT_EQ(e.statistics().rest_entries, 0);
+        EXPECT_GT(e.statistics().wall_reflections, 10);
+        EXPECT_NEAR(e.energy().total(), e0, 1e-12);
+        EXPECT_EQ(e.energy().dissipated, 0.0);
+    }
+    {
+        HardEngine e(s);
+        const double vt = s.hard.velocity_threshold;
+        e.set_state({1.5}, {0.5 + 1e-9}, {0.5 * vt}, {-0.5 * vt}, {0.0}, {});
+        const auto e0 = e.energy();
+        e.advance_cycles(1);
+        EXPECT_EQ(e.statistics().rest_entries, 1);
+        const auto e1 = e.energy();
+        EXPECT_EQ(e.vx()[0], 0.0);
+        EXPECT_EQ(e.vy()[0], 0.0);
+        EXPECT_NEAR(e1.dissipated, e0.kinetic_translational + 1.0 * 5.0 * 1e-9, 1e-15);
+        EXPECT_EQ(e1.dissipated, e1.channels.normal_base) << "frictionless floor: all normal, grain-base";
+        EXPECT_NEAR(e1.total() - e0.total(), -e1.dissipated, 1e-15);
+    }
+    {
+        HardEngine e(s);
+        const double vt = s.hard.velocity_threshold;
+        e.set_state({1.5}, {0.5 + 1e-9}, {2.0 * vt}, {-0.5 * vt}, {0.0}, {});
+        e.advance_cycles(1);
+        EXPECT_EQ(e.statistics().rest_entries, 0);
+        EXPECT_EQ(e.vx()[0], 2.0 * vt);
+        EXPECT_EQ(e.energy().dissipated, 0.0);
+    }
+}
+
+// The bed of bench_hard --physics's "flat floor" row (h = 2, 90 grains wide, e_n = 0.9, the
+// default friction; base.kind = "none") and a thicker one (h = 4, the "soft" restitution): they
+// settle onto the floor, and a settled cycle costs a few events per grain, against ~2e4 when
+// grains could not rest on the floor.  The ledger closes to rounding, nothing overlaps, and
+// each resting grain is still, touching the floor or a lower grain.
+TEST(HardResting, BedOnTheFloorComesToRest) {
+    struct Case {
+        int layers;
+        const char* law;
+        const char* name;
+    };
+    for (const Case c : {Case{2, "constant", "floor, h = 2, e = 0.9"}, Case{4, "soft", "floor, h = 4, soft"}}) {
+        Scene s;
+        s.base.kind = "none";
+        s.grains.layers = c.layers;
+        s.drive.frequency = 0.6;
+        s.hard.restitution_law = c.law;
+        HardEngine e(s);
+        const auto e0 = e.energy();
+        e.advance_cycles(10);
+        e.set_check_overlaps(true);   // after every event of the settled cycles
+        const std::int64_t ev10 = e.statistics().events();
+        e.advance_cycles(10);
+        const auto e20 = e.energy();
+        const double per_grain_cycle = static_cast<double>(e.statistics().events() - ev10) / (10.0 * e.size());
+        e.set_check_overlaps(false);
+        const auto ck = e.checkpoint();
+        const auto resting = std::count(ck.resting.begin(), ck.resting.end(), 1);
+        std::printf("%s: %.2f events per grain per cycle in cycles 10-20, %ld of %zu grains resting\n", c.name,
+                    per_grain_cycle, static_cast<long>(resting), e.size());
+        EXPECT_LT(per_grain_cycle, 100.0) << c.name;
+        EXPECT_GT(resting, static_cast<long>(9 * e.size() / 10)) << c.name;
+        const double closure =
+            (e20.total() - e0.total()) - ((e20.work_base - e0.work_base) - (e20.dissipated - e0.dissipated));
+        EXPECT_LT(std::abs(closure), 1e-13 * e0.total()) << c.name;
+        EXPECT_EQ(e20.work_base, 0.0) << c.name << ": the floor does no work";
+        EXPECT_LE(e.max_overlap(), 1e-9) << c.name;
+        const auto x = e.x(), y = e.y(), vx = e.vx(), vy = e.vy(), dia = e.diameter();
+        int unsupported = 0;
+        for (std::size_t i = 0; i < e.size(); ++i) {
+            if (!ck.resting[i]) continue;
+            ASSERT_EQ(vx[i], 0.0) << c.name << " grain " << i;
+            ASSERT_EQ(vy[i], 0.0) << c.name << " grain " << i;
+            bool supported = std::abs(y[i] - 0.5 * dia[i]) < 1e-9;
+            for (std::size_t j = 0; j < e.size() && !supported; ++j) {
+                if (j == i || !(y[j] < y[i])) continue;
+                double dx = std::abs(x[i] - x[j]);
+                dx = std::min(dx, s.box.width - dx);
+                supported = std::hypot(dx, y[i] - y[j]) < 0.5 * (dia[i] + dia[j]) * (1.0 + 1e-9);
+            }
+            if (!supported) ++unsupported;
+        }
+        EXPECT_EQ(unsupported, 0) << c.name;
+        // Checkpointed with grains at rest on the floor, it continues bit for bit.
+        e.advance_cycles(2);
+        HardEngine b(s);
+        b.restore(ck);
+        b.advance_cycles(2);
+        EXPECT_EQ(e.x(), b.x()) << c.name;
+        EXPECT_EQ(e.y(), b.y()) << c.name;
+        EXPECT_EQ(e.vy(), b.vy()) << c.name;
+        EXPECT_EQ(e.energy().dissipated, b.energy().dissipated) << c.name;
+        EXPECT_EQ(e.statistics().events(), b.statistics().events()) << c.name;
+    }
+}
+
 }  // namespace
