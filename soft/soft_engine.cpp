@@ -68,9 +68,12 @@ public:
     void set_masses();
     void reset_runaway_limit();
     [[noreturn]] void fail(const std::string& what) const;
-    // A driven base and no normal damping: the energy is unbounded, and fail() says so instead
-    // of blaming the step.
-    bool undamped_drive() const { return !damping && has_base && scene.drive.amplitude > 0.0; }
+    // A driven base and nothing that dissipates (no normal damping, and no friction force:
+    // gamma_s = 0 or mu = 0): every collision is elastic (e_n = 1), the base's work accumulates
+    // and the energy has no bound, so fail() says so instead of blaming the step.  Friction alone
+    // bounds it (gamma_n = 0 with gamma_s = 5, mu = 0.5: K stationary over 400 cycles,
+    // docs/validation/extremes.md).
+    bool undamped_drive() const { return !damping && !tangential && has_base && scene.drive.amplitude > 0.0; }
 
     core::Scene scene;
     core::ContactLawKind contact_law;   // contact.repulsion, parsed once
@@ -258,10 +261,12 @@ void SoftEngineImpl::fail(const std::string& what) const {
     // since a smaller step only postpones the blow-up.
     std::string why;
     if (undamped_drive())
-        why = " The scene has no normal damping (contact.gamma_n = 0): nothing dissipates the base's work in "
-              "normal contacts (the base has done work " + fmt(work_total) + " since the start, " + fmt(diss_total) +
-              " of it dissipated), so the energy grows until a contact gives way whatever soft.dt; a driven "
-              "scene needs contact.gamma_n > 0.";
+        why = " Nothing in the scene dissipates energy (contact.gamma_n = 0, and no friction force: contact.gamma_s = " +
+              fmt(scene.contact.gamma_s) + ", contact.mu = " + fmt(scene.contact.mu) +
+              "): every collision is elastic (e_n = 1), so the driven base's work (" + fmt(work_total) +
+              " since the start, " + fmt(diss_total) + " of it dissipated) heats the layer without bound until a "
+              "contact gives way, whatever soft.dt; a driven scene needs contact.gamma_n > 0, or contact.gamma_s > 0 "
+              "with contact.mu > 0.";
     throw std::runtime_error("soft engine stopped in cycle " + std::to_string(cycle) + " (t = " + fmt(time_at(step)) +
                              ", step " + std::to_string(step) + "): " + what + why);
 }

@@ -495,11 +495,16 @@ def _execute_locked(plan: _Plan) -> Result:
     level = logging.INFO if progress else logging.DEBUG
     if log.isEnabledFor(level):   # the estimate's warm-up runs only when someone will read it
         log.log(level, "%s", _setup_summary(plan))
-    if engine == "soft" and scene.contact.gamma_n == 0 and scene.base.kind != "none" and \
-            scene.drive.amplitude > 0:
-        log.warning("contact.gamma_n = 0 under a driven base: nothing dissipates the base's work in "
-                    "normal contacts, so the energy is not bounded; the run stops when a contact "
-                    "gives way (a driven scene needs contact.gamma_n > 0)")
+    c = scene.contact
+    if engine == "soft" and c.gamma_n == 0 and (c.gamma_s == 0 or c.mu == 0) and \
+            scene.base.kind != "none" and scene.drive.amplitude > 0:
+        # Said before the first step: the stop comes only when a contact gives way (cycle 5 on
+        # a 40-grain layer). Friction alone bounds the energy (docs/validation/extremes.md).
+        log.warning("contact.gamma_n = 0 with no friction force (contact.gamma_s = %g, contact.mu = %g) "
+                    "under a driven base: nothing dissipates energy (every collision is elastic, e_n = 1), "
+                    "so the base's work heats the layer without bound and the run will stop when a contact "
+                    "gives way, within a few cycles; a driven scene needs contact.gamma_n > 0, or "
+                    "contact.gamma_s > 0 with contact.mu > 0", c.gamma_s, c.mu)
     watch = DurationWatch(engine, eng, (total - len(records)) if records is not None
                           else total + scene.measure.equilibration)
     if records is None:

@@ -40,6 +40,12 @@ GUARD_SECONDS = 60      # the wall-clock guard of the guarded cases
 OVERLAP = 1e-9
 
 
+# The stop of a driven scene that dissipates nothing, naming the parameters and the remedy.
+UNDAMPED = (r"Nothing in the scene dissipates energy \(contact\.gamma_n = 0, and no friction force: "
+            r"contact\.gamma_s = \S+, contact\.mu = \S+\): every collision is elastic \(e_n = 1\).*heats the layer "
+            r"without bound.*a driven scene needs contact\.gamma_n > 0, or contact\.gamma_s > 0 with contact\.mu > 0")
+
+
 def _limit(changes):
     return SoftEngine.max_stable_dt(sawflow.Scene().replace(**changes))
 
@@ -61,12 +67,16 @@ def _cases():
          r"soft\.dt = 1e-09 is out of range: must be >= 2e-06", "quick", None, False),
         ("dt = 1e-9 (unused by the hard engine)", "hard", {**SMALL, "soft.dt": 1e-9}, "run", "quick", None, False),
         # no dissipation
-        # no normal damping under a drive: the energy grows; the run warns at its start and stops
-        # with the reason when a contact gives way (cycle 8 here)
+        # nothing dissipates under a drive (no normal damping, no friction force): every collision
+        # is elastic, the energy grows without bound; the run warns before its first step and
+        # stops with the reason when a contact gives way (cycle 5 here).  Friction alone bounds
+        # it (test_no_normal_damping_with_friction_stays_bounded).
         ("gamma_n = gamma_s = 0", "soft", {**SMALL, "contact.gamma_n": 0.0, "contact.gamma_s": 0.0,
-                                           "measure.cycles": 20},
-         r"no normal damping \(contact\.gamma_n = 0\).*a driven scene needs contact\.gamma_n > 0", "quick", None,
-         False),
+                                           "measure.cycles": 20}, UNDAMPED, "quick", None, False),
+        ("gamma_n = 0, mu = 0 (no friction force)", "soft",
+         {**SMALL, "contact.gamma_n": 0.0, "contact.mu": 0.0, "measure.cycles": 20}, UNDAMPED, "quick", None, False),
+        ("gamma_n = 0 with friction (gamma_s = 5, mu = 0.5)", "soft", {**SMALL, "contact.gamma_n": 0.0}, "run",
+         "quick", None, False),
         ("restitution 1 (no dissipation)", "hard", {**SMALL, "hard.restitution": 1.0}, "run", "quick", None, False),
         # friction
         ("mu = 0", "soft", {**SMALL, "contact.mu": 0.0}, "run", "quick", None, False),
@@ -104,6 +114,11 @@ def _cases():
         ("diameter_min = 0.5", "hard", d05, "run", "quick", None, False),
         ("gravity 0", "soft", {**SMALL, "gravity": 0.0}, "run", "quick", None, False),
         ("gravity 0", "hard", {**SMALL, "gravity": 0.0}, "run", "quick", None, False),
+        # a bed on the floor of a box without a base: it settles onto the (elastic) floor, where the
+        # hard engine's grains rest (2e4 events per grain per cycle before, hard-floor).  (The soft
+        # engine's floor is not in this table: its reflection is missing from the ledger, an O(dt)
+        # closure of 0.29 here, docs/validation/extremes.md.)
+        ("flat floor (base.kind = none)", "hard", {**SMALL, "base.kind": "none"}, "run", "quick", None, True),
         # the hard engine's collision model
         ("restitution 0.05", "hard", {**SMALL, "hard.restitution": 0.05}, "run", "quick", None, False),
         ("tc = 0, velocity_threshold = 0", "hard", {**SMALL, "hard.tc": 0.0, "hard.velocity_threshold": 0.0},
@@ -282,6 +297,38 @@ def test_extreme_scene(case):
                         "hung like this before hard-rest's resting-bed fix)")
         return
     _check(case)
+
+
+def test_no_normal_damping_with_friction_stays_bounded():
+    # gamma_n = 0 but friction (gamma_s = 5, mu = 0.5): the tangential force dissipates the base's
+    # work, and the kinetic energy levels off (measured: quarter means 399, 437, 419, 438 over 400
+    # cycles); without it (mu = 0) the same layer stops in cycle 5.
+    base = sawflow.Scene().replace(**SMALL, **{"contact.gamma_n": 0.0})
+    eng = SoftEngine(base)
+    kinetic = []
+    for _ in range(200):
+        eng.advance_cycles(1)
+        kinetic.append(eng.energy()["kinetic"])
+    early, late = np.mean(kinetic[50:125]), np.mean(kinetic[125:])
+    assert 0.7 < late / early < 1.3, (early, late)
+    assert eng.energy()["dissipated"] > 0.9 * eng.energy()["work_base"]
+    with pytest.raises(RuntimeError, match=UNDAMPED):
+        SoftEngine(base.replace(**{"contact.mu": 0.0})).advance_cycles(20)
+
+
+def test_undamped_drive_is_announced_before_the_first_step(caplog):
+    # sawflow.run says why before any step (the stop itself comes only when a contact gives way);
+    # a scene with friction, whose energy is bounded, gets no such warning.
+    undamped = sawflow.Scene().replace(**{**SMALL, "contact.gamma_n": 0.0, "contact.gamma_s": 0.0,
+                                          "measure.cycles": 20})
+    with caplog.at_level("WARNING", logger="sawflow"), pytest.raises(RuntimeError, match=UNDAMPED):
+        sawflow.run(undamped, engine="soft", progress=False)
+    warned = [r for r in caplog.records if "nothing dissipates energy" in r.getMessage()]
+    assert len(warned) == 1 and "contact.gamma_s = 0" in warned[0].getMessage()
+    caplog.clear()
+    with caplog.at_level("WARNING", logger="sawflow"):
+        sawflow.run(undamped.replace(**{"contact.gamma_s": 5.0}), engine="soft", progress=False)
+    assert not [r for r in caplog.records if "nothing dissipates energy" in r.getMessage()]
 
 
 def test_the_table_has_at_least_30_cases_through_both_engines():
