@@ -925,7 +925,15 @@ void HardEngineImpl::collide_base(std::size_t i, double te) {
 // is stopped at once: sliding, friction would stop it within |slip| / (mu g); rolling over a
 // convex support (a base disk, a grain), its grazing collisions would otherwise become an
 // endless sequence.  Without friction (a smooth rule: nothing acts along the tangent) only a
-// grain whose tangential motion is already slower than the threshold comes to rest.
+// grain whose tangential motion is already slower than the threshold comes to rest.  A
+// frictionless grain sliding along a tooth face, pressed on by the bed, therefore keeps its
+// contact as a chatter of sub-threshold (elastic) bounces: at h = 4, f = 0.5, "soft"
+// restitution, mu = 0, 98 of the 128 base collisions per grain per cycle (disks; 109 of 133 on
+// segments) arrive slower than the threshold while sliding faster than it (median 0.27), and
+// most of the grain-grain collisions are grains trapped against those within tc: 246 events per
+// grain per cycle against 46 with mu = 0.5.  Resting it would need sliding as a constrained
+// motion (along a segment under g + y_b'', in closed form; over the disks, arcs with no closed
+// form), with its own predictions against flying grains: not done.
 bool HardEngineImpl::comes_to_rest(std::size_t i, double te, double nx, double ny, bool flat, bool frictionless) const {
     if (!(ny > 0.0)) return false;
     const double ub = drive.velocity(te);
