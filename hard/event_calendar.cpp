@@ -13,10 +13,9 @@ void EventCalendar::resize(std::size_t slots) {
     slots_ = slots;
     leaves_ = 1;
     while (leaves_ < slots) leaves_ *= 2;
-    key_.assign(leaves_, to_key(std::numeric_limits<double>::infinity()));
-    winner_.assign(2 * leaves_, 0);
-    for (std::size_t s = 0; s < leaves_; ++s) winner_[leaves_ + s] = static_cast<std::uint32_t>(s);
-    for (std::size_t node = leaves_ - 1; node >= 1; --node) winner_[node] = winner_[2 * node];
+    node_.assign(2 * leaves_, Node{to_key(std::numeric_limits<double>::infinity()), 0});
+    for (std::size_t s = 0; s < leaves_; ++s) node_[leaves_ + s].slot = static_cast<std::uint32_t>(s);
+    for (std::size_t n = leaves_ - 1; n >= 1; --n) node_[n] = node_[2 * n];
 }
 
 void EventCalendar::set(std::size_t slot, double time) {
@@ -27,22 +26,24 @@ void EventCalendar::set(std::size_t slot, double time) {
     // the level below; the choice is branch-free (the sibling wins about half the time, at
     // random, which a branch would mispredict).
     const std::uint64_t k = to_key(time + 0.0);   // -0 + 0 = +0
-    key_[slot] = k;
-    const auto s32 = static_cast<std::uint32_t>(slot);
-    std::uint32_t w = s32;
+    std::size_t n = leaves_ + slot;
+    node_[n].key = k;
+    std::uint32_t w = static_cast<std::uint32_t>(slot);
     std::uint64_t kw = k;
-    for (std::size_t node = leaves_ + slot; node > 1; node >>= 1) {
-        const std::uint32_t o = winner_[node ^ 1];
-        const std::uint64_t ko = key_[o];
+    for (; n > 1; n >>= 1) {
+        const Node& other = node_[n ^ 1];
+        const std::uint32_t o = other.slot;
+        const std::uint64_t ko = other.key;
         // The left child holds the lower slots, so it keeps ties: the sibling wins if earlier,
-        // or equal and on the left (node odd), i.e. if ko < kw + 1 there (+infinity + 1 is
-        // still in range).
-        const bool take = ko < kw + (node & 1);
+        // or equal and on the left (n odd), i.e. if ko < kw + 1 there (+infinity + 1 is still
+        // in range).
+        const bool take = ko < kw + (n & 1);
         w = take ? o : w;
         kw = take ? ko : kw;
-        std::uint32_t& here = winner_[node >> 1];
-        if (here == w && w != s32) break;   // nothing above can change
-        here = w;
+        Node& parent = node_[n >> 1];
+        if (parent.slot == w && parent.key == kw) break;   // nothing above can change
+        parent.slot = w;
+        parent.key = kw;
     }
 }
 
