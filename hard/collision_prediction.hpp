@@ -32,6 +32,10 @@
 #include <cstring>
 #include <limits>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include "core/drive.hpp"
 
 namespace sawflow::hard {
@@ -84,6 +88,40 @@ inline double disk_disk_time(double dx, double dy, double dvx, double dvy, doubl
     const bool graze = (c <= 0.0) & ((b * b <= 1e-24 * a * sigma * sigma) | (b >= -1e-18 * sigma));
     return detail::select((b >= 0.0) | (disc < 0.0) | graze, kNever, s);   // | : no short-circuit branch
 }
+
+// disk_disk_time for two pairs at once, one per lane of an SSE2 register (every x86-64 CPU has
+// SSE2): the same operations in the same order, each lane an IEEE operation as the scalar one
+// is (no FMA in either), so each lane's result is disk_disk_time's bit for bit
+// (test_hard_prediction checks it).  The engine's pair scan runs two candidates per pass: the
+// scan was most of a prediction, and a prediction most of an event (bench_hard --gas).  Built
+// without SSE2, kPairLanes is 1 and the engine calls disk_disk_time alone.
+#if defined(__SSE2__)
+inline constexpr int kPairLanes = 2;
+namespace detail {
+// cond ? a : b lane by lane, cond a comparison's all-ones / all-zeros mask.
+inline __m128d select2(__m128d cond, __m128d a, __m128d b) { return _mm_or_pd(_mm_and_pd(cond, a), _mm_andnot_pd(cond, b)); }
+}  // namespace detail
+
+inline __m128d disk_disk_time2(__m128d dx, __m128d dy, __m128d dvx, __m128d dvy, __m128d sigma) {
+    const __m128d zero = _mm_setzero_pd();
+    const __m128d b = _mm_add_pd(_mm_mul_pd(dx, dvx), _mm_mul_pd(dy, dvy));
+    const __m128d a = _mm_add_pd(_mm_mul_pd(dvx, dvx), _mm_mul_pd(dvy, dvy));
+    const __m128d c = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy)), _mm_mul_pd(sigma, sigma));
+    const __m128d bb = _mm_mul_pd(b, b);
+    const __m128d disc = _mm_sub_pd(bb, _mm_mul_pd(a, c));
+    const __m128d minus_b = _mm_xor_pd(b, _mm_set1_pd(-0.0));
+    const __m128d root = _mm_sqrt_pd(detail::select2(_mm_cmplt_pd(disc, zero), zero, disc));
+    const __m128d s = _mm_div_pd(detail::select2(_mm_cmpgt_pd(c, zero), c, zero), _mm_add_pd(minus_b, root));
+    const __m128d tangential =
+        _mm_cmple_pd(bb, _mm_mul_pd(_mm_mul_pd(_mm_mul_pd(_mm_set1_pd(1e-24), a), sigma), sigma));
+    const __m128d slow = _mm_cmpge_pd(b, _mm_mul_pd(_mm_set1_pd(-1e-18), sigma));
+    const __m128d graze = _mm_and_pd(_mm_cmple_pd(c, zero), _mm_or_pd(tangential, slow));
+    const __m128d never = _mm_or_pd(_mm_or_pd(_mm_cmpge_pd(b, zero), _mm_cmplt_pd(disc, zero)), graze);
+    return detail::select2(never, _mm_set1_pd(kNever), s);
+}
+#else
+inline constexpr int kPairLanes = 1;
+#endif
 
 // Grain against a point fixed in the base frame at (px, py): a base disk (sigma = grain radius
 // + base-disk radius) or a corner of the polyline (sigma = grain radius).  t0 is the absolute

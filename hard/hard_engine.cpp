@@ -81,6 +81,26 @@ public:
     // entered: the face through which the grain has just crossed into its cell (a cell crossing
     // leaves its flight unchanged), or -1 for a full prediction.
     void predict(std::size_t i, int entered = -1);
+    // predict(i) then predict(j), of two grains that have just collided (see the definition).
+    void predict_pair(std::size_t i, std::size_t j);
+    // A flying grain's prediction in three parts: the cell exit and the candidates gathered from
+    // its block (begin), the scan of the candidates for the earliest pair event (one grain, or
+    // two at once), and the pending pair event, the walls and the base, into the calendar (end).
+    struct Prediction {
+        std::size_t i;
+        double t;
+        Flight fi;
+        int cx, cy;
+        CellExit exit;
+        double pair_best;              // earliest pair delay so far, +inf if none
+        std::uint32_t pair_partner;
+        const std::uint32_t* cand;     // candidates not yet scanned
+        std::size_t n_cand;
+    };
+    void begin_prediction(Prediction& p, std::size_t i, int entered, std::uint32_t* cand);
+    void scan_pairs(Prediction& p);
+    void scan_pairs2(Prediction& a, Prediction& b);
+    void end_prediction(Prediction& p);
     void predict_resting(std::size_t i);
     void handle(std::size_t i, double te);
     // The nearest periodic image of a separation (x always periodic, y in a bulk box); in the
@@ -120,11 +140,18 @@ public:
     core::CycleRecord end_cycle();
     std::vector<core::CycleRecord> advance_to_time(double t);
     core::EnergyLedger ledger_now() const;
-    // Grain i into cell c of the grid (failing, with the grain named, if the cell is full) and
-    // out of its cell; inline, as they run at every cell crossing.
-    void cell_insert(std::size_t i, std::size_t c) {
+    // Grain i into cell c = (cx, cy) of the grid (failing, with the grain named, if the cell is
+    // full) and out of its cell; inline, as they run at every cell crossing.
+    void cell_insert(std::size_t i, int cx, int cy) {
+        const std::size_t c = static_cast<std::size_t>(cy) * static_cast<std::size_t>(cells.nx()) + static_cast<std::size_t>(cx);
         if (!cells.insert(static_cast<std::uint32_t>(i), c)) cell_full(i, c);
         cell[i] = static_cast<std::uint32_t>(c);
+        cell_col[i] = cx;
+        cell_row[i] = cy;
+    }
+    void cell_insert(std::size_t i, std::size_t c) {
+        const auto nx = static_cast<std::size_t>(cells.nx());
+        cell_insert(i, static_cast<int>(c % nx), static_cast<int>(c / nx));
     }
     void cell_remove(std::size_t i) { cells.remove(static_cast<std::uint32_t>(i), cell[i]); }
     [[noreturn]] void cell_full(std::size_t i, std::size_t c) const;
@@ -169,6 +196,9 @@ public:
     std::vector<double> x, y, vx, vy, w, xu, tl, radius, mass, inertia, last_collision;
     std::vector<std::uint64_t> counter;
     std::vector<std::uint32_t> cell;
+    // Its column and row (cell = row nx + column), kept so that a prediction or a crossing needs
+    // no integer division (its latency was on the path of every prediction).
+    std::vector<std::int32_t> cell_col, cell_row;
     // Each grain's next event.
     std::vector<EventKind> ev_kind;
     std::vector<std::uint32_t> ev_partner;
@@ -186,7 +216,7 @@ public:
     // The cell grid (which grain is in which cell: `cell` above) and predict's scratch list of
     // the candidates gathered from a block of cells.
     CellGrid cells;
-    std::vector<std::uint32_t> candidates;
+    std::vector<std::uint32_t> candidates, candidates_b;   // candidates_b: predict_pair's second grain
     // The base elements near each column of cells.
     BaseCandidates base;
 
@@ -285,6 +315,8 @@ void HardEngineImpl::resize(std::size_t n) {
     last_collision.assign(n, -std::numeric_limits<double>::infinity());
     counter.assign(n, 0);
     cell.assign(n, 0);
+    cell_col.assign(n, 0);
+    cell_row.assign(n, 0);
     ev_kind.assign(n, EventKind::None);
     ev_partner.assign(n, 0);
     ev_counter.assign(n, 0);
@@ -371,6 +403,7 @@ void HardEngineImpl::sync(double t) {
 void HardEngineImpl::rebuild() {
     cells.size_for(x.size(), 2.0 * r_min);
     candidates.assign(cells.candidate_words(), 0);
+    candidates_b.assign(cells.candidate_words(), 0);
     for (std::size_t i = x.size(); i-- > 0;) cell_insert(i, cells.index(x[i], y[i]));
     // A resting grain's height in the base frame, from its position alone (as a restart has it).
     std::fill(rigid_time.begin(), rigid_time.end(), -std::numeric_limits<double>::infinity());
@@ -391,12 +424,40 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
         predict_resting(i);
         return;
     }
+    Prediction p;
+    begin_prediction(p, i, entered, candidates.data());
+    scan_pairs(p);
+    end_prediction(p);
+}
+
+// After a collision of two flying grains, both are predicted in full.  Their two scans have no
+// data in common (a scan writes nothing), so they run as one loop, a candidate of each per pass,
+// one per lane (disk_disk_time2): the two chains of dependent loads and arithmetic overlap
+// instead of following each other.  Each grain's earliest is kept in its own candidate order, so
+// the events, and the calendar (a function of its times alone), are those of predict(i) then
+// predict(j), bit for bit.
+void HardEngineImpl::predict_pair(std::size_t i, std::size_t j) {
+    if (n_resting > 0) {   // the scans set resting candidates aside: one grain at a time
+        predict(i);
+        predict(j);
+        return;
+    }
+    Prediction a, b;
+    begin_prediction(a, i, -1, candidates.data());
+    begin_prediction(b, j, -1, candidates_b.data());
+    scan_pairs2(a, b);
+    end_prediction(a);
+    end_prediction(b);
+}
+
+// A prediction's first part: the cell exit, the pending pair event (after a crossing) and the
+// candidates gathered from the block.
+void HardEngineImpl::begin_prediction(Prediction& p, std::size_t i, int entered, std::uint32_t* cand) {
     const double t = tl[i];
     const Flight fi{x[i], y[i], vx[i], vy[i]};
     const int nx = cells.nx(), ny = cells.ny();
     const double cw = cells.cell_width(), ch = cells.cell_height(), grid_y0 = cells.y0();
-    const int cx = static_cast<int>(cell[i] % static_cast<std::uint32_t>(nx));
-    const int cy = static_cast<int>(cell[i] / static_cast<std::uint32_t>(nx));
+    const int cx = cell_col[i], cy = cell_row[i];
     constexpr double inf = std::numeric_limits<double>::infinity();
     const double xlo = cx * cw, xhi = (cx + 1 == nx) ? width : (cx + 1) * cw;
     // The last column and row end exactly at the box (no rounding gap before the wrap); in a
@@ -408,12 +469,12 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
         if (cy == 0) ylo = -inf;
         if (cy + 1 == ny) yhi = inf;
     }
-    const CellExit exit = cell_exit_time(fi, g, xlo, xhi, ylo, yhi);
-    double best = exit.time;
-    EventKind kind = std::isfinite(best) ? EventKind::Cell : EventKind::None;
-    std::uint32_t partner = 0;
-    std::uint64_t partner_counter = 0;
-    double shift = 0.0;
+    p.i = i;
+    p.t = t;
+    p.fi = fi;
+    p.cy = cy;
+    p.cx = cx;
+    p.exit = cell_exit_time(fi, g, xlo, xhi, ylo, yhi);
 
     // Grain-grain events.  A full prediction scans the grains of the 3 x 3 block at time t.  After
     // a cell crossing the flight is unchanged, so the earliest pair event found before (pend_*)
@@ -447,7 +508,6 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
         return ry * nx;
     };
     const int rows[3] = {row_start(cy - 1), cy * nx, row_start(cy + 1)};
-    std::uint32_t* cand = candidates.data();
     std::size_t n_cand = 0;
     const std::uint32_t capacity = cells.capacity();
     auto gather = [&](int row, int col) {
@@ -483,12 +543,65 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
         default: for (const int col : cols) gather(rows[2], col); break;
         }
     }
+    p.pair_best = pair_best;
+    p.pair_partner = pair_partner;
+    p.cand = cand;
+    p.n_cand = n_cand;
+}
+
     // The earliest is kept by selects: whether a candidate beats the best so far is a coin toss.
     // Resting candidates move with the base, not on parabolas: they are set aside for the
     // base-point search below (a second loop, so that a scene where nothing rests pays nothing).
+void HardEngineImpl::scan_pairs(Prediction& p) {
+    const std::size_t i = p.i;
+    const double t = p.t;
+    const Flight& fi = p.fi;
+    const std::uint32_t* cand = p.cand;
+    const std::size_t n_cand = p.n_cand;
+    double pair_best = p.pair_best;
+    std::uint32_t pair_partner = p.pair_partner;
     rest_candidates.clear();
     if (n_resting == 0) {
-        for (std::size_t k = 0; k < n_cand; ++k) {
+        std::size_t k = 0;
+#if defined(__SSE2__)
+        // Two candidates per pass (disk_disk_time2: each lane is the scalar code's arithmetic,
+        // bit for bit), the earliest then kept in candidate order as in the scalar loop below,
+        // so that ties go the same way.
+        {
+            const __m128d tv = _mm_set1_pd(t), half_g = _mm_set1_pd(0.5 * g), gv = _mm_set1_pd(g);
+            const __m128d xi = _mm_set1_pd(fi.x), yi = _mm_set1_pd(fi.y), vxi = _mm_set1_pd(fi.vx),
+                          vyi = _mm_set1_pd(fi.vy), ri = _mm_set1_pd(radius[i]);
+            const __m128d w = _mm_set1_pd(width), hw = _mm_set1_pd(0.5 * width), mhw = _mm_set1_pd(-0.5 * width);
+            const __m128d h = _mm_set1_pd(height), hh = _mm_set1_pd(0.5 * height), mhh = _mm_set1_pd(-0.5 * height);
+            const auto pair2 = [&](const double* v, std::uint32_t j0, std::uint32_t j1) {
+                return _mm_set_pd(v[j1], v[j0]);   // lane 0: j0
+            };
+            for (; k + 1 < n_cand; k += 2) {
+                const std::uint32_t j0 = cand[k], j1 = cand[k + 1];
+                const __m128d sj = _mm_sub_pd(tv, pair2(tl.data(), j0, j1));
+                const __m128d vxj = pair2(vx.data(), j0, j1), vyj = pair2(vy.data(), j0, j1);
+                const __m128d xj = _mm_add_pd(pair2(x.data(), j0, j1), _mm_mul_pd(vxj, sj));
+                const __m128d yj =
+                    _mm_add_pd(pair2(y.data(), j0, j1), _mm_mul_pd(_mm_sub_pd(vyj, _mm_mul_pd(half_g, sj)), sj));
+                __m128d dx = _mm_sub_pd(xi, xj), dy = _mm_sub_pd(yi, yj);
+                // minimum_image, lane by lane.
+                dx = detail::select2(_mm_cmpgt_pd(dx, hw), _mm_sub_pd(dx, w),
+                                     detail::select2(_mm_cmplt_pd(dx, mhw), _mm_add_pd(dx, w), dx));
+                if (periodic_y)
+                    dy = detail::select2(_mm_cmpgt_pd(dy, hh), _mm_sub_pd(dy, h),
+                                         detail::select2(_mm_cmplt_pd(dy, mhh), _mm_add_pd(dy, h), dy));
+                const __m128d st = disk_disk_time2(dx, dy, _mm_sub_pd(vxi, vxj),
+                                                   _mm_sub_pd(vyi, _mm_sub_pd(vyj, _mm_mul_pd(gv, sj))),
+                                                   _mm_add_pd(ri, pair2(radius.data(), j0, j1)));
+                const double s0 = _mm_cvtsd_f64(st), s1 = _mm_cvtsd_f64(_mm_unpackhi_pd(st, st));
+                pair_partner = s0 < pair_best ? j0 : pair_partner;
+                pair_best = std::min(pair_best, s0);
+                pair_partner = s1 < pair_best ? j1 : pair_partner;
+                pair_best = std::min(pair_best, s1);
+            }
+        }
+#endif
+        for (; k < n_cand; ++k) {
             const std::uint32_t j = cand[k];
             const double sj = t - tl[j];
             const double xj = x[j] + vx[j] * sj;
@@ -516,6 +629,75 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
             pair_best = std::min(pair_best, s);
         }
     }
+    p.pair_best = pair_best;
+    p.pair_partner = pair_partner;
+}
+
+void HardEngineImpl::scan_pairs2(Prediction& a, Prediction& b) {
+    std::size_t k = 0;
+#if defined(__SSE2__)
+    {
+        // Lane 0: grain a.i against its k-th candidate; lane 1: b.i against its own.
+        const __m128d tv = _mm_set_pd(b.t, a.t), half_g = _mm_set1_pd(0.5 * g), gv = _mm_set1_pd(g);
+        const __m128d xi = _mm_set_pd(b.fi.x, a.fi.x), yi = _mm_set_pd(b.fi.y, a.fi.y),
+                      vxi = _mm_set_pd(b.fi.vx, a.fi.vx), vyi = _mm_set_pd(b.fi.vy, a.fi.vy),
+                      ri = _mm_set_pd(radius[b.i], radius[a.i]);
+        const __m128d w = _mm_set1_pd(width), hw = _mm_set1_pd(0.5 * width), mhw = _mm_set1_pd(-0.5 * width);
+        const __m128d h = _mm_set1_pd(height), hh = _mm_set1_pd(0.5 * height), mhh = _mm_set1_pd(-0.5 * height);
+        const std::size_t both = std::min(a.n_cand, b.n_cand);
+        double best0 = a.pair_best, best1 = b.pair_best;
+        std::uint32_t partner0 = a.pair_partner, partner1 = b.pair_partner;
+        for (; k < both; ++k) {
+            const std::uint32_t j0 = a.cand[k], j1 = b.cand[k];
+            const __m128d sj = _mm_sub_pd(tv, _mm_set_pd(tl[j1], tl[j0]));
+            const __m128d vxj = _mm_set_pd(vx[j1], vx[j0]), vyj = _mm_set_pd(vy[j1], vy[j0]);
+            const __m128d xj = _mm_add_pd(_mm_set_pd(x[j1], x[j0]), _mm_mul_pd(vxj, sj));
+            const __m128d yj =
+                _mm_add_pd(_mm_set_pd(y[j1], y[j0]), _mm_mul_pd(_mm_sub_pd(vyj, _mm_mul_pd(half_g, sj)), sj));
+            __m128d dx = _mm_sub_pd(xi, xj), dy = _mm_sub_pd(yi, yj);
+            dx = detail::select2(_mm_cmpgt_pd(dx, hw), _mm_sub_pd(dx, w),
+                                 detail::select2(_mm_cmplt_pd(dx, mhw), _mm_add_pd(dx, w), dx));
+            if (periodic_y)
+                dy = detail::select2(_mm_cmpgt_pd(dy, hh), _mm_sub_pd(dy, h),
+                                     detail::select2(_mm_cmplt_pd(dy, mhh), _mm_add_pd(dy, h), dy));
+            const __m128d st = disk_disk_time2(dx, dy, _mm_sub_pd(vxi, vxj),
+                                               _mm_sub_pd(vyi, _mm_sub_pd(vyj, _mm_mul_pd(gv, sj))),
+                                               _mm_add_pd(ri, _mm_set_pd(radius[j1], radius[j0])));
+            const double s0 = _mm_cvtsd_f64(st), s1 = _mm_cvtsd_f64(_mm_unpackhi_pd(st, st));
+            partner0 = s0 < best0 ? j0 : partner0;
+            best0 = std::min(best0, s0);
+            partner1 = s1 < best1 ? j1 : partner1;
+            best1 = std::min(best1, s1);
+        }
+        a.pair_best = best0;
+        a.pair_partner = partner0;
+        b.pair_best = best1;
+        b.pair_partner = partner1;
+    }
+#endif
+    // The rest of the longer list (all of both without SSE2) by the one-grain scan.
+    a.cand += k;
+    a.n_cand -= k;
+    b.cand += k;
+    b.n_cand -= k;
+    scan_pairs(a);
+    scan_pairs(b);
+}
+
+void HardEngineImpl::end_prediction(Prediction& p) {
+    const std::size_t i = p.i;
+    const double t = p.t;
+    const Flight& fi = p.fi;
+    const int cx = p.cx, cy = p.cy;
+    const CellExit& exit = p.exit;
+    const double pair_best = p.pair_best;
+    const std::uint32_t pair_partner = p.pair_partner;
+    constexpr double inf = std::numeric_limits<double>::infinity();
+    double best = exit.time;
+    EventKind kind = std::isfinite(best) ? EventKind::Cell : EventKind::None;
+    std::uint32_t partner = 0;
+    std::uint64_t partner_counter = 0;
+    double shift = 0.0;
     // The partner's counter now: nothing has changed since the scan, and a pending event is
     // kept only while its partner's counter is unchanged (meaningless, and unused, if none).
     const std::uint64_t pair_counter = counter[pair_partner];
@@ -743,8 +925,7 @@ void HardEngineImpl::handle(std::size_t i, double te) {
         advance(i, te);
         advance(j, te);
         collide_pair(i, j, te);
-        predict(i);
-        predict(j);
+        predict_pair(i, j);
         return;
     }
     case EventKind::BasePoint:
@@ -789,8 +970,7 @@ void HardEngineImpl::handle(std::size_t i, double te) {
 
 void HardEngineImpl::move_cell(std::size_t i, int face) {
     const int nx = cells.nx(), ny = cells.ny();
-    int cx = static_cast<int>(cell[i] % static_cast<std::uint32_t>(nx));
-    int cy = static_cast<int>(cell[i] / static_cast<std::uint32_t>(nx));
+    int cx = cell_col[i], cy = cell_row[i];
     switch (face) {
     case 0:
         if (--cx < 0) {
@@ -820,7 +1000,7 @@ void HardEngineImpl::move_cell(std::size_t i, int face) {
         fail("internal error: cell crossing of grain " + std::to_string(i) + " through face " + std::to_string(face));
     }
     cell_remove(i);
-    cell_insert(i, static_cast<std::size_t>(cy) * nx + cx);
+    cell_insert(i, cx, cy);
 }
 
 HardEngineImpl::CollisionModel HardEngineImpl::collision_model(bool within_tc, double normal_speed,
