@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdint>
+#include <cstring>
 #include <limits>
 #include <random>
 #include <stdexcept>
@@ -98,6 +99,60 @@ TEST(HardPredictionDiskDisk, TinyGapKeepsRelativePrecision) {
     const Real exact = (static_cast<Real>(1.0 + gap) - 1.0L);   // the gap as represented
     EXPECT_NEAR(s, static_cast<double>(exact), 1e-9 * gap);
 }
+
+#if defined(__SSE2__)
+// The two-lane version the engine's scans use must give the scalar one's result bit for bit in
+// each lane (its trajectories are the scalar code's): random pairs, grazes at contact
+// (overlapping by rounding, tangential, moving together), receding and missing pairs.
+TEST(HardPredictionDiskDisk, TwoLanesEqualTheScalarBitForBit) {
+    Uniform u(0x5eed0002);
+    const auto bits = [](double v) {
+        std::uint64_t b;
+        std::memcpy(&b, &v, sizeof b);
+        return b;
+    };
+    int finite = 0, never = 0, zero = 0;
+    for (int k = 0; k < 200000; ++k) {
+        double in[2][5];
+        for (auto& p : in) {
+            const double sigma = u(0.5, 1.0);
+            double dx = u(-3.0, 3.0), dy = u(-3.0, 3.0), dvx = u(-2.0, 2.0), dvy = u(-2.0, 2.0);
+            switch (k % 5) {
+            case 1: {   // at contact within rounding, approaching or grazing
+                const double a = u(0.0, 2.0 * M_PI), r = sigma * (1.0 + u(-1e-15, 1e-15));
+                dx = r * std::cos(a);
+                dy = r * std::sin(a);
+                if (k % 10 == 1) {   // tangential, or moving together
+                    dvx = -dy * u(-1.0, 1.0);
+                    dvy = dx * u(-1.0, 1.0);
+                }
+                break;
+            }
+            case 2: dvx = dvy = 0.0; break;
+            case 3: dvx = u(-1e-20, 1e-20); dvy = u(-1e-20, 1e-20); break;
+            default: break;
+            }
+            p[0] = dx; p[1] = dy; p[2] = dvx; p[3] = dvy; p[4] = sigma;
+        }
+        const __m128d s2 = sawflow::hard::disk_disk_time2(
+            _mm_set_pd(in[1][0], in[0][0]), _mm_set_pd(in[1][1], in[0][1]), _mm_set_pd(in[1][2], in[0][2]),
+            _mm_set_pd(in[1][3], in[0][3]), _mm_set_pd(in[1][4], in[0][4]));
+        double lanes[2];
+        _mm_storeu_pd(lanes, s2);
+        for (int l = 0; l < 2; ++l) {
+            const double s = disk_disk_time(in[l][0], in[l][1], in[l][2], in[l][3], in[l][4]);
+            ASSERT_EQ(bits(lanes[l]), bits(s)) << "k = " << k << ", lane " << l << ": " << lanes[l] << " vs " << s;
+            finite += std::isfinite(s) && s > 0.0;
+            never += s == kNever;
+            zero += s == 0.0;
+        }
+    }
+    // Every branch of the function is exercised.
+    EXPECT_GT(finite, 1000);
+    EXPECT_GT(never, 1000);
+    EXPECT_GT(zero, 100);
+}
+#endif
 
 TEST(HardPredictionDiskDisk, BruteForce) {
     Uniform u(0x5eed0001);
