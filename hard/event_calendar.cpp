@@ -12,24 +12,45 @@ void EventCalendar::resize(std::size_t slots) {
         throw std::invalid_argument("EventCalendar: " + std::to_string(slots) + " slots is too many");
     slots_ = slots;
     leaves_ = 1;
-    while (leaves_ < slots) leaves_ *= 2;
-    node_.assign(2 * leaves_, Node{to_key(std::numeric_limits<double>::infinity()), 0});
-    for (std::size_t s = 0; s < leaves_; ++s) node_[leaves_ + s].slot = static_cast<std::uint32_t>(s);
+    while (leaves_ * kGroup < slots) leaves_ *= 2;
+    const std::uint64_t never = to_key(std::numeric_limits<double>::infinity());
+    key_.assign(leaves_ * kGroup, never);
+    node_.assign(2 * leaves_, Node{never, 0});
+    for (std::size_t q = 0; q < leaves_; ++q) node_[leaves_ + q].slot = static_cast<std::uint32_t>(q * kGroup);
     for (std::size_t n = leaves_ - 1; n >= 1; --n) node_[n] = node_[2 * n];
 }
 
 void EventCalendar::set(std::size_t slot, double time) {
     if (!(time >= 0.0))
         throw std::invalid_argument("EventCalendar: time " + std::to_string(time) + " is negative or NaN");
+    key_[slot] = to_key(time + 0.0);   // -0 + 0 = +0
+    // The group's earliest, lowest slot on ties, by a branch-free tournament over its line
+    // (pairs, then pairs of pairs): the later of two wins only if strictly earlier.
+    const std::size_t first = slot & ~(kGroup - 1);
+    const std::uint64_t* k = key_.data() + first;
+    std::uint64_t k4[4];
+    std::uint32_t s4[4];
+    for (std::size_t q = 0; q < 4; ++q) {
+        const bool later = k[2 * q + 1] < k[2 * q];
+        k4[q] = later ? k[2 * q + 1] : k[2 * q];
+        s4[q] = static_cast<std::uint32_t>(2 * q + (later ? 1 : 0));
+    }
+    for (std::size_t q = 0; q < 2; ++q) {
+        const bool later = k4[2 * q + 1] < k4[2 * q];
+        k4[q] = later ? k4[2 * q + 1] : k4[2 * q];
+        s4[q] = later ? s4[2 * q + 1] : s4[2 * q];
+    }
+    const bool later = k4[1] < k4[0];
+    std::uint64_t kw = later ? k4[1] : k4[0];
+    std::uint32_t w = static_cast<std::uint32_t>(first) + (later ? s4[1] : s4[0]);
+    std::size_t n = leaves_ + first / kGroup;
+    Node& leaf = node_[n];
+    if (leaf.slot == w && leaf.key == kw) return;   // nothing above can change
+    leaf.slot = w;
+    leaf.key = kw;
     // The winner on the way up is carried in registers and compared with the sibling of each
-    // node, whose address depends on the slot alone, so the loads of a level do not wait for
-    // the level below; the choice is branch-free (the sibling wins about half the time, at
-    // random, which a branch would mispredict).
-    const std::uint64_t k = to_key(time + 0.0);   // -0 + 0 = +0
-    std::size_t n = leaves_ + slot;
-    node_[n].key = k;
-    std::uint32_t w = static_cast<std::uint32_t>(slot);
-    std::uint64_t kw = k;
+    // node; the choice is branch-free (the sibling wins about half the time, at random, which a
+    // branch would mispredict).
     for (; n > 1; n >>= 1) {
         const Node& other = node_[n ^ 1];
         const std::uint32_t o = other.slot;

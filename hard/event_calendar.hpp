@@ -5,11 +5,14 @@
 // allocation and no stale entries).  Stale predictions are detected by the engine with
 // collision counters, not here.  Ties go to the lower slot, so the order is deterministic.
 //
-// Each node keeps its winner's key beside its slot (16 bytes, a node and its sibling in one
-// cache line): an update then reads, at each level, the sibling node alone, at an address known
-// from the slot, instead of the sibling's slot and then that slot's key (two dependent loads a
-// level, which were most of the time of a set: bench_hard --gas).  The order is unchanged: the
-// tree is a different one only in how it is stored.
+// Storage, for a small footprint (the calendar is read at every event, and out of cache it cost
+// more than its comparisons): the slots' times in groups of kGroup (one cache line), and the
+// tree over the groups, each node keeping its winner's slot and key (16 bytes; a node and its
+// sibling share a cache line).  A set finds its group's earliest by a branch-free scan of the
+// line, then climbs reading at each level the sibling node alone, at an address known from the
+// slot, so the loads of a climb do not wait for one another.  For 10^4 slots: 80 kB of times
+// and 32 kB of nodes, 11 levels (a tree over the slots took 256 kB and 14 levels).  The order
+// is the tournament tree's: the earliest time, the lowest slot on ties.
 #pragma once
 
 #include <cstdint>
@@ -30,14 +33,15 @@ public:
     // time >= 0 or +infinity (std::invalid_argument otherwise; the engine's times are >= its
     // start t_0 > 0); -0 is stored as +0.
     void set(std::size_t slot, double time);
-    double time(std::size_t slot) const { return from_key(node_[leaves_ + slot].key); }
+    double time(std::size_t slot) const { return from_key(key_[slot]); }
     // The slot with the earliest time (the lowest such slot on ties); size() == 0 is an error.
     std::size_t earliest() const { return node_[1].slot; }
     double earliest_time() const { return from_key(node_[1].key); }
 
 private:
+    static constexpr std::size_t kGroup = 8;   // times per group: 64 bytes
     // Times are kept as the bit patterns of non-negative doubles, which order as the times do,
-    // so a level of the tree is one integer comparison (ties included) and two selects: the
+    // so a comparison is one integer comparison (ties included) and two selects: the
     // floating-point comparison with the tie rule took twice the instructions.
     static std::uint64_t to_key(double time) {
         std::uint64_t k;
@@ -51,13 +55,14 @@ private:
     }
 
     // node_[n], n in [1, 2 leaves_): the earliest time below node n and its slot (leaf node
-    // leaves_ + s is slot s; the padding slots hold +infinity).
+    // leaves_ + q is group q; padding slots and groups hold +infinity).
     struct alignas(16) Node {
         std::uint64_t key;
         std::uint32_t slot;
     };
     std::size_t slots_ = 0;
-    std::size_t leaves_ = 1;   // power of two >= slots_
+    std::size_t leaves_ = 1;   // power of two >= the number of groups
+    std::vector<std::uint64_t> key_;   // per slot, leaves_ kGroup entries
     std::vector<Node> node_;
 };
 
