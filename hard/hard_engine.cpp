@@ -46,6 +46,8 @@ namespace {
 
 using core::fmt;
 
+using CollisionCount = std::uint32_t;
+
 enum class EventKind : std::uint8_t { None, Grain, BasePoint, BaseSegment, TopWall, Floor, Cell, Horizon, LiftOff };
 
 // Events processed between two checks of the event rate: 64 per grain, within [2^10, 2^16], so
@@ -194,7 +196,11 @@ public:
 
     // Grains: state at their local time tl.
     std::vector<double> x, y, vx, vy, w, xu, tl, radius, mass, inertia, last_collision;
-    std::vector<std::uint64_t> counter;
+    // Collisions of each grain (what a stored prediction is checked against).  32 bits: a false
+    // match needs 2^32 collisions of the partner between a prediction and its event, which are
+    // at most a cycle apart (every cycle end rebuilds the calendar) and the event-rate check stops
+    // a run long before that; the narrower counters keep the engine's arrays in cache.
+    std::vector<CollisionCount> counter;
     std::vector<std::uint32_t> cell;
     // Its column and row (cell = row nx + column), kept so that a prediction or a crossing needs
     // no integer division (its latency was on the path of every prediction).
@@ -202,7 +208,7 @@ public:
     // Each grain's next event.
     std::vector<EventKind> ev_kind;
     std::vector<std::uint32_t> ev_partner;
-    std::vector<std::uint64_t> ev_counter;
+    std::vector<CollisionCount> ev_counter;
     std::vector<double> ev_shift;
     std::vector<std::int8_t> ev_face;
     // Each grain's earliest grain-grain prediction from its last full prediction and the cell
@@ -210,7 +216,7 @@ public:
     // crossing then scans only the 3 cells that enter the block (see predict).
     std::vector<double> pend_time;
     std::vector<std::uint32_t> pend_partner;
-    std::vector<std::uint64_t> pend_counter;
+    std::vector<CollisionCount> pend_counter;
     EventCalendar calendar;
 
     // The cell grid (which grain is in which cell: `cell` above) and predict's scratch list of
@@ -696,11 +702,11 @@ void HardEngineImpl::end_prediction(Prediction& p) {
     double best = exit.time;
     EventKind kind = std::isfinite(best) ? EventKind::Cell : EventKind::None;
     std::uint32_t partner = 0;
-    std::uint64_t partner_counter = 0;
+    CollisionCount partner_counter = 0;
     double shift = 0.0;
     // The partner's counter now: nothing has changed since the scan, and a pending event is
     // kept only while its partner's counter is unchanged (meaningless, and unused, if none).
-    const std::uint64_t pair_counter = counter[pair_partner];
+    const CollisionCount pair_counter = counter[pair_partner];
     pend_time[i] = pair_best < inf ? t + pair_best : inf;
     pend_partner[i] = pair_partner;
     pend_counter[i] = pair_counter;
@@ -807,7 +813,9 @@ void HardEngineImpl::end_prediction(Prediction& p) {
     ev_kind[i] = kind;
     ev_partner[i] = partner;
     ev_counter[i] = partner_counter;
-    ev_shift[i] = shift;
+    // The shift is read by base events alone: written for them only, so that a scene without
+    // base events (the gas) never touches the array.
+    if (kind == EventKind::BasePoint || kind == EventKind::BaseSegment) ev_shift[i] = shift;
     ev_face[i] = static_cast<std::int8_t>(exit.face);
     calendar.set(i, kind == EventKind::None ? inf : t + best);
 }
