@@ -60,6 +60,37 @@ TEST(HardEventCalendar, EarliestMatchesALinearScanUnderRandomUpdates) {
     }
 }
 
+TEST(HardEventCalendar, CopiesAndMovesKeepTheOrder) {
+    // The engine is copied (set_state's trial): a copy must go on exactly as the original.
+    std::mt19937_64 rng(11);
+    std::uniform_real_distribution<double> u(0.0, 1.0);
+    std::uniform_int_distribution<std::size_t> slot(0, 299);
+    EventCalendar a(300);
+    std::vector<double> t(300, kInf);
+    for (int k = 0; k < 2000; ++k) {
+        const std::size_t s = slot(rng);
+        t[s] = u(rng);
+        a.set(s, t[s]);
+    }
+    std::vector<EventCalendar> copies;
+    for (int c = 0; c < 8; ++c) copies.push_back(a);   // different heap addresses, alignments
+    EventCalendar assigned;
+    assigned = a;
+    copies.push_back(assigned);
+    EventCalendar moved(std::move(assigned));
+    copies.push_back(std::move(moved));
+    for (int k = 0; k < 2000; ++k) {
+        const std::size_t s = k % 2 ? copies[0].earliest() : slot(rng);
+        t[s] = t[s] + u(rng);
+        for (EventCalendar& c : copies) c.set(s, t[s]);
+        const std::size_t e = brute_earliest(t);
+        for (const EventCalendar& c : copies) {
+            ASSERT_EQ(c.earliest(), e);
+            ASSERT_EQ(c.earliest_time(), t[e]);
+        }
+    }
+}
+
 TEST(HardEventCalendar, ResizeEmptiesAndBadTimesAreRefused) {
     EventCalendar cal(5);
     cal.set(3, 1.0);
