@@ -63,9 +63,14 @@ public:
 
     const std::uint32_t* block(std::size_t c) const { return blocks_.data() + c * stride_; }
     std::uint32_t count(std::size_t c) const { return block(c)[capacity_]; }
-    // Copies a block's slots (whole chunks, see above) to `to`.
+    // Copies a block's slots (whole chunks, see above) to `to`.  The first chunk unconditionally
+    // (every block has one) and the count read once: a copy may alias anything, so the loop
+    // reloaded chunks_ around every chunk, and a single chunk (cells of capacity <= 4, the
+    // monodisperse gas's) took a dozen instructions instead of two.
     void copy_slots(std::uint32_t* to, const std::uint32_t* from) const {
-        for (std::size_t q = 0; q < chunks_; ++q) std::memcpy(to + q * kChunk, from + q * kChunk, kChunk * sizeof *from);
+        const std::size_t chunks = chunks_;
+        std::memcpy(to, from, kChunk * sizeof *from);
+        for (std::size_t q = 1; q < chunks; ++q) std::memcpy(to + q * kChunk, from + q * kChunk, kChunk * sizeof *from);
     }
 
     // Puts grain i first in cell c; false (and nothing changed) if the cell is full, which only a
