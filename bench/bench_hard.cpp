@@ -1,6 +1,7 @@
 // Throughput of the hard (event-driven) engine.
 //   bench_hard                 (a) elastic periodic gas of 10^4 monodisperse disks at area
-//                              fraction 0.4: events per second and ns per event; (b) the
+//                              fraction 0.4: events per second, ns per event and grain
+//                              collisions per second; (b) the
 //                              vibrated bed h = 2, s = 10, f = 0.6 on the paper's box with the
 //                              base of disks and with the exact polyline (segments): events per
 //                              second and wall time per cycle of the hard engine, and of the soft
@@ -355,6 +356,9 @@ int main(int argc, char** argv) {
                     g.ns_per_event.max);
         std::printf("    events: %.1f %% grain collisions, %.1f %% cell crossings; %.3f stale entries per event\n",
                     100.0 * g.grain_fraction, 100.0 * g.cell_fraction, g.stale_per_event);
+        // The physics done per second, whatever the share of cell crossings (which a change of the
+        // cell size would move): the collisions at the median rate.
+        std::printf("    grain collisions/s %.4g (at the median events/s)\n", g.events_per_s.median * g.grain_fraction);
     }
     if (bed) {
         std::printf("(b) vibrated bed h = 2, s = 10, f = 0.6 (width 90, 90 columns), %d cycles per repeat after 5 "
