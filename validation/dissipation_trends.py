@@ -17,9 +17,10 @@ same [contact]; ``sawflow.sweep`` on Dask, one LocalCluster of ``--workers`` wor
 Measured per point: the dissipation per grain and per cycle D (the run's ``dissipated``), the
 kinetic energy per grain at the base's lowest point K, the rate D / K (per cycle), the share of
 the tangential channels, and the flow. Errors of D are standard errors of 10 block means of the
-per-cycle values in the run file. A trend's direction is "up" or "down" when the values are
-monotonic and the two ends differ by more than 2 combined standard errors, "flat" when the ends
-are within that, else "non-monotonic".
+per-cycle values in the run file. A trend's direction is "up" or "down" when the two ends differ
+by more than 2 combined standard errors and no step between neighbouring values goes the other
+way by more than 2 of its combined standard errors (monotonic within the errors), "flat" when
+the ends are within that, else "non-monotonic".
 
 Writes ``OUT/dissipation_trends.md`` (every point, and a table of each trend's direction per
 engine for D and for D/K) and ``OUT/dissipation_trends.png``, and prints the Markdown.
@@ -100,17 +101,21 @@ def point_values(ds, directory: str) -> list[dict]:
 
 
 def direction(vals: list[float], errs: list[float]) -> str:
+    """"up" or "down" when the ends differ by more than 2 combined s.e. and no step between
+    neighbours goes the other way by more than 2 of its combined s.e. (monotonic within the
+    errors: a noise-sized dip on a plateau is not a reversal); "flat" when the ends are within
+    2 s.e.; else "non-monotonic". Without errors (all zero) every step counts."""
     if len(vals) < 2 or not all(math.isfinite(x) for x in vals):
         return "failed point"
-    d = np.diff(vals)
-    e = math.hypot(errs[0], errs[-1]) if all(math.isfinite(x) for x in errs) else 0.0
-    if abs(vals[-1] - vals[0]) <= 2 * e:
+    errs = [x if math.isfinite(x) else 0.0 for x in errs]
+    if abs(vals[-1] - vals[0]) <= 2 * math.hypot(errs[0], errs[-1]):
         return "flat"
-    if np.all(d > 0):
-        return "up"
-    if np.all(d < 0):
-        return "down"
-    return "non-monotonic"
+    rising = vals[-1] > vals[0]
+    for a, b, ea, eb in zip(vals, vals[1:], errs, errs[1:]):
+        step = b - a if rising else a - b
+        if step < 0 and (-step > 2 * math.hypot(ea, eb) or ea == eb == 0.0):
+            return "non-monotonic"
+    return "up" if rising else "down"
 
 
 def analyse(datasets: dict, out_dir: str) -> dict:
@@ -154,7 +159,8 @@ def report(res: dict, p: dict) -> str:
              "model (restitution and tangential tables of the same soft contact). D: dissipation "
              "per grain and cycle (± s.e. of block means); K: kinetic energy per grain at the "
              "base's lowest point; D/K per cycle; tangential share of D. "
-             "Direction: up/down when monotonic and the ends differ by > 2 combined s.e.", ""]
+             "Direction: up/down when the ends differ by > 2 combined s.e. and no step goes "
+             "back by more than 2 of its combined s.e.", ""]
     rows = []
     for (trend, engine), pts in res.items():
         key = p["trends"][trend][0]

@@ -224,6 +224,10 @@ def test_dissipation_trends_script_writes_tables_and_figure(tmp_path, capsys):
     assert script.direction([1.0, 2.0, 3.0], [0.1] * 3) == "up"
     assert script.direction([3.0, 1.0, 2.0], [0.1] * 3) == "non-monotonic"
     assert script.direction([1.0, 1.1], [0.1, 0.1]) == "flat"
+    # a noise-sized dip on the way up is not a reversal; a significant one is
+    assert script.direction([1.0, 2.0, 1.95, 3.0], [0.1] * 4) == "up"
+    assert script.direction([1.0, 2.0, 1.5, 3.0], [0.1] * 4) == "non-monotonic"
+    assert script.direction([1.0, 2.0, 1.95, 3.0], [0.0] * 4) == "non-monotonic"
 
 
 def test_soft_step_limit_script_writes_its_tables(tmp_path, capsys):
