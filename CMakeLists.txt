@@ -18,8 +18,8 @@ option(SAWFLOW_NATIVE "Optimise for the build machine's CPU (-march=native)" OFF
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(GSL REQUIRED)
-# OpenMP: the soft engine's threads (soft/threaded_forces.hpp); g++ ships libgomp.
-find_package(OpenMP REQUIRED COMPONENTS CXX)
+# The soft engine's threads (soft/thread_team.hpp): std::thread.
+find_package(Threads REQUIRED)
 
 set(SAWFLOW_WARNINGS -Wall -Wextra -Wpedantic)
 if(SAWFLOW_NATIVE)
@@ -39,15 +39,15 @@ target_compile_options(sawflow_core PRIVATE ${SAWFLOW_WARNINGS})
 file(GLOB SAWFLOW_SOFT_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/soft/*.cpp)
 add_library(sawflow_soft STATIC ${SAWFLOW_SOFT_SOURCES})
 add_library(sawflow::soft ALIAS sawflow_soft)
-target_link_libraries(sawflow_soft PUBLIC sawflow::core OpenMP::OpenMP_CXX)
+target_link_libraries(sawflow_soft PUBLIC sawflow::core Threads::Threads)
 # -fno-math-errno: sqrt need not set errno, so it compiles to one instruction and the pair loop
-# can be vectorised; results stay IEEE (a negative argument still gives NaN).  OpenMP (linked
-# above): the threads of a step, and `#pragma omp simd` on loops whose iterations are
-# independent (the drift); the sums it may reorder there are counts of 0s and 1s, exact in any order.
+# can be vectorised; results stay IEEE (a negative argument still gives NaN).  -fopenmp-simd:
+# `#pragma omp simd` on loops whose iterations are independent (the drift; no OpenMP runtime);
+# the sums it may reorder there are counts of 0s and 1s, exact in any order.
 # -fno-trapping-math: no program here reads floating-point exception flags, so a select may
 # evaluate both of its sides (the drift's wraps and reflections), which its vectorisation needs;
 # every value is still the IEEE one (unlike -ffast-math, nothing is reassociated or assumed finite).
-target_compile_options(sawflow_soft PRIVATE ${SAWFLOW_WARNINGS} -fno-math-errno -fno-trapping-math)
+target_compile_options(sawflow_soft PRIVATE ${SAWFLOW_WARNINGS} -fno-math-errno -fno-trapping-math -fopenmp-simd)
 
 # sawflow::hard — the event-driven engine (its "soft" restitution tables come from core's contact
 # model; it includes nothing of soft/).

@@ -10,8 +10,11 @@
 //   bench_soft --threads T     wide layers (h = 4, s = 10, box 3 to 300 times the paper's width,
 //                              N ~ 10^3 to 10^5) on 1 and T threads: wall ns per grain-step and
 //                              the speedup, each repeat timing the same engine on 1 thread then on
-//                              T threads back to back (a few hundred steps each, after one warm-up
-//                              cycle), so the ratio sees the same load; medians over the repeats
+//                              T threads back to back (10^7 grain-steps each, after one warm-up
+//                              cycle), so the ratio sees the same load; medians over the repeats,
+//                              and the cores other processes kept busy meanwhile
+//   bench_soft --threads T --quiet L   the same, each pair started once other processes use
+//                              fewer than L cores (waits up to a minute)
 //   bench_soft --physics       what each optional piece of physics costs on the paper's scenes:
 //                              (1) the whole engine on the scene with the piece taken out (the
 //                              dynamics change with it, so this mixes the code's cost with the
@@ -25,12 +28,14 @@
 // on a shared machine the wall time also counts the time other processes hold the core; the
 // wall-time median is printed beside it.
 #include <time.h>
+#include <unistd.h>
 
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
 #include <cstring>
 #include <string>
+#include <thread>
 #include <utility>
 #include <vector>
 
@@ -244,21 +249,49 @@ void physics_table(int cycles, int repeats) {
     }
 }
 
-// --threads: one engine per width, alternating between 1 and `threads` threads (wall time).
-void threads_table(int threads, int repeats) {
-    std::printf("h = 4, s = 10 per paper width, 1 vs %d threads; wall ns per grain-step (medians of %d "
-                "alternating pairs), speedup = median of the pairs' ratios [min, max]\n",
-                threads, repeats);
-    std::printf("(cpu ratio: CPU time of all threads on T threads over that on 1: the work the threads add; "
-                "the wall-time speedup on an idle machine is at most T / cpu ratio)\n");
-    std::printf("%8s %8s %8s %12s %12s %10s %20s %10s\n", "factor", "N", "steps", "1 thread", "threads", "speedup",
-                "spread", "cpu ratio");
+// The machine's busy CPU time in seconds (all processes, niced ones included, from /proc/stat),
+// for the load that other processes put on the machine while a timing runs; -1 where it cannot
+// be read.
+double machine_busy_seconds() {
+    std::FILE* f = std::fopen("/proc/stat", "r");
+    if (!f) return -1.0;
+    unsigned long long user = 0, nice = 0, system = 0, idle = 0, iowait = 0, irq = 0, softirq = 0, steal = 0;
+    const int got = std::fscanf(f, "cpu %llu %llu %llu %llu %llu %llu %llu %llu", &user, &nice, &system, &idle, &iowait,
+                                &irq, &softirq, &steal);
+    std::fclose(f);
+    if (got < 4) return -1.0;
+    return static_cast<double>(user + nice + system + irq + softirq + steal) / static_cast<double>(sysconf(_SC_CLK_TCK));
+}
+
+// Cores that other processes kept busy over a probe of `seconds` (idle now: about 0).
+double others_cores_now(double seconds) {
+    const double b0 = machine_busy_seconds(), c0 = process_cpu_seconds();
+    const auto t0 = std::chrono::steady_clock::now();
+    std::this_thread::sleep_for(std::chrono::duration<double>(seconds));
+    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return b0 < 0.0 ? -1.0 : (machine_busy_seconds() - b0 - (process_cpu_seconds() - c0)) / wall;
+}
+
+// --threads: one engine per width, timed on 1 and on `threads` threads back to back (wall time),
+// `repeats` such pairs.  Each pair records the cores other processes kept busy meanwhile (niced
+// ones too: they yield only in part), and with --quiet L waits (up to a minute) until they use
+// fewer than L cores before it starts: on a shared machine a thread that others hold up stalls
+// its partner at every meeting, so a speedup means something only beside that load.
+void threads_table(int threads, int repeats, double quiet) {
+    std::printf("h = 4, s = 10 per paper width, 1 vs %d threads; wall ns per grain-step (medians of %d pairs, each "
+                "timing 1 thread then %d on the same engine), speedup = median of the pairs' ratios [min, max]\n",
+                threads, repeats, threads);
+    std::printf("(others: cores that other processes kept busy during the pairs, median [max]; "
+                "cpu ratio: CPU time of all threads on %d threads over that on 1, spinning at the meetings included)\n",
+                threads);
+    std::printf("%8s %8s %8s %12s %12s %10s %20s %16s %10s\n", "factor", "N", "steps", "1 thread", "threads",
+                "speedup", "spread", "others", "cpu ratio");
     for (double f : {3.0, 10.0, 30.0, 100.0, 300.0}) {
         const Scene s = paper_scene(4, 10, f);
         SoftEngine e(s, threads);
         e.set_grains_per_thread(500);   // threads from N = 1000 on, to show where they start to pay
         e.advance_cycles(1);
-        const std::int64_t steps = std::max<std::int64_t>(40, static_cast<std::int64_t>(4e6 / static_cast<double>(e.size())));
+        const std::int64_t steps = std::max<std::int64_t>(40, static_cast<std::int64_t>(1e7 / static_cast<double>(e.size())));
         double cpu_one = 0.0, cpu_many = 0.0;
         auto wall_ns = [&](int t) {
             e.set_threads(t);
@@ -270,16 +303,23 @@ void threads_table(int threads, int repeats) {
             return std::chrono::duration<double, std::nano>(t1 - t0).count() /
                    (static_cast<double>(steps) * static_cast<double>(e.size()));
         };
-        std::vector<double> one, many, ratio;
+        std::vector<double> one, many, ratio, others;
         for (int r = 0; r < repeats; ++r) {
+            if (quiet > 0.0)
+                for (int k = 0; k < 120 && others_cores_now(0.5) >= quiet; ++k) {
+                }
+            const double b0 = machine_busy_seconds(), c0 = process_cpu_seconds();
+            const auto t0 = std::chrono::steady_clock::now();
             one.push_back(wall_ns(1));
             many.push_back(wall_ns(threads));
+            const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+            others.push_back(b0 < 0.0 ? -1.0 : (machine_busy_seconds() - b0 - (process_cpu_seconds() - c0)) / wall);
             ratio.push_back(one.back() / many.back());
         }
         std::sort(ratio.begin(), ratio.end());
-        std::printf("%8.0f %8zu %8lld %12.1f %12.1f %10.2f   [%6.2f, %6.2f] %10.2f\n", f, e.size(),
+        std::printf("%8.0f %8zu %8lld %12.1f %12.1f %10.2f   [%6.2f, %6.2f] %8.2f [%5.2f] %10.2f\n", f, e.size(),
                     static_cast<long long>(steps), median(one), median(many), median(ratio), ratio.front(),
-                    ratio.back(), cpu_many / cpu_one);
+                    ratio.back(), median(others), *std::max_element(others.begin(), others.end()), cpu_many / cpu_one);
         std::fflush(stdout);
     }
 }
@@ -298,6 +338,7 @@ void print_row(const std::string& first, int teeth, const Timing& t) {
 int main(int argc, char** argv) {
     bool scaling = false, physics = false;
     int cycles = 20, repeats = 5, threads = 0;
+    double quiet = 0.0;
     std::vector<std::pair<int, int>> scenes;
     for (int i = 1; i < argc; ++i) {
         if (!std::strcmp(argv[i], "--scaling")) scaling = true;
@@ -309,6 +350,7 @@ int main(int argc, char** argv) {
                 return 2;
             }
         }
+        else if (!std::strcmp(argv[i], "--quiet") && i + 1 < argc) quiet = std::stod(argv[++i]);
         else if (!std::strcmp(argv[i], "--cycles") && i + 1 < argc) cycles = std::stoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) repeats = std::stoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--skin") && i + 1 < argc) g_skin = std::stod(argv[++i]);
@@ -321,7 +363,8 @@ int main(int argc, char** argv) {
             scenes.emplace_back(h, s);
         } else {
             std::fprintf(stderr,
-                         "usage: bench_soft [--scaling | --physics | --threads T] [--scene H,S]... [--cycles C] [--repeats R] [--skin S]\n");
+                         "usage: bench_soft [--scaling | --physics | --threads T [--quiet L]] [--scene H,S]... [--cycles C] [--repeats R] "
+                         "[--skin S]\n");
             return 2;
         }
     }
@@ -333,7 +376,7 @@ int main(int argc, char** argv) {
                 "[min, max], wall-time median\n",
                 cycles, repeats);
     if (threads) {
-        threads_table(threads, repeats);
+        threads_table(threads, repeats, quiet);
         return 0;
     }
     if (physics) {

@@ -3,17 +3,13 @@
 #include <type_traits>
 
 #include "soft/pair_forces.hpp"
-#include "soft/threaded_forces.hpp"
 
 namespace sawflow::soft {
 
 namespace {
-// The serial kernel, or the threaded one when the context carries its scratch for more than one
-// thread (the same forces bit for bit: soft/threaded_forces.hpp).
 template <class Law, bool Damping, bool Tangential, bool Uniform>
 void contact_forces(ForceContext& c) {
-    if (c.threaded && c.threaded->threads > 1) threaded_contact_forces<Law, Damping, Tangential, Uniform>(c);
-    else compute_contact_forces<Law, Damping, Tangential, Uniform>(c);
+    compute_contact_forces<Law, Damping, Tangential, Uniform>(c);
 }
 
 template <class Law, bool Damping, bool Tangential>

@@ -43,10 +43,8 @@ struct BaseContactDissipation {
     double torque;   // its torque on the grain
 };
 
-struct ThreadedForces;   // soft/threaded_forces.hpp
-
 // One grain-base contact's terms of the serial sums (the base's force and the elastic energy),
-// listed only for the threaded kernel, which sums them afterwards in the serial order.
+// listed when base_terms is set: the engine sums them per block of grains for the ledger.
 struct BaseContactTerms {
     double fy, fdy, fty, energy;
 };
@@ -80,8 +78,6 @@ struct ForceContext {
     std::vector<BaseContactDissipation>* base_dissipation = nullptr;
     std::size_t base_dissipation_count = 0;
     std::vector<BaseContactTerms>* base_terms = nullptr;   // parallel to base_dissipation when set
-    // The threaded kernel's scratch and thread count (soft/threaded_forces.hpp); null: serial.
-    ThreadedForces* threaded = nullptr;
     double potential_elastic = 0.0;
     double base_force_y = 0.0;        // total y force of the base on the grains
     double base_dissipative_y = 0.0;  // its damping and friction part
@@ -339,7 +335,7 @@ struct BaseBlock {
         if (c.base_dissipation_count + static_cast<std::size_t>(m) > records.size())
             records.resize(std::max(2 * records.size(), c.base_dissipation_count + kSize));
         BaseContactDissipation* rec = records.data() + c.base_dissipation_count;
-        if (c.base_terms) {   // the threaded kernel's per-contact terms of the serial sums
+        if (c.base_terms) {   // the per-contact terms of the base's force, for the ledger
             std::vector<BaseContactTerms>& terms = *c.base_terms;
             if (terms.size() < records.size()) terms.resize(records.size());
             BaseContactTerms* term = terms.data() + c.base_dissipation_count;
@@ -371,9 +367,12 @@ struct BaseBlock {
     }
 };
 
+// Grains grain_begin .. grain_end - 1, or, given a list of ascending grain indices, the listed
+// grains grains[grain_begin] .. grains[grain_end - 1] (the threaded kernel's own grains).
 template <class Law, bool Damping, bool Tangential, bool Uniform>
 void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy, double& base_fdy,
-                   double& base_fty, std::int32_t grain_begin, std::int32_t grain_end) {
+                   double& base_fty, std::int32_t grain_begin, std::int32_t grain_end,
+                   const std::int32_t* grains = nullptr) {
     BaseBlock<Law, Damping, Tangential, Uniform> blk;
     const BaseBins& b = *c.base;
     const double sb = c.base_sigma, width = c.width, half_w = 0.5 * c.width;
@@ -389,10 +388,17 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
     for (std::int32_t i0 = grain_begin; i0 < grain_end; i0 += kChunk) {
         const std::int32_t i1 = std::min(grain_end, i0 + kChunk);
         std::int32_t nn = 0;
-        for (std::int32_t i = i0; i < i1; ++i) {
-            near[nn] = i;
-            nn += (c.y[i] >= lo) & (c.y[i] < hi);
-        }
+        if (grains)
+            for (std::int32_t q = i0; q < i1; ++q) {
+                const std::int32_t i = grains[q];
+                near[nn] = i;
+                nn += (c.y[i] >= lo) & (c.y[i] < hi);
+            }
+        else
+            for (std::int32_t i = i0; i < i1; ++i) {
+                near[nn] = i;
+                nn += (c.y[i] >= lo) & (c.y[i] < hi);
+            }
         for (std::int32_t q = 0; q < nn; ++q) {   // pass 1
             const std::int32_t i = near[q];
             const double xi = c.x[i], yrel = c.y[i] - c.base_y;

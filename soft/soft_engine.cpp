@@ -1,6 +1,7 @@
 #include "soft/soft_engine.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
@@ -20,6 +21,7 @@
 #include "soft/base_bins.hpp"
 #include "soft/neighbour_list.hpp"
 #include "soft/pair_forces.hpp"
+#include "soft/thread_team.hpp"
 #include "soft/threaded_forces.hpp"
 
 namespace sawflow::soft {
@@ -48,369 +50,6 @@ double law_min_factor(const core::ScaledContact& c) {
 double scaled_step(const core::Scene& s) { return s.soft.dt * core::scaled_contact(s.contact).time_factor; }
 
 }  // namespace
-
-class SoftEngineImpl {
-public:
-    SoftEngineImpl(const core::Scene& s, int threads);
-
-    void step_once();
-    std::vector<core::CycleRecord> run_to_step(std::int64_t target);
-    void compute_forces();   // accumulates into zeroed force arrays (see pair_forces.hpp)
-    void forces_of_given_state();
-    void second_kick_and_ledger(bool kick, bool accumulate);
-    void begin_cycle();
-    bool within_skin_of_mean() const;
-    core::CycleRecord end_cycle();
-    double time_at(std::int64_t n) const { return t0 + static_cast<double>(n) * dt; }
-    double z_offset() const { return has_base ? drive.position(time_at(step)) : 0.0; }
-    core::EnergyLedger ledger_now() const;
-    void resize(std::size_t n);
-    void set_masses();
-    void reset_runaway_limit();
-    [[noreturn]] void fail(const std::string& what) const;
-    // A driven base and no normal damping: the energy is unbounded, and fail() says so instead
-    // of blaming the step.
-    bool undamped_drive() const { return !damping && has_base && scene.drive.amplitude > 0.0; }
-
-    core::Scene scene;
-    core::ContactLawKind contact_law;   // contact.repulsion, parsed once
-    core::ScaledContact contact;        // the [contact] table with contact.stiffness_scale applied
-    core::DriveMotion drive;
-    core::BaseGeometry geometry;
-    BaseBins bins;
-    bool has_base, damping, tangential, periodic_y, bottom_wall;
-    double g, dt, period, t0, skin;
-    std::int64_t steps_per_cycle;
-    std::int64_t step = 0, cycle = 0;
-
-    std::vector<double> x, y, vx, vy, w, sigma, mass, inv_mass, inertia, inv_inertia;
-    std::vector<double> fx, fy, fdx, fdy, torque, xu, vpx, vpy, wp;
-    // The dissipative forces split by channel (soft/pair_forces.hpp, ForceContext): grain-grain
-    // tangential force per grain, and each grain-base contact's parts.
-    std::vector<double> fgtx, fgty;
-    std::vector<BaseContactDissipation> base_dissipation;
-    NeighbourList nlist;
-    bool rebuild_pending = true;
-    std::vector<double> x_built, y_built;   // unwrapped x and y at the last neighbour-list build
-    ForceKernel kernel = nullptr;   // chosen by set_masses: it depends on the diameters too
-    double uniform_diameter = 0.0;  // every grain's diameter if they are all equal, else 0
-    ForceContext ctx;
-    double v_limit = 0.0;
-    // Threads of a step (1: the serial path) and the threaded kernel's scratch; the partner
-    // index it needs is rebuilt with the list (partners_indexed: the build it belongs to).
-    int threads = 1;
-    // A thread gets at least this many grains: below that the barriers of a step cost more
-    // than the thread saves (bench_soft --threads), so a small layer runs serially.
-    std::int64_t grains_per_thread = 5000;
-    int team() const {
-        return static_cast<int>(std::clamp<std::int64_t>(static_cast<std::int64_t>(x.size()) / grains_per_thread, 1, threads));
-    }
-    mutable ThreadedForces threaded;
-    std::int64_t partners_indexed = -1;
-
-    // The elastic energy of the latest force evaluation; the threaded kernel leaves it to
-    // elastic_energy(), which sums it in the serial order when the ledger asks.
-    mutable double potential_elastic = 0.0;
-    double elastic_energy() const {
-        if (threaded.energy_pending) {
-            potential_elastic = threaded.elastic_energy();
-            threaded.energy_pending = false;
-        }
-        return potential_elastic;
-    }
-    double step_work = 0.0, step_diss = 0.0;   // W_n, D_n of the latest force evaluation
-    core::DissipationChannels step_channels;   // D_n by channel
-    double work_total = 0.0, diss_total = 0.0;
-    core::DissipationChannels channels_total;
-    std::int64_t top_hits_total = 0;
-    core::CycleObserver observer;
-    std::vector<unsigned char> rng_state;
-};
-
-static core::Scene validated(const core::Scene& s) {
-    s.validate();
-    if (core::base_kind(s.base) != core::BaseKind::none && core::base_surface(s.base) != core::BaseSurface::disks)
-        throw std::invalid_argument("base.surface = '" + s.base.surface +
-                                    "' is not supported by the soft engine yet: use base.surface = 'disks'");
-    // A step so small that one cycle takes hours (soft.dt = 1e-9 is 2e9 steps per cycle) is a
-    // typo, not a plan: refused, with the bound (core/soft_step_limit.hpp, kMaxStepsPerCycle).
-    {
-        const double factor = core::scaled_contact(s.contact).time_factor;
-        const double period = s.drive.period();
-        const double steps = period / scaled_step(s);
-        if (steps > static_cast<double>(core::kMaxStepsPerCycle))
-            throw std::invalid_argument(
-                "soft.dt = " + fmt(s.soft.dt) + " is out of range: must be >= " +
-                core::fmt(period / static_cast<double>(core::kMaxStepsPerCycle) / factor) + " (at most " +
-                std::to_string(core::kMaxStepsPerCycle) + " steps per drive period 1 / drive.frequency = " +
-                fmt(period) + "; this step would take " + fmt(steps) + " steps per cycle)");
-    }
-    // The leapfrog's stable step for this scene (core/soft_step_limit.hpp: derivation, margins
-    // and calibration), in units of soft.dt.
-    const core::SoftStepLimit lim = core::soft_step_limit(s);
-    const double factor = core::scaled_contact(s.contact).time_factor;
-    const double step = scaled_step(s);
-    if (step > lim.dt)
-        throw std::invalid_argument(
-            "soft.dt = " + fmt(s.soft.dt) + " is out of range: " +
-            "must be in (0, " + core::fmt(lim.dt / factor) + "]" +
-            (s.contact.stiffness_scale != 1.0 ? " (soft.dt is divided by sqrt(contact.stiffness_scale) = " +
-                                                    fmt(1.0 / factor) + ")"
-                                              : std::string()) +
-            " for this scene: " + lim.reason);
-    return s;
-}
-
-static int checked_threads(int threads) {
-    if (threads < 1 || threads > SoftEngine::max_threads)
-        throw std::invalid_argument("threads = " + std::to_string(threads) + " is out of range: it must be 1 to " +
-                                    std::to_string(SoftEngine::max_threads));
-    return threads;
-}
-
-SoftEngineImpl::SoftEngineImpl(const core::Scene& s, int threads_)
-    : scene(validated(s)),
-      contact_law(core::contact_law_kind(scene.contact.repulsion)),
-      contact(core::scaled_contact(scene.contact)),
-      drive(scene.drive),
-      geometry(core::build_base_geometry(scene.base, scene.box.width)),
-      has_base(core::base_kind(scene.base) != core::BaseKind::none),
-      damping(contact.gamma_n > 0.0),
-      tangential(contact.gamma_s > 0.0 && contact.mu > 0.0),
-      periodic_y(scene.box.periodic_y),
-      bottom_wall(!has_base && !scene.box.periodic_y),
-      g(scene.gravity),
-      skin(scene.soft.skin),
-      nlist(scene.box.width, scene.box.height, scene.box.periodic_y,
-            law_range_factor(contact) * scene.grains.diameter_max + scene.soft.skin),
-      observer(scene) {
-    threads = checked_threads(threads_);
-    threaded.threads = threads;
-    period = drive.period;
-    steps_per_cycle = static_cast<std::int64_t>(std::ceil(period / scaled_step(scene) - 1e-9));
-    dt = period / static_cast<double>(steps_per_cycle);
-    t0 = drive.lowest_time(0);
-    if (has_base)
-        bins = BaseBins(geometry, scene.box.width,
-                        law_range_factor(contact) * 0.5 * (scene.grains.diameter_max + scene.base.disk_diameter));
-
-    const core::GrainSet grains = core::generate_grains(scene);
-    resize(grains.size());
-    x = grains.x;
-    y = grains.y;
-    vx = grains.vx;
-    vy = grains.vy;
-    w = grains.omega;
-    sigma = grains.diameter;
-    rng_state = grains.rng_state;
-    xu = x;
-    set_masses();
-    reset_runaway_limit();
-    forces_of_given_state();
-    second_kick_and_ledger(false, false);   // W_0, D_0 only
-    begin_cycle();
-}
-
-void SoftEngineImpl::resize(std::size_t n) {
-    for (auto* v : {&x, &y, &vx, &vy, &w, &sigma, &mass, &inv_mass, &inertia, &inv_inertia, &fx, &fy, &fdx, &fdy,
-                    &torque, &xu, &vpx, &vpy, &wp, &fgtx, &fgty})
-        v->assign(n, 0.0);
-}
-
-// Forces of a state given from outside (construction, set_state, restore): the velocity-dependent
-// forces see the given velocities, and the neighbour list is built afresh.
-void SoftEngineImpl::forces_of_given_state() {
-    vpx = vx;
-    vpy = vy;
-    wp = w;
-    rebuild_pending = true;
-    for (auto* v : {&fx, &fy, &fdx, &fdy, &torque, &fgtx, &fgty}) std::fill(v->begin(), v->end(), 0.0);
-    compute_forces();
-}
-
-// Masses and inertias from the diameters, and the force kernel for them: a monodisperse layer
-// gets the kernel with one diameter (pair_forces.hpp, Uniform), whatever set_state or restore
-// gave before.
-void SoftEngineImpl::set_masses() {
-    const bool uniform = !sigma.empty() && std::all_of(sigma.begin(), sigma.end(), [&](double d) { return d == sigma[0]; });
-    uniform_diameter = uniform ? sigma[0] : 0.0;
-    kernel = select_force_kernel(contact_law, damping, tangential, uniform);
-    for (std::size_t i = 0; i < sigma.size(); ++i) {
-        mass[i] = sigma[i] * sigma[i];          // 2D: mass scales with area, unit diameter = unit mass
-        inertia[i] = mass[i] * sigma[i] * sigma[i] / 8.0;   // uniform disk, I = m R^2 / 2
-        inv_mass[i] = 1.0 / mass[i];
-        inv_inertia[i] = 1.0 / inertia[i];
-    }
-}
-
-void SoftEngineImpl::reset_runaway_limit() {
-    // Faster than any speed the drive, a fall through the box or the given state can produce.
-    double vmax = scene.drive.amplitude * drive.omega + std::sqrt(2.0 * g * scene.box.height) + scene.grains.initial_speed;
-    for (std::size_t i = 0; i < vx.size(); ++i) vmax = std::max(vmax, std::hypot(vx[i], vy[i]));
-    // Past half the smallest diameter per step a grain can pass through a partner between two
-    // force evaluations, whatever the drive: that bounds the limit too.
-    const double dmin = *std::min_element(sigma.begin(), sigma.end());
-    v_limit = std::min(20.0 * std::max(1.0, vmax), 0.5 * dmin / dt);
-}
-
-void SoftEngineImpl::fail(const std::string& what) const {
-    // Without normal damping a driven layer has no bound on its energy: say so, with the ledger,
-    // since a smaller step only postpones the blow-up.
-    std::string why;
-    if (undamped_drive())
-        why = " The scene has no normal damping (contact.gamma_n = 0): nothing dissipates the base's work in "
-              "normal contacts (the base has done work " + fmt(work_total) + " since the start, " + fmt(diss_total) +
-              " of it dissipated), so the energy grows until a contact gives way whatever soft.dt; a driven "
-              "scene needs contact.gamma_n > 0.";
-    throw std::runtime_error("soft engine stopped in cycle " + std::to_string(cycle) + " (t = " + fmt(time_at(step)) +
-                             ", step " + std::to_string(step) + "): " + what + why);
-}
-
-void SoftEngineImpl::compute_forces() {
-    if (rebuild_pending) {
-        nlist.build(x, y);
-        x_built = xu;
-        y_built = y;
-        rebuild_pending = false;
-    }
-    const int team_size = team();
-    if (team_size > 1 && partners_indexed != nlist.builds()) {
-        threaded.index_partners(x.size(), nlist.start().data(), nlist.partners().data());
-        partners_indexed = nlist.builds();
-    }
-    const double t = time_at(step);
-    ctx.n = x.size();
-    ctx.x = x.data();
-    ctx.y = y.data();
-    ctx.vx = vpx.data();
-    ctx.vy = vpy.data();
-    ctx.w = wp.data();
-    ctx.sigma = sigma.data();
-    ctx.sigma_uniform = uniform_diameter;
-    ctx.set_neighbours(nlist);
-    ctx.width = scene.box.width;
-    ctx.height = scene.box.height;
-    ctx.periodic_y = periodic_y;
-    ctx.base = has_base ? &bins : nullptr;
-    ctx.base_y = has_base ? drive.position(t) : 0.0;
-    ctx.base_v = has_base ? drive.velocity(t) : 0.0;
-    ctx.base_sigma = scene.base.disk_diameter;
-    ctx.set_contact(contact);
-    ctx.fx = fx.data();
-    ctx.fy = fy.data();
-    ctx.fdx = fdx.data();
-    ctx.fdy = fdy.data();
-    ctx.torque = torque.data();
-    ctx.fgtx = fgtx.data();
-    ctx.fgty = fgty.data();
-    ctx.base_dissipation = &base_dissipation;
-    ctx.base_dissipation_count = 0;
-    ctx.overlap_i = -1;
-    threaded.threads = team_size;
-    ctx.threaded = team_size > 1 ? &threaded : nullptr;
-    threaded.energy_pending = false;
-    kernel(ctx);
-    potential_elastic = ctx.potential_elastic;
-    if (ctx.overlap_i >= 0) {
-        const std::string partner = ctx.overlap_j >= 0 ? "grain " + std::to_string(ctx.overlap_j)
-                                                       : "base disk " + std::to_string(-1 - ctx.overlap_j);
-        fail("grain " + std::to_string(ctx.overlap_i) + " and " + partner + " overlap to r = " +
-             fmt(ctx.overlap_ratio) + " sigma, deeper than the '" + core::contact_law_name(contact_law) +
-             "' law can hold (limit " + fmt(law_min_factor(contact)) +
-             " sigma)." +
-             (undamped_drive()
-                  ? std::string()
-                  : " Likely cause: soft.dt = " + fmt(scene.soft.dt) + " is too large for these impact speeds" +
-                        (contact_law == core::ContactLawKind::linear
-                             ? std::string(", or contact.k = ") + fmt(scene.contact.k) + " is too soft"
-                             : std::string()) +
-                        "; reduce soft.dt."));
-    }
-}
-
-// Second half kick v_n = v_{n-1/2} + dt/2 a_n (skipped at construction and after set_state,
-// where v_n is given), then the ledger's W_n and D_n with the synchronised velocity v_n (see the
-// header); accumulate adds the step's trapezoid share to the totals.
-void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate) {
-    const double half = 0.5 * dt;
-    const std::size_t n = x.size();
-    double power_dissipative = 0.0;
-    // The same power by channel (grain-grain normal and tangential, grain-base normal and
-    // tangential): the grain-grain tangential force per grain (fgt) and the torque give
-    // p_gt + (the base contacts' torque power), the listed base contacts give p_bn and p_bt, and the
-    // grain-grain normal channel is the rest, so the four add up to power_dissipative to rounding.
-    double p_gt = 0.0;
-    const int team_size = team();
-    if (kick) {   // its own loop, which vectorises (the sums below keep their order: they cannot)
-        // Elementwise, so a thread's slice is the serial loop on fewer grains.
-        const auto kick_slice = [&](std::size_t i0, std::size_t i1) {
-            double *__restrict vx_ = vx.data(), *__restrict vy_ = vy.data(), *__restrict w_ = w.data();
-            const double *__restrict fx_ = fx.data(), *__restrict fy_ = fy.data(), *__restrict im = inv_mass.data();
-            for (std::size_t i = i0; i < i1; ++i) {
-                vx_[i] += half * fx_[i] * im[i];
-                vy_[i] += half * (fy_[i] * im[i] - g);
-            }
-            if (tangential) {
-                const double *__restrict t_ = torque.data(), *__restrict ii = inv_inertia.data();
-                for (std::size_t i = i0; i < i1; ++i) w_[i] += half * t_[i] * ii[i];
-            }
-        };
-        if (team_size == 1) {
-            kick_slice(0, n);
-        } else {
-#pragma omp parallel num_threads(team_size)
-            {
-                const int t = omp_get_thread_num(), nt = omp_get_num_threads();
-                kick_slice(static_cast<std::size_t>(part_begin(static_cast<std::int64_t>(n), t, nt)),
-                           static_cast<std::size_t>(part_begin(static_cast<std::int64_t>(n), t + 1, nt)));
-            }
-        }
-    }
-    for (std::size_t i = 0; i < n; ++i) {
-        power_dissipative += fdx[i] * vx[i] + fdy[i] * vy[i];
-        fdx[i] = fdy[i] = 0.0;   // read only here: zeroed for the next force evaluation
-        if (tangential) {
-            const double pw = torque[i] * w[i];
-            power_dissipative += pw;
-            p_gt += fgtx[i] * vx[i] + fgty[i] * vy[i] + pw;
-            fgtx[i] = fgty[i] = 0.0;
-        }
-    }
-    double p_bn = 0.0, p_bt = 0.0;
-    for (std::size_t k = 0; k < ctx.base_dissipation_count; ++k) {
-        const BaseContactDissipation& b = base_dissipation[k];
-        const std::size_t i = static_cast<std::size_t>(b.grain);
-        p_bn += b.nx * vx[i] + b.ny * vy[i];
-        const double pw = b.torque * w[i];
-        p_bt += b.tx * vx[i] + b.ty * vy[i] + pw;
-        p_gt -= pw;   // the torque power above was the grain's total
-    }
-    ctx.base_dissipation_count = 0;
-    const double p_gn = power_dissipative - p_gt - p_bn - p_bt;
-    const double v_base = ctx.base_v;
-    const double w_prev = step_work, d_prev = step_diss;
-    const core::DissipationChannels c_prev = step_channels;
-    step_work = dt * v_base * ctx.base_force_y;
-    step_diss = -dt * (power_dissipative - v_base * ctx.base_dissipative_y);
-    // The base's share of -v_b F^base_dissipative_y goes to the base channels.
-    const double base_tangential_y = ctx.base_tangential_y;
-    const double base_normal_y = ctx.base_dissipative_y - base_tangential_y;
-    step_channels = {-dt * p_gn, -dt * p_gt, -dt * (p_bn - v_base * base_normal_y),
-                     -dt * (p_bt - v_base * base_tangential_y)};
-    if (accumulate) {
-        const double dw = 0.5 * (w_prev + step_work), dd = 0.5 * (d_prev + step_diss);
-        work_total += dw;
-        diss_total += dd;
-        observer.work_base += dw;
-        observer.dissipated += dd;
-        const core::DissipationChannels dc{0.5 * (c_prev.normal_grain + step_channels.normal_grain),
-                                           0.5 * (c_prev.tangential_grain + step_channels.tangential_grain),
-                                           0.5 * (c_prev.normal_base + step_channels.normal_base),
-                                           0.5 * (c_prev.tangential_base + step_channels.tangential_base)};
-        channels_total += dc;
-        observer.channels += dc;
-    }
-}
 
 namespace {
 
@@ -512,6 +151,629 @@ DriftFunction select_drift(bool periodic_y, bool bottom_wall, bool tangential) {
 
 }  // namespace
 
+class SoftEngineImpl {
+public:
+    SoftEngineImpl(const core::Scene& s, int threads);
+
+    void step_once();
+    std::vector<core::CycleRecord> run_to_step(std::int64_t target);
+    std::vector<core::CycleRecord> run_team(std::int64_t target);   // run_to_step on a team
+    void compute_forces();   // accumulates into zeroed force arrays (see pair_forces.hpp)
+    void forces_of_given_state();
+    void second_kick_and_ledger(bool kick, bool accumulate);
+    // Its two halves: the kick and the ledger's per-block sums of grains [sl.begin, sl.end)
+    // (whole blocks, grain_slice), then the step's totals from the blocks' sums in block order.
+    void kick_and_ledger_blocks(bool kick, GrainSlice sl);
+    void finish_ledger(bool accumulate);
+    // The context of a force evaluation at step s, on the serial list or the team's.
+    ForceContext context_at(std::int64_t s, bool team_list) const;
+    [[noreturn]] void fail_overlap() const;
+    [[noreturn]] void fail_too_fast() const;
+    // Team parts, called by every thread t: the list and domains; the forces gathered by grain.
+    void ensure_team(int size);
+    void team_build(int t, GrainSlice sl);
+    void gather_forces(GrainSlice sl);
+    void team_kick_and_ledger(GrainSlice sl);
+    void base_ledger_blocks(GrainSlice sl);
+    void publish_records(int t);
+    bool team_within_skin(int t, GrainSlice sl);
+    // The serial kernel on the latest evaluation's inputs (team mode): its forces into the
+    // engine's arrays, for the overlap report.
+    void serial_rerun();
+    void begin_cycle();
+    bool within_skin_of_mean() const;
+    core::CycleRecord end_cycle();
+    double time_at(std::int64_t n) const { return t0 + static_cast<double>(n) * dt; }
+    double z_offset() const { return has_base ? drive.position(time_at(step)) : 0.0; }
+    core::EnergyLedger ledger_now() const;
+    void resize(std::size_t n);
+    void set_masses();
+    void reset_runaway_limit();
+    [[noreturn]] void fail(const std::string& what) const;
+    // A driven base and no normal damping: the energy is unbounded, and fail() says so instead
+    // of blaming the step.
+    bool undamped_drive() const { return !damping && has_base && scene.drive.amplitude > 0.0; }
+
+    core::Scene scene;
+    core::ContactLawKind contact_law;   // contact.repulsion, parsed once
+    core::ScaledContact contact;        // the [contact] table with contact.stiffness_scale applied
+    core::DriveMotion drive;
+    core::BaseGeometry geometry;
+    BaseBins bins;
+    bool has_base, damping, tangential, periodic_y, bottom_wall;
+    double g, dt, period, t0, skin;
+    std::int64_t steps_per_cycle;
+    std::int64_t step = 0, cycle = 0;
+
+    std::vector<double> x, y, vx, vy, w, sigma, mass, inv_mass, inertia, inv_inertia;
+    std::vector<double> fx, fy, fdx, fdy, torque, xu, vpx, vpy, wp;
+    // The dissipative forces split by channel (soft/pair_forces.hpp, ForceContext): grain-grain
+    // tangential force per grain, and each grain-base contact's parts.
+    std::vector<double> fgtx, fgty;
+    std::vector<BaseContactDissipation> base_dissipation;
+    NeighbourList nlist;
+    bool rebuild_pending = true;
+    std::vector<double> x_built, y_built;   // unwrapped x and y at the last neighbour-list build
+    ForceKernel kernel = nullptr;   // chosen by set_masses: it depends on the diameters too
+    double uniform_diameter = 0.0;  // every grain's diameter if they are all equal, else 0
+    ForceContext ctx;
+    double v_limit = 0.0;
+    // Threads of a step (1: the serial path).
+    int threads = 1;
+    // A thread gets at least this many grains: below that the barriers of a step cost more
+    // than the thread saves (bench_soft --threads), so a small layer runs serially.
+    std::int64_t grains_per_thread = 5000;
+    int team() const {
+        return static_cast<int>(std::clamp<std::int64_t>(static_cast<std::int64_t>(x.size()) / grains_per_thread, 1, threads));
+    }
+    // The team (started when a step first uses more than one thread), its kernel and scratch.
+    std::unique_ptr<ThreadTeam> team_;
+    TeamForceKernel team_kernel = nullptr;
+    mutable ThreadedForces threaded;
+    int list_team = 0;                 // the team size whose build made the current list (0: none)
+    std::int64_t list_builds = 0;      // neighbour-list builds, either builder
+    struct TeamFlags {
+        DriftFlags drift;
+        bool within_skin = true;
+    };
+    std::vector<TeamFlags> team_flags;
+    std::vector<std::array<double, 2>> skin_blocks;   // per block: summed displacement since the build
+    // The ledger's sums per block of kLedgerBlock grains (kick_and_ledger_blocks), and the base
+    // contacts' records they read: one list (serial kernel) or one per thread, each in grain order.
+    struct LedgerSums {
+        double dissipative, grain_tangential, base_normal, base_tangential, base_fy, base_fdy, base_fty;
+    };
+    std::vector<LedgerSums> ledger_blocks;
+    struct RecordList {
+        const BaseContactDissipation* records;
+        const BaseContactTerms* terms;
+        std::size_t count;
+    };
+    std::vector<RecordList> record_lists;
+    std::vector<BaseContactTerms> base_terms;
+    double base_force_y = 0.0, base_dissipative_y = 0.0, base_tangential_y = 0.0;   // of the latest step
+
+    // The elastic energy of the latest force evaluation; the team kernel leaves it to
+    // elastic_energy(), which reruns the serial kernel (its sum, its order) when the ledger asks
+    // (once a cycle).
+    mutable double potential_elastic = 0.0;
+    mutable bool energy_pending = false;
+    mutable std::vector<double> scratch_force;
+    mutable std::vector<BaseContactDissipation> scratch_records;
+    double elastic_energy() const;
+    double step_work = 0.0, step_diss = 0.0;   // W_n, D_n of the latest force evaluation
+    core::DissipationChannels step_channels;   // D_n by channel
+    double work_total = 0.0, diss_total = 0.0;
+    core::DissipationChannels channels_total;
+    std::int64_t top_hits_total = 0;
+    core::CycleObserver observer;
+    std::vector<unsigned char> rng_state;
+};
+
+static core::Scene validated(const core::Scene& s) {
+    s.validate();
+    if (core::base_kind(s.base) != core::BaseKind::none && core::base_surface(s.base) != core::BaseSurface::disks)
+        throw std::invalid_argument("base.surface = '" + s.base.surface +
+                                    "' is not supported by the soft engine yet: use base.surface = 'disks'");
+    // A step so small that one cycle takes hours (soft.dt = 1e-9 is 2e9 steps per cycle) is a
+    // typo, not a plan: refused, with the bound (core/soft_step_limit.hpp, kMaxStepsPerCycle).
+    {
+        const double factor = core::scaled_contact(s.contact).time_factor;
+        const double period = s.drive.period();
+        const double steps = period / scaled_step(s);
+        if (steps > static_cast<double>(core::kMaxStepsPerCycle))
+            throw std::invalid_argument(
+                "soft.dt = " + fmt(s.soft.dt) + " is out of range: must be >= " +
+                core::fmt(period / static_cast<double>(core::kMaxStepsPerCycle) / factor) + " (at most " +
+                std::to_string(core::kMaxStepsPerCycle) + " steps per drive period 1 / drive.frequency = " +
+                fmt(period) + "; this step would take " + fmt(steps) + " steps per cycle)");
+    }
+    // The leapfrog's stable step for this scene (core/soft_step_limit.hpp: derivation, margins
+    // and calibration), in units of soft.dt.
+    const core::SoftStepLimit lim = core::soft_step_limit(s);
+    const double factor = core::scaled_contact(s.contact).time_factor;
+    const double step = scaled_step(s);
+    if (step > lim.dt)
+        throw std::invalid_argument(
+            "soft.dt = " + fmt(s.soft.dt) + " is out of range: " +
+            "must be in (0, " + core::fmt(lim.dt / factor) + "]" +
+            (s.contact.stiffness_scale != 1.0 ? " (soft.dt is divided by sqrt(contact.stiffness_scale) = " +
+                                                    fmt(1.0 / factor) + ")"
+                                              : std::string()) +
+            " for this scene: " + lim.reason);
+    return s;
+}
+
+static int checked_threads(int threads) {
+    if (threads < 1 || threads > SoftEngine::max_threads)
+        throw std::invalid_argument("threads = " + std::to_string(threads) + " is out of range: it must be 1 to " +
+                                    std::to_string(SoftEngine::max_threads));
+    return threads;
+}
+
+SoftEngineImpl::SoftEngineImpl(const core::Scene& s, int threads_)
+    : scene(validated(s)),
+      contact_law(core::contact_law_kind(scene.contact.repulsion)),
+      contact(core::scaled_contact(scene.contact)),
+      drive(scene.drive),
+      geometry(core::build_base_geometry(scene.base, scene.box.width)),
+      has_base(core::base_kind(scene.base) != core::BaseKind::none),
+      damping(contact.gamma_n > 0.0),
+      tangential(contact.gamma_s > 0.0 && contact.mu > 0.0),
+      periodic_y(scene.box.periodic_y),
+      bottom_wall(!has_base && !scene.box.periodic_y),
+      g(scene.gravity),
+      skin(scene.soft.skin),
+      nlist(scene.box.width, scene.box.height, scene.box.periodic_y,
+            law_range_factor(contact) * scene.grains.diameter_max + scene.soft.skin),
+      observer(scene) {
+    threads = checked_threads(threads_);
+    period = drive.period;
+    steps_per_cycle = static_cast<std::int64_t>(std::ceil(period / scaled_step(scene) - 1e-9));
+    dt = period / static_cast<double>(steps_per_cycle);
+    t0 = drive.lowest_time(0);
+    if (has_base)
+        bins = BaseBins(geometry, scene.box.width,
+                        law_range_factor(contact) * 0.5 * (scene.grains.diameter_max + scene.base.disk_diameter));
+
+    const core::GrainSet grains = core::generate_grains(scene);
+    resize(grains.size());
+    x = grains.x;
+    y = grains.y;
+    vx = grains.vx;
+    vy = grains.vy;
+    w = grains.omega;
+    sigma = grains.diameter;
+    rng_state = grains.rng_state;
+    xu = x;
+    set_masses();
+    reset_runaway_limit();
+    forces_of_given_state();
+    second_kick_and_ledger(false, false);   // W_0, D_0 only
+    begin_cycle();
+}
+
+void SoftEngineImpl::resize(std::size_t n) {
+    for (auto* v : {&x, &y, &vx, &vy, &w, &sigma, &mass, &inv_mass, &inertia, &inv_inertia, &fx, &fy, &fdx, &fdy,
+                    &torque, &xu, &vpx, &vpy, &wp, &fgtx, &fgty, &x_built, &y_built})
+        v->assign(n, 0.0);
+    ledger_blocks.assign(static_cast<std::size_t>((n + kLedgerBlock - 1) / kLedgerBlock), LedgerSums{});
+    skin_blocks.assign(ledger_blocks.size(), {0.0, 0.0});
+    list_team = 0;   // the list, the team's domains and scratch are for the old count
+    threaded.threads = 0;
+}
+
+// Forces of a state given from outside (construction, set_state, restore): the velocity-dependent
+// forces see the given velocities, and the neighbour list is built afresh.
+void SoftEngineImpl::forces_of_given_state() {
+    vpx = vx;
+    vpy = vy;
+    wp = w;
+    rebuild_pending = true;
+    for (auto* v : {&fx, &fy, &fdx, &fdy, &torque, &fgtx, &fgty}) std::fill(v->begin(), v->end(), 0.0);
+    compute_forces();
+}
+
+// Masses and inertias from the diameters, and the force kernel for them: a monodisperse layer
+// gets the kernel with one diameter (pair_forces.hpp, Uniform), whatever set_state or restore
+// gave before.
+void SoftEngineImpl::set_masses() {
+    const bool uniform = !sigma.empty() && std::all_of(sigma.begin(), sigma.end(), [&](double d) { return d == sigma[0]; });
+    uniform_diameter = uniform ? sigma[0] : 0.0;
+    kernel = select_force_kernel(contact_law, damping, tangential, uniform);
+    team_kernel = select_team_force_kernel(contact_law, damping, tangential, uniform);
+    for (std::size_t i = 0; i < sigma.size(); ++i) {
+        mass[i] = sigma[i] * sigma[i];          // 2D: mass scales with area, unit diameter = unit mass
+        inertia[i] = mass[i] * sigma[i] * sigma[i] / 8.0;   // uniform disk, I = m R^2 / 2
+        inv_mass[i] = 1.0 / mass[i];
+        inv_inertia[i] = 1.0 / inertia[i];
+    }
+}
+
+void SoftEngineImpl::reset_runaway_limit() {
+    // Faster than any speed the drive, a fall through the box or the given state can produce.
+    double vmax = scene.drive.amplitude * drive.omega + std::sqrt(2.0 * g * scene.box.height) + scene.grains.initial_speed;
+    for (std::size_t i = 0; i < vx.size(); ++i) vmax = std::max(vmax, std::hypot(vx[i], vy[i]));
+    // Past half the smallest diameter per step a grain can pass through a partner between two
+    // force evaluations, whatever the drive: that bounds the limit too.
+    const double dmin = *std::min_element(sigma.begin(), sigma.end());
+    v_limit = std::min(20.0 * std::max(1.0, vmax), 0.5 * dmin / dt);
+}
+
+void SoftEngineImpl::fail(const std::string& what) const {
+    // Without normal damping a driven layer has no bound on its energy: say so, with the ledger,
+    // since a smaller step only postpones the blow-up.
+    std::string why;
+    if (undamped_drive())
+        why = " The scene has no normal damping (contact.gamma_n = 0): nothing dissipates the base's work in "
+              "normal contacts (the base has done work " + fmt(work_total) + " since the start, " + fmt(diss_total) +
+              " of it dissipated), so the energy grows until a contact gives way whatever soft.dt; a driven "
+              "scene needs contact.gamma_n > 0.";
+    throw std::runtime_error("soft engine stopped in cycle " + std::to_string(cycle) + " (t = " + fmt(time_at(step)) +
+                             ", step " + std::to_string(step) + "): " + what + why);
+}
+
+ForceContext SoftEngineImpl::context_at(std::int64_t s, bool team_list) const {
+    const double t = time_at(s);
+    ForceContext c;
+    c.n = x.size();
+    c.x = x.data();
+    c.y = y.data();
+    c.vx = vpx.data();
+    c.vy = vpy.data();
+    c.w = wp.data();
+    c.sigma = sigma.data();
+    c.sigma_uniform = uniform_diameter;
+    if (team_list) {
+        c.start = threaded.start.data();
+        c.partners = threaded.partners.data();
+        c.owners = threaded.owners.data();
+    } else {
+        c.set_neighbours(nlist);
+    }
+    c.width = scene.box.width;
+    c.height = scene.box.height;
+    c.periodic_y = periodic_y;
+    c.base = has_base ? &bins : nullptr;
+    c.base_y = has_base ? drive.position(t) : 0.0;
+    c.base_v = has_base ? drive.velocity(t) : 0.0;
+    c.base_sigma = scene.base.disk_diameter;
+    c.set_contact(contact);
+    // Outputs (the serial kernel's; the team kernel writes its parts' arrays).
+    auto* self = const_cast<SoftEngineImpl*>(this);
+    c.fx = self->fx.data();
+    c.fy = self->fy.data();
+    c.fdx = self->fdx.data();
+    c.fdy = self->fdy.data();
+    c.torque = self->torque.data();
+    c.fgtx = self->fgtx.data();
+    c.fgty = self->fgty.data();
+    c.base_dissipation = &self->base_dissipation;
+    c.base_terms = &self->base_terms;
+    c.base_dissipation_count = 0;
+    c.overlap_i = -1;
+    return c;
+}
+
+void SoftEngineImpl::compute_forces() {
+    const int team_size = team();
+    if (team_size == 1) {
+        if (rebuild_pending || list_team != 1) {
+            nlist.build(x, y);
+            ++list_builds;
+            x_built = xu;
+            y_built = y;
+            rebuild_pending = false;
+            list_team = 1;
+        }
+        ctx = context_at(step, false);
+        kernel(ctx);
+        potential_elastic = ctx.potential_elastic;
+        energy_pending = false;
+        record_lists.assign(1, {base_dissipation.data(), base_terms.data(), ctx.base_dissipation_count});
+        if (ctx.overlap_i >= 0) fail_overlap();
+        return;
+    }
+    ensure_team(team_size);
+    const std::size_t n = x.size();
+    const bool rebuild = rebuild_pending || list_team != team_size;
+    team_->run([&](int t) {
+        const GrainSlice sl = grain_slice(n, t, team_size);
+        if (rebuild) team_build(t, sl);
+        const ForceContext c = context_at(step, true);
+        if (t == 0) ctx = c;
+        team_kernel(c, threaded, t);
+        publish_records(t);
+        team_->barrier();
+        gather_forces(sl);
+    });
+    energy_pending = true;
+    if (threaded.any_overlap()) {
+        serial_rerun();
+        fail_overlap();
+    }
+}
+
+void SoftEngineImpl::ensure_team(int size) {
+    if (!team_ || team_->size() != size) team_ = std::make_unique<ThreadTeam>(size);
+    if (threaded.threads != size || threaded.owner.size() != x.size()) {
+        threaded.configure(size, x.size(), scene.box.width, scene.box.height, periodic_y, nlist.list_range());
+        list_team = 0;
+    }
+    team_flags.resize(static_cast<std::size_t>(size));
+    record_lists.assign(static_cast<std::size_t>(size), {nullptr, nullptr, 0});
+}
+
+// Every thread t of the team: the list for the current positions, the domains; the positions
+// of the build kept for the skin test.
+void SoftEngineImpl::team_build(int t, GrainSlice sl) {
+    std::copy(xu.begin() + static_cast<std::ptrdiff_t>(sl.begin), xu.begin() + static_cast<std::ptrdiff_t>(sl.end),
+              x_built.begin() + static_cast<std::ptrdiff_t>(sl.begin));
+    std::copy(y.begin() + static_cast<std::ptrdiff_t>(sl.begin), y.begin() + static_cast<std::ptrdiff_t>(sl.end),
+              y_built.begin() + static_cast<std::ptrdiff_t>(sl.begin));
+    threaded.build(t, *team_, x.data(), y.data(), x.size());
+    if (t == 0) {   // read by the threads only at their next step's decision, after a barrier
+        ++list_builds;
+        rebuild_pending = false;
+        list_team = threaded.threads;
+    }
+}
+
+// The engine's force arrays of grains [sl.begin, sl.end) from their owners' parts.
+void SoftEngineImpl::gather_forces(GrainSlice sl) {
+    const std::int32_t* owner = threaded.owner.data();
+    ThreadedForces::Part* parts = threaded.parts.data();
+    for (std::size_t g = sl.begin; g < sl.end; ++g) {
+        ThreadedForces::Part& p = parts[owner[g]];
+        fx[g] = p.fx[g];
+        fy[g] = p.fy[g];
+        fdx[g] = p.fdx[g];
+        fdy[g] = p.fdy[g];
+        p.fx[g] = p.fy[g] = p.fdx[g] = p.fdy[g] = 0.0;   // the next evaluation's accumulators
+        if (tangential) {
+            torque[g] = p.torque[g];
+            fgtx[g] = p.fgtx[g];
+            fgty[g] = p.fgty[g];
+            p.torque[g] = p.fgtx[g] = p.fgty[g] = 0.0;
+        }
+    }
+}
+
+// gather_forces, the kick and the ledger's per-block sums of kick_and_ledger_blocks in one pass
+// over the slice (the same arithmetic, value for value; the dissipative parts are read from the
+// threads' arrays, never stored in the engine's).
+void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl) {
+    const double half = 0.5 * dt;
+    const std::int32_t* owner = threaded.owner.data();
+    ThreadedForces::Part* parts = threaded.parts.data();
+    double *__restrict vx_ = vx.data(), *__restrict vy_ = vy.data(), *__restrict w_ = w.data();
+    double *__restrict fx_ = fx.data(), *__restrict fy_ = fy.data(), *__restrict t_ = torque.data();
+    const double *__restrict im = inv_mass.data(), *__restrict ii = inv_inertia.data();
+    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
+        const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
+        double power_dissipative = 0.0, p_gt = 0.0;
+        for (std::size_t i = b0; i < b1; ++i) {
+            ThreadedForces::Part& p = parts[owner[i]];
+            const double fxi = p.fx[i], fyi = p.fy[i], fdxi = p.fdx[i], fdyi = p.fdy[i];
+            p.fx[i] = p.fy[i] = p.fdx[i] = p.fdy[i] = 0.0;
+            fx_[i] = fxi;
+            fy_[i] = fyi;
+            const double vxi = vx_[i] + half * fxi * im[i], vyi = vy_[i] + half * (fyi * im[i] - g);
+            vx_[i] = vxi;
+            vy_[i] = vyi;
+            power_dissipative += fdxi * vxi + fdyi * vyi;
+            if (tangential) {
+                const double ti = p.torque[i], gx = p.fgtx[i], gy = p.fgty[i];
+                p.torque[i] = p.fgtx[i] = p.fgty[i] = 0.0;
+                t_[i] = ti;
+                const double wi = w_[i] + half * ti * ii[i];
+                w_[i] = wi;
+                const double pw = ti * wi;
+                power_dissipative += pw;
+                p_gt += gx * vxi + gy * vyi + pw;
+            }
+        }
+        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].dissipative = power_dissipative;
+        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].grain_tangential = p_gt;
+    }
+    base_ledger_blocks(sl);
+}
+
+// Thread t's base records, for the ledger's blocks (every thread reads them after the next meeting).
+void SoftEngineImpl::publish_records(int t) {
+    const ThreadedForces::Part& p = threaded.parts[static_cast<std::size_t>(t)];
+    record_lists[static_cast<std::size_t>(t)] = {p.records.data(), p.terms.data(), p.count};
+}
+
+void SoftEngineImpl::serial_rerun() {
+    for (ThreadedForces::Part& p : threaded.parts)   // left unread by the stopped step
+        for (auto* v : {&p.fx, &p.fy, &p.fdx, &p.fdy, &p.torque, &p.fgtx, &p.fgty}) std::fill(v->begin(), v->end(), 0.0);
+    for (auto* v : {&fx, &fy, &fdx, &fdy, &torque, &fgtx, &fgty}) std::fill(v->begin(), v->end(), 0.0);
+    ctx.base_dissipation_count = 0;
+    ctx.overlap_i = -1;
+    kernel(ctx);
+}
+
+double SoftEngineImpl::elastic_energy() const {
+    if (energy_pending) {
+        // The serial kernel's sum on the same inputs, into scratch outputs.
+        const std::size_t n = x.size();
+        ForceContext c = ctx;
+        scratch_force.assign(7 * n, 0.0);
+        double* f = scratch_force.data();
+        c.fx = f;
+        c.fy = f + n;
+        c.fdx = f + 2 * n;
+        c.fdy = f + 3 * n;
+        c.torque = f + 4 * n;
+        c.fgtx = f + 5 * n;
+        c.fgty = f + 6 * n;
+        c.base_dissipation = &scratch_records;
+        c.base_terms = nullptr;
+        c.base_dissipation_count = 0;
+        c.overlap_i = -1;
+        kernel(c);
+        potential_elastic = c.potential_elastic;
+        energy_pending = false;
+    }
+    return potential_elastic;
+}
+
+void SoftEngineImpl::fail_overlap() const {
+    const std::string partner = ctx.overlap_j >= 0 ? "grain " + std::to_string(ctx.overlap_j)
+                                                   : "base disk " + std::to_string(-1 - ctx.overlap_j);
+    fail("grain " + std::to_string(ctx.overlap_i) + " and " + partner + " overlap to r = " + fmt(ctx.overlap_ratio) +
+         " sigma, deeper than the '" + core::contact_law_name(contact_law) + "' law can hold (limit " +
+         fmt(law_min_factor(contact)) + " sigma)." +
+         (undamped_drive()
+              ? std::string()
+              : " Likely cause: soft.dt = " + fmt(scene.soft.dt) + " is too large for these impact speeds" +
+                    (contact_law == core::ContactLawKind::linear
+                         ? std::string(", or contact.k = ") + fmt(scene.contact.k) + " is too soft"
+                         : std::string()) +
+                    "; reduce soft.dt."));
+}
+
+// Second half kick v_n = v_{n-1/2} + dt/2 a_n (skipped at construction and after set_state,
+// where v_n is given), then the ledger's W_n and D_n with the synchronised velocity v_n (see the
+// header); accumulate adds the step's trapezoid share to the totals.
+void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate) {
+    kick_and_ledger_blocks(kick, {0, x.size()});
+    finish_ledger(accumulate);
+}
+
+void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl) {
+    const double half = 0.5 * dt;
+    if (kick) {   // its own loop, which vectorises (the sums below keep their order: they cannot)
+        double *__restrict vx_ = vx.data(), *__restrict vy_ = vy.data(), *__restrict w_ = w.data();
+        const double *__restrict fx_ = fx.data(), *__restrict fy_ = fy.data(), *__restrict im = inv_mass.data();
+        for (std::size_t i = sl.begin; i < sl.end; ++i) {
+            vx_[i] += half * fx_[i] * im[i];
+            vy_[i] += half * (fy_[i] * im[i] - g);
+        }
+        if (tangential) {
+            const double *__restrict t_ = torque.data(), *__restrict ii = inv_inertia.data();
+            for (std::size_t i = sl.begin; i < sl.end; ++i) w_[i] += half * t_[i] * ii[i];
+        }
+    }
+    // The power of the dissipative forces, D_n / dt, in the velocities v_n, by channel
+    // (grain-grain normal and tangential, grain-base normal and tangential): the grain-grain
+    // tangential force per grain (fgt) and the torque give p_gt + (the base contacts' torque
+    // power), the listed base contacts give p_bn and p_bt, and the grain-grain normal channel is
+    // the rest, so the four add up to the total to rounding.  Summed per block of grains (the
+    // grains' terms in index order, then their base contacts in the serial kernel's order), and
+    // the blocks added in order by finish_ledger: the same sums for any number of threads.
+    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
+        const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
+        double power_dissipative = 0.0, p_gt = 0.0;
+        for (std::size_t i = b0; i < b1; ++i) {
+            power_dissipative += fdx[i] * vx[i] + fdy[i] * vy[i];
+            fdx[i] = fdy[i] = 0.0;   // read only here: zeroed for the next force evaluation
+            if (tangential) {
+                const double pw = torque[i] * w[i];
+                power_dissipative += pw;
+                p_gt += fgtx[i] * vx[i] + fgty[i] * vy[i] + pw;
+                fgtx[i] = fgty[i] = 0.0;
+            }
+        }
+        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].dissipative = power_dissipative;
+        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].grain_tangential = p_gt;
+    }
+    base_ledger_blocks(sl);
+}
+
+// The base contacts' part of the ledger's block sums (after the grains' part of each block).
+void SoftEngineImpl::base_ledger_blocks(GrainSlice sl) {
+    std::size_t cursor[64];
+    std::vector<std::size_t> more;
+    std::size_t* cur = cursor;
+    if (record_lists.size() > 64) {
+        more.resize(record_lists.size());
+        cur = more.data();
+    }
+    for (std::size_t u = 0; u < record_lists.size(); ++u) {
+        const RecordList& l = record_lists[u];
+        cur[u] = static_cast<std::size_t>(
+            std::lower_bound(l.records, l.records + l.count, static_cast<std::int32_t>(sl.begin),
+                             [](const BaseContactDissipation& r, std::int32_t g) { return r.grain < g; }) -
+            l.records);
+    }
+    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
+        const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
+        LedgerSums& sums = ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)];
+        double p_gt = sums.grain_tangential;
+        double p_bn = 0.0, p_bt = 0.0, base_fy_ = 0.0, base_fdy_ = 0.0, base_fty_ = 0.0;
+        for (;;) {   // the records of the block's grains, in grain order across the lists
+            std::size_t best = record_lists.size();
+            std::int32_t best_grain = static_cast<std::int32_t>(b1);
+            for (std::size_t u = 0; u < record_lists.size(); ++u)
+                if (cur[u] < record_lists[u].count && record_lists[u].records[cur[u]].grain < best_grain) {
+                    best = u;
+                    best_grain = record_lists[u].records[cur[u]].grain;
+                }
+            if (best == record_lists.size()) break;
+            const RecordList& l = record_lists[best];
+            std::size_t& k = cur[best];
+            for (; k < l.count && l.records[k].grain == best_grain; ++k) {
+                const BaseContactDissipation& r = l.records[k];
+                const std::size_t i = static_cast<std::size_t>(r.grain);
+                p_bn += r.nx * vx[i] + r.ny * vy[i];
+                const double pw = r.torque * w[i];
+                p_bt += r.tx * vx[i] + r.ty * vy[i] + pw;
+                p_gt -= pw;   // the torque power above was the grain's total
+                const BaseContactTerms& term = l.terms[k];
+                base_fy_ += term.fy;
+                base_fdy_ += term.fdy;
+                if (tangential) base_fty_ += term.fty;
+            }
+        }
+        sums = {sums.dissipative, p_gt, p_bn, p_bt, base_fy_, base_fdy_, base_fty_};
+    }
+}
+
+void SoftEngineImpl::finish_ledger(bool accumulate) {
+    LedgerSums sum{};
+    if (!ledger_blocks.empty()) sum = ledger_blocks[0];
+    for (std::size_t b = 1; b < ledger_blocks.size(); ++b) {
+        const LedgerSums& l = ledger_blocks[b];
+        sum.dissipative += l.dissipative;
+        sum.grain_tangential += l.grain_tangential;
+        sum.base_normal += l.base_normal;
+        sum.base_tangential += l.base_tangential;
+        sum.base_fy += l.base_fy;
+        sum.base_fdy += l.base_fdy;
+        sum.base_fty += l.base_fty;
+    }
+    const double power_dissipative = sum.dissipative, p_gt = sum.grain_tangential, p_bn = sum.base_normal,
+                 p_bt = sum.base_tangential;
+    base_force_y = sum.base_fy;
+    base_dissipative_y = sum.base_fdy;
+    base_tangential_y = sum.base_fty;
+    const double p_gn = power_dissipative - p_gt - p_bn - p_bt;
+    const double v_base = ctx.base_v;
+    const double w_prev = step_work, d_prev = step_diss;
+    const core::DissipationChannels c_prev = step_channels;
+    step_work = dt * v_base * base_force_y;
+    step_diss = -dt * (power_dissipative - v_base * base_dissipative_y);
+    // The base's share of -v_b F^base_dissipative_y goes to the base channels.
+    const double base_normal_y = base_dissipative_y - base_tangential_y;
+    step_channels = {-dt * p_gn, -dt * p_gt, -dt * (p_bn - v_base * base_normal_y),
+                     -dt * (p_bt - v_base * base_tangential_y)};
+    if (accumulate) {
+        const double dw = 0.5 * (w_prev + step_work), dd = 0.5 * (d_prev + step_diss);
+        work_total += dw;
+        diss_total += dd;
+        observer.work_base += dw;
+        observer.dissipated += dd;
+        const core::DissipationChannels dc{0.5 * (c_prev.normal_grain + step_channels.normal_grain),
+                                           0.5 * (c_prev.tangential_grain + step_channels.tangential_grain),
+                                           0.5 * (c_prev.normal_base + step_channels.normal_base),
+                                           0.5 * (c_prev.tangential_base + step_channels.tangential_base)};
+        channels_total += dc;
+        observer.channels += dc;
+    }
+}
+
 void SoftEngineImpl::step_once() {
     const std::size_t n = x.size();
     // First half kick and drift: v_{n+1/2}, x_{n+1}; then the predicted v~_{n+1} that the
@@ -522,42 +784,11 @@ void SoftEngineImpl::step_once() {
                              x_built.data(), y_built.data()};
     const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential);
     const double width = scene.box.width, height = scene.box.height, limit2 = v_limit * v_limit, skin2 = skin * skin;
-    DriftFlags flags;
-    const int team_size = team();
-    if (team_size == 1) {
-        flags = drift_fn(arrays, n, dt, g, width, height, limit2, skin2);
-    } else {   // elementwise: each thread a slice; the flags are ORs and a count, exact in any order
-        std::vector<DriftFlags> parts(static_cast<std::size_t>(team_size));
-#pragma omp parallel num_threads(team_size)
-        {
-            const int t = omp_get_thread_num(), nt = omp_get_num_threads();
-            const auto i0 = static_cast<std::size_t>(part_begin(static_cast<std::int64_t>(n), t, nt));
-            const auto i1 = static_cast<std::size_t>(part_begin(static_cast<std::int64_t>(n), t + 1, nt));
-            parts[static_cast<std::size_t>(t)] = drift_fn(offset(arrays, i0), i1 - i0, dt, g, width, height, limit2, skin2);
-        }
-        for (const DriftFlags& p : parts) {
-            flags.too_fast = flags.too_fast || p.too_fast;
-            flags.past_skin = flags.past_skin || p.past_skin;
-            flags.top_hits += p.top_hits;
-        }
-    }
+    const DriftFlags flags = drift_fn(arrays, n, dt, g, width, height, limit2, skin2);
     observer.top_wall_hits += flags.top_hits;
     top_hits_total += flags.top_hits;
-    std::int64_t bad = -1;
-    if (flags.too_fast) {   // the first grain past the limit (a reflection keeps |v|)
-        const double limit2 = v_limit * v_limit;
-        for (std::size_t i = 0; i < n && bad < 0; ++i)
-            if (!(vx[i] * vx[i] + vy[i] * vy[i] <= limit2)) bad = static_cast<std::int64_t>(i);
-    }
     ++step;   // the positions are now those of the new step, where any failure is reported
-    if (bad >= 0) {
-        const double v = std::hypot(vx[bad], vy[bad]);
-        fail("grain " + std::to_string(bad) + (std::isfinite(v) ? " reached speed " + fmt(v) : std::string(" has a non-finite velocity")) +
-             " (runaway limit " + fmt(v_limit) + ", the smaller of 20 times the largest speed the drive, a fall "
-             "through the box or the given state can produce, and half the smallest diameter per step): the "
-             "integration is unstable or grains can pass through each other; reduce soft.dt (now " +
-             fmt(scene.soft.dt) + ")");
-    }
+    if (flags.too_fast) fail_too_fast();
     // The list stays valid while every pair has closed in by less than the skin.  For any common
     // vector c, |d_i - d_j| <= |d_i - c| + |d_j - c| (d the displacements since the build), so
     // it is enough that max |d_i - c| <= skin / 2.  c = 0 is the usual test; c = the mean
@@ -567,12 +798,33 @@ void SoftEngineImpl::step_once() {
     second_kick_and_ledger(true, true);
 }
 
+void SoftEngineImpl::fail_too_fast() const {
+    // The first grain past the limit (a reflection keeps |v|).
+    const double limit2 = v_limit * v_limit;
+    std::size_t bad = 0;
+    while (bad + 1 < x.size() && vx[bad] * vx[bad] + vy[bad] * vy[bad] <= limit2) ++bad;
+    const double v = std::hypot(vx[bad], vy[bad]);
+    fail("grain " + std::to_string(bad) +
+         (std::isfinite(v) ? " reached speed " + fmt(v) : std::string(" has a non-finite velocity")) +
+         " (runaway limit " + fmt(v_limit) + ", the smaller of 20 times the largest speed the drive, a fall "
+         "through the box or the given state can produce, and half the smallest diameter per step): the "
+         "integration is unstable or grains can pass through each other; reduce soft.dt (now " +
+         fmt(scene.soft.dt) + ")");
+}
+
+// The mean displacement since the build is summed per block of grains and the blocks in order
+// (as the ledger), so the rebuild decisions do not depend on the number of threads.
 bool SoftEngineImpl::within_skin_of_mean() const {
     const std::size_t n = x.size();
     double cx = 0.0, cy = 0.0;
-    for (std::size_t i = 0; i < n; ++i) {
-        cx += xu[i] - x_built[i];
-        cy += y[i] - y_built[i];
+    for (std::size_t b0 = 0; b0 < n; b0 += kLedgerBlock) {
+        double sx = 0.0, sy = 0.0;
+        for (std::size_t i = b0; i < std::min(n, b0 + kLedgerBlock); ++i) {
+            sx += xu[i] - x_built[i];
+            sy += y[i] - y_built[i];
+        }
+        cx = b0 == 0 ? sx : cx + sx;
+        cy = b0 == 0 ? sy : cy + sy;
     }
     cx /= static_cast<double>(n);
     cy /= static_cast<double>(n);
@@ -581,6 +833,38 @@ bool SoftEngineImpl::within_skin_of_mean() const {
         const double ex = xu[i] - x_built[i] - cx, ey = y[i] - y_built[i] - cy;
         if (ex * ex + ey * ey > limit2) return false;
     }
+    return true;
+}
+
+// within_skin_of_mean on the team (every thread calls it; two barriers).
+bool SoftEngineImpl::team_within_skin(int t, GrainSlice sl) {
+    const std::size_t n = x.size();
+    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
+        double sx = 0.0, sy = 0.0;
+        for (std::size_t i = b0; i < std::min(sl.end, b0 + kLedgerBlock); ++i) {
+            sx += xu[i] - x_built[i];
+            sy += y[i] - y_built[i];
+        }
+        skin_blocks[b0 / kLedgerBlock] = {sx, sy};
+    }
+    team_->barrier();
+    double cx = skin_blocks[0][0], cy = skin_blocks[0][1];
+    for (std::size_t b = 1; b < skin_blocks.size(); ++b) {
+        cx += skin_blocks[b][0];
+        cy += skin_blocks[b][1];
+    }
+    cx /= static_cast<double>(n);
+    cy /= static_cast<double>(n);
+    const double limit2 = 0.25 * skin * skin;
+    bool ok = true;
+    for (std::size_t i = sl.begin; i < sl.end && ok; ++i) {
+        const double ex = xu[i] - x_built[i] - cx, ey = y[i] - y_built[i] - cy;
+        ok = !(ex * ex + ey * ey > limit2);
+    }
+    team_flags[static_cast<std::size_t>(t)].within_skin = ok;
+    team_->barrier();
+    for (const TeamFlags& f : team_flags)
+        if (!f.within_skin) return false;
     return true;
 }
 
@@ -596,6 +880,7 @@ core::CycleRecord SoftEngineImpl::end_cycle() {
 }
 
 std::vector<core::CycleRecord> SoftEngineImpl::run_to_step(std::int64_t target) {
+    if (team() > 1 && step < target) return run_team(target);
     std::vector<core::CycleRecord> out;
     while (step < target) {
         step_once();
@@ -604,6 +889,88 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_to_step(std::int64_t target) 
             ++cycle;
             begin_cycle();
         }
+    }
+    return out;
+}
+
+// step_once and the cycle ends of run_to_step on the team: the threads stay in one job for the
+// whole advance and meet twice a step -- after the drift (the flags: a failure, a rebuild) and
+// after the forces (before each gathers, kicks and sums the ledger of its slice) -- plus the
+// rebuilds' meetings and one pair at every cycle end, where thread 0 runs the observers.  The
+// ledger's totals of a step are added by thread 0 after the next meeting.  A failure stops every
+// thread at the same meeting and is reported afterwards, as step_once reports it.
+std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
+    std::vector<core::CycleRecord> out;
+    const int T = team();
+    ensure_team(T);
+    const std::size_t n = x.size();
+    const DriftArrays arrays{x.data(),       y.data(),  vx.data(),     vy.data(),     xu.data(),
+                             vpx.data(),     vpy.data(), fx.data(),    fy.data(),     w.data(),
+                             wp.data(),      torque.data(), inv_mass.data(), inv_inertia.data(), sigma.data(),
+                             x_built.data(), y_built.data()};
+    const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential);
+    const double width = scene.box.width, height = scene.box.height, limit2 = v_limit * v_limit, skin2 = skin * skin;
+    const std::int64_t first = step;
+    bool too_fast = false, overlap = false, last_ledger_open = false;
+    team_->run([&](int t) {
+        const GrainSlice sl = grain_slice(n, t, T);
+        TeamFlags& mine = team_flags[static_cast<std::size_t>(t)];
+        bool ledger_open = false;   // thread 0: a step's ledger blocks not yet added up
+        for (std::int64_t s = first; s < target;) {
+            mine.drift = drift_fn(offset(arrays, sl.begin), sl.end - sl.begin, dt, g, width, height, limit2, skin2);
+            team_->barrier();
+            bool fast = false, past = false;
+            std::int64_t hits = 0;
+            for (const TeamFlags& f : team_flags) {
+                fast = fast || f.drift.too_fast;
+                past = past || f.drift.past_skin;
+                hits += f.drift.top_hits;
+            }
+            ++s;
+            if (t == 0) {
+                if (ledger_open) finish_ledger(true);
+                ledger_open = false;
+                observer.top_wall_hits += hits;
+                top_hits_total += hits;
+                step = s;
+                too_fast = fast;
+            }
+            if (fast) break;
+            bool rebuild = rebuild_pending || list_team != T;
+            if (!rebuild && past) rebuild = !team_within_skin(t, sl);
+            if (rebuild) team_build(t, sl);
+            const ForceContext c = context_at(s, true);
+            if (t == 0) ctx = c;
+            team_kernel(c, threaded, t);
+            publish_records(t);
+            team_->barrier();
+            if (threaded.any_overlap()) {
+                if (t == 0) overlap = true;
+                break;
+            }
+            team_kick_and_ledger(sl);
+            ledger_open = true;
+            if (s % steps_per_cycle == 0) {
+                team_->barrier();
+                if (t == 0) {
+                    finish_ledger(true);
+                    energy_pending = true;
+                    out.push_back(end_cycle());
+                    ++cycle;
+                    begin_cycle();
+                }
+                ledger_open = false;
+                team_->barrier();
+            }
+        }
+        if (t == 0) last_ledger_open = ledger_open;   // added up once every thread has finished
+    });
+    if (last_ledger_open) finish_ledger(true);
+    energy_pending = true;
+    if (too_fast) fail_too_fast();
+    if (overlap) {
+        serial_rerun();
+        fail_overlap();
     }
     return out;
 }
@@ -662,7 +1029,7 @@ std::vector<double> SoftEngine::x_unwrapped() const { return impl_->xu; }
 double SoftEngine::base_offset() const { return impl_->has_base ? impl_->drive.position(time()) : 0.0; }
 core::EnergyLedger SoftEngine::energy() const { return impl_->ledger_now(); }
 std::int64_t SoftEngine::top_wall_hits() const { return impl_->top_hits_total; }
-std::int64_t SoftEngine::neighbour_rebuilds() const { return impl_->nlist.builds(); }
+std::int64_t SoftEngine::neighbour_rebuilds() const { return impl_->list_builds; }
 int SoftEngine::threads() const { return impl_->threads; }
 void SoftEngine::set_threads(int threads) { impl_->threads = checked_threads(threads); }
 std::int64_t SoftEngine::grains_per_thread() const { return impl_->grains_per_thread; }
@@ -753,7 +1120,7 @@ SoftCheckpoint SoftEngine::checkpoint() const {
     c.dissipated_total = e.diss_total;
     c.dissipated_channels_total = e.channels_total;
     c.top_wall_hits_total = e.top_hits_total;
-    c.neighbour_rebuilds = e.nlist.builds();
+    c.neighbour_rebuilds = e.list_builds;
     c.rng_state = e.rng_state;
     return c;
 }
@@ -830,7 +1197,7 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
     e.begin_cycle();
     // After the build above, which the original run did not make at this boundary (it rebuilds
     // at the first step of the cycle, as the restored engine will too).
-    e.nlist.set_builds(c.neighbour_rebuilds);
+    e.list_builds = c.neighbour_rebuilds;
 }
 
 double SoftEngine::max_stable_dt(const core::Scene& scene) {

@@ -14,7 +14,9 @@
 // dt v_b(t_n) F^base_y and the dissipation dt times minus the power of the damping and friction
 // forces in the contacts' relative velocities; both are summed over a cycle with half weight at
 // its two ends (trapezoid in the step index), which leaves only the O(dt^2) quadrature error of
-// the conservative forces in the closure.
+// the conservative forces in the closure.  The sums over grains and base contacts are taken per
+// block of 1024 grains and the blocks' sums added in order, so they are the same for any number
+// of threads (one block, the plain sum, up to 1024 grains).
 #pragma once
 
 #include <cstdint>
@@ -47,8 +49,9 @@ class SoftEngineImpl;
 class SoftEngine {
 public:
     // threads: how many threads one step uses (1: the serial kernels; any count gives the same
-    // trajectory bit for bit, soft/threaded_forces.hpp); default_threads() is every core this
-    // process may run on.
+    // trajectory and ledger bit for bit, soft/threaded_forces.hpp); default_threads() is every
+    // core this process may run on.  The threads are started when a step first uses them and
+    // kept until the engine is destroyed.
     explicit SoftEngine(const core::Scene& scene, int threads = 1);
     ~SoftEngine();
     SoftEngine(SoftEngine&&) noexcept;

@@ -1,25 +1,281 @@
 #include "soft/threaded_forces.hpp"
 
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <type_traits>
+
+#include "soft/thread_team.hpp"
+
 namespace sawflow::soft {
 
-void ThreadedForces::index_partners(std::size_t n, const std::int32_t* start, const std::int32_t* partners) {
-    const std::int32_t total = start[n];
-    as_partner_start.assign(n + 1, 0);
-    for (std::int32_t k = 0; k < total; ++k) ++as_partner_start[static_cast<std::size_t>(partners[k]) + 1];
-    for (std::size_t g = 0; g < n; ++g) as_partner_start[g + 1] += as_partner_start[g];
-    fill.assign(as_partner_start.begin(), as_partner_start.end() - 1);
-    as_partner.resize(static_cast<std::size_t>(total));
-    for (std::int32_t k = 0; k < total; ++k) as_partner[static_cast<std::size_t>(fill[static_cast<std::size_t>(partners[k])]++)] = k;
+void ThreadedForces::configure(int team_size, std::size_t n, double width_, double height_, bool periodic_y_,
+                               double list_range) {
+    threads = team_size;
+    width = width_;
+    height = height_;
+    periodic_y = periodic_y_;
+    range = list_range;
+    parts.resize(static_cast<std::size_t>(team_size));
+    for (Part& p : parts) {
+        for (auto* v : {&p.fx, &p.fy, &p.fdx, &p.fdy, &p.torque, &p.fgtx, &p.fgty}) v->assign(n, 0.0);
+        p.own_by.resize(static_cast<std::size_t>(team_size));
+        p.halo_for.resize(static_cast<std::size_t>(team_size));
+    }
+    owner.assign(n, 0);
+    grain_cell_.resize(n);
+    cell_grains_.resize(n);
+    cell_x_.resize(n);
+    cell_y_.resize(n);
+    start.assign(n + 1, 0);
 }
 
-double ThreadedForces::elastic_energy() const {
-    // The serial kernel's order: the grain pairs in list order, then the base contacts in grain
-    // order (the zeros of entries out of range change nothing, see the header).
-    double u = 0.0;
-    for (std::size_t k = 0; k < entries; ++k) u += energy[k];
-    for (const Part& part : parts)
-        for (std::size_t q = 0; q < part.count; ++q) u += part.terms[q].energy;
-    return u;
+void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n) {
+    const int T = threads;
+    Part& p = parts[static_cast<std::size_t>(t)];
+    const GrainSlice sl = grain_slice(n, t, T);
+
+    // The grid of NeighbourList::build: columns at least the list range wide, rows the range
+    // high over the grains' extent (or the periodic height).
+    p.ylo = std::numeric_limits<double>::infinity();
+    p.yhi = -std::numeric_limits<double>::infinity();
+    if (!periodic_y)
+        for (std::size_t i = sl.begin; i < sl.end; ++i) {
+            p.ylo = std::min(p.ylo, y[i]);
+            p.yhi = std::max(p.yhi, y[i]);
+        }
+    team.barrier();
+    const int ncx = std::max(1, static_cast<int>(std::floor(width / range)));
+    const double cwx = width / ncx;
+    double ymin = 0.0, cwy;
+    int ncy;
+    if (periodic_y) {
+        ncy = std::max(1, static_cast<int>(std::floor(height / range)));
+        cwy = height / ncy;
+    } else {
+        double ylo = std::numeric_limits<double>::infinity(), yhi = -ylo;
+        for (const Part& q : parts) {
+            ylo = std::min(ylo, q.ylo);
+            yhi = std::max(yhi, q.yhi);
+        }
+        if (n == 0) ylo = yhi = 0.0;
+        ymin = ylo;
+        ncy = std::max(1, static_cast<int>(std::ceil((yhi - ylo) / range + 1e-9)));
+        cwy = range;
+    }
+    const int ncell = ncx * ncy;
+
+    // Cells of the slice's grains and this thread's count per cell.
+    p.cell_count.assign(static_cast<std::size_t>(ncell), 0);
+    for (std::size_t i = sl.begin; i < sl.end; ++i) {
+        const int cx = std::clamp(static_cast<int>(x[i] / cwx), 0, ncx - 1);
+        const int cy = std::clamp(static_cast<int>((y[i] - ymin) / cwy), 0, ncy - 1);
+        grain_cell_[i] = cx + ncx * cy;
+        ++p.cell_count[static_cast<std::size_t>(grain_cell_[i])];
+    }
+    team.barrier();
+    if (t == 0) {   // cell starts, and each thread's first slot in every cell
+        ncx_ = ncx;
+        ncy_ = ncy;
+        cell_start_.resize(static_cast<std::size_t>(ncell) + 1);
+        std::int32_t run = 0;
+        for (int c = 0; c < ncell; ++c) {
+            cell_start_[static_cast<std::size_t>(c)] = run;
+            for (Part& q : parts) {
+                const std::int32_t k = q.cell_count[static_cast<std::size_t>(c)];
+                q.cell_count[static_cast<std::size_t>(c)] = run;
+                run += k;
+            }
+        }
+        cell_start_[static_cast<std::size_t>(ncell)] = run;
+    }
+    team.barrier();
+    for (std::size_t i = sl.begin; i < sl.end; ++i) {
+        const std::int32_t slot = p.cell_count[static_cast<std::size_t>(grain_cell_[i])]++;
+        cell_grains_[static_cast<std::size_t>(slot)] = static_cast<std::int32_t>(i);
+        cell_x_[static_cast<std::size_t>(slot)] = x[i];
+        cell_y_[static_cast<std::size_t>(slot)] = y[i];
+    }
+    team.barrier();
+
+    // Rows of the slice: partners j > i within the range in the 3 x 3 cells around i's cell
+    // (each cell once: narrow grids fold the stencil onto itself), sorted.  The distances as in
+    // NeighbourList::collect_pairs (its minimum image; r^2 is the same for (i, j) and (j, i)).
+    const std::int32_t *cs = cell_start_.data(), *cg = cell_grains_.data();
+    const double *cx_ = cell_x_.data(), *cy_ = cell_y_.data();
+    const double rr_max = range * range, half_w = 0.5 * width, half_h = 0.5 * height;
+    p.rows.clear();
+    p.row_len.resize(sl.end - sl.begin);
+    std::int32_t runs[12];
+    for (std::size_t i = sl.begin; i < sl.end; ++i) {
+        const int c = grain_cell_[i], cx = c % ncx, cy = c / ncx;
+        int nruns = 0;
+        int rows_seen[3];
+        int nrows = 0;
+        for (int oy = -1; oy <= 1; ++oy) {
+            int r = cy + oy;
+            if (periodic_y) r = (r + ncy) % ncy;
+            else if (r < 0 || r >= ncy) continue;
+            if (std::find(rows_seen, rows_seen + nrows, r) != rows_seen + nrows) continue;
+            rows_seen[nrows++] = r;
+            const int row0 = r * ncx;
+            if (ncx < 3) {
+                runs[nruns++] = row0;
+                runs[nruns++] = row0 + ncx;
+            } else if (cx == 0) {
+                runs[nruns++] = row0;
+                runs[nruns++] = row0 + 2;
+                runs[nruns++] = row0 + ncx - 1;
+                runs[nruns++] = row0 + ncx;
+            } else if (cx == ncx - 1) {
+                runs[nruns++] = row0 + ncx - 2;
+                runs[nruns++] = row0 + ncx;
+                runs[nruns++] = row0;
+                runs[nruns++] = row0 + 1;
+            } else {
+                runs[nruns++] = row0 + cx - 1;
+                runs[nruns++] = row0 + cx + 2;
+            }
+        }
+        const double xi = x[i], yi = y[i];
+        const auto self = static_cast<std::int32_t>(i);
+        const std::size_t row_begin = p.rows.size();
+        std::size_t bound = row_begin;
+        for (int r = 0; r < nruns; r += 2) bound += static_cast<std::size_t>(cs[runs[r + 1]] - cs[runs[r]]);
+        p.rows.resize(bound);
+        std::int32_t* out = p.rows.data();
+        std::size_t m = row_begin;
+        for (int r = 0; r < nruns; r += 2)
+            for (std::int32_t k = cs[runs[r]]; k < cs[runs[r + 1]]; ++k) {
+                double dx = xi - cx_[k];
+                if (dx > half_w) dx -= width;
+                else if (dx < -half_w) dx += width;
+                double dy = yi - cy_[k];
+                if (periodic_y) {
+                    if (dy > half_h) dy -= height;
+                    else if (dy < -half_h) dy += height;
+                }
+                const std::int32_t j = cg[k];
+                out[m] = j;
+                m += (dx * dx + dy * dy < rr_max) & (j > self);
+            }
+        // Insertion sort: a row holds a few partners.
+        for (std::size_t a = row_begin + 1; a < m; ++a) {
+            const std::int32_t v = out[a];
+            std::size_t b = a;
+            for (; b > row_begin && out[b - 1] > v; --b) out[b] = out[b - 1];
+            out[b] = v;
+        }
+        p.rows.resize(m);
+        p.row_len[i - sl.begin] = static_cast<std::int32_t>(m - row_begin);
+    }
+    team.barrier();
+    if (t == 0) {
+        std::int64_t total = 0;
+        for (const Part& q : parts) total += static_cast<std::int64_t>(q.rows.size());
+        total_ = total;
+        if (partners.size() < static_cast<std::size_t>(total)) partners.resize(static_cast<std::size_t>(total));
+    }
+    team.barrier();
+    {
+        std::int32_t k = 0;
+        for (int u = 0; u < t; ++u) k += static_cast<std::int32_t>(parts[static_cast<std::size_t>(u)].rows.size());
+        std::copy(p.rows.begin(), p.rows.end(), partners.begin() + k);
+        for (std::size_t i = sl.begin; i < sl.end; ++i) {
+            start[i] = k;
+            k += p.row_len[i - sl.begin];
+        }
+        if (t == T - 1) start[n] = static_cast<std::int32_t>(total_);
+    }
+    team.barrier();
+    if (t == 0 && owners.size() < static_cast<std::size_t>(total_)) owners.resize(static_cast<std::size_t>(total_));
+    team.barrier();
+    for (std::size_t i = sl.begin; i < sl.end; ++i)
+        std::fill(owners.begin() + start[i], owners.begin() + start[i + 1], static_cast<std::int32_t>(i));
+    assign_domains(t, team, n);
+}
+
+void ThreadedForces::assign_domains(int t, ThreadTeam& team, std::size_t n) {
+    const int T = threads;
+    Part& p = parts[static_cast<std::size_t>(t)];
+    const GrainSlice sl = grain_slice(n, t, T);
+    if (t == 0) {
+        // Strips of whole columns, each column to the thread whose share of the grains (in x
+        // order) holds the column's middle grain: equal counts to a column.
+        column_owner_.assign(static_cast<std::size_t>(ncx_), 0);
+        std::int64_t before = 0;
+        for (int cx = 0; cx < ncx_; ++cx) {
+            std::int64_t count = 0;
+            for (int cy = 0; cy < ncy_; ++cy) {
+                const int c = cx + ncx_ * cy;
+                count += cell_start_[static_cast<std::size_t>(c) + 1] - cell_start_[static_cast<std::size_t>(c)];
+            }
+            const std::int64_t middle = before + count / 2;
+            column_owner_[static_cast<std::size_t>(cx)] =
+                n ? static_cast<std::int32_t>(std::min<std::int64_t>(T - 1, middle * T / static_cast<std::int64_t>(n))) : 0;
+            before += count;
+        }
+    }
+    team.barrier();
+    for (auto& v : p.own_by) v.clear();
+    for (std::size_t i = sl.begin; i < sl.end; ++i) {
+        const std::int32_t o = column_owner_[static_cast<std::size_t>(grain_cell_[i] % ncx_)];
+        owner[i] = o;
+        p.own_by[static_cast<std::size_t>(o)].push_back(static_cast<std::int32_t>(i));
+    }
+    team.barrier();
+    p.own.clear();
+    for (const Part& q : parts) {
+        const auto& v = q.own_by[static_cast<std::size_t>(t)];
+        p.own.insert(p.own.end(), v.begin(), v.end());
+    }
+    for (auto& v : p.halo_for) v.clear();
+    for (const std::int32_t i : p.own)
+        for (std::int32_t k = start[i]; k < start[i + 1]; ++k) {
+            const std::int32_t u = owner[partners[k]];
+            std::vector<std::int32_t>& h = p.halo_for[static_cast<std::size_t>(u)];
+            if (u != t && (h.empty() || h.back() != i)) h.push_back(i);
+        }
+    team.barrier();
+    std::vector<std::int32_t>& visit = p.visit;
+    visit.clear();
+    for (const Part& q : parts)
+        for (const std::int32_t i : q.halo_for[static_cast<std::size_t>(t)]) visit.push_back(2 * i);
+    std::sort(visit.begin(), visit.end());
+    const std::size_t halo = visit.size();
+    for (const std::int32_t i : p.own) visit.push_back(2 * i + 1);
+    std::inplace_merge(visit.begin(), visit.begin() + static_cast<std::ptrdiff_t>(halo), visit.end());
+    p.entries.clear();
+    for (const std::int32_t v : visit) {
+        const std::int32_t i = v >> 1;
+        const bool own_row = (v & 1) != 0;
+        for (std::int32_t k = start[i]; k < start[i + 1]; ++k) {
+            const bool own_partner = owner[partners[k]] == t;
+            if (own_row || own_partner)
+                p.entries.push_back(4u * static_cast<std::uint32_t>(k) + (own_row ? 2u : 0u) + (own_partner ? 1u : 0u));
+        }
+    }
+}
+
+namespace {
+template <class Law, bool Damping, bool Tangential>
+TeamForceKernel team_kernel_for(bool uniform) {
+    return uniform ? team_contact_forces<Law, Damping, Tangential, true>
+                   : team_contact_forces<Law, Damping, Tangential, false>;
+}
+
+template <class Law>
+TeamForceKernel team_kernel_for(bool damping, bool tangential, bool uniform) {
+    if (damping)
+        return tangential ? team_kernel_for<Law, true, true>(uniform) : team_kernel_for<Law, true, false>(uniform);
+    return tangential ? team_kernel_for<Law, false, true>(uniform) : team_kernel_for<Law, false, false>(uniform);
+}
+}  // namespace
+
+TeamForceKernel select_team_force_kernel(core::ContactLawKind law, bool damping, bool tangential, bool uniform) {
+    return core::visit_contact_law(law, 0.0, [&](const auto& evaluator) {
+        return team_kernel_for<std::decay_t<decltype(evaluator)>>(damping, tangential, uniform);
+    });
 }
 
 }  // namespace sawflow::soft

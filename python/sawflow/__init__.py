@@ -16,15 +16,7 @@ try:
 except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0.1.0"
 
-import os as _os
-
-# The soft engine's threads meet at a few barriers per step; spinning there (OpenMP's default)
-# costs a shared or busy machine dearly (tens of times slower when other processes hold the
-# cores), so waiting threads sleep unless the user chose otherwise.  Read by libgomp when
-# sawflow._core loads it, hence before the first import of the engines.
-_os.environ.setdefault("OMP_WAIT_POLICY", "PASSIVE")
-
-from sawflow.engine import HardEngine, SoftEngine  # noqa: E402
+from sawflow.engine import HardEngine, SoftEngine
 from sawflow.io import load
 from sawflow.result import Result
 from sawflow.run import run

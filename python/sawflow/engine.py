@@ -39,26 +39,30 @@ def ledger_dict(ledger) -> dict[str, float]:
     }
 
 
-# One thread unless asked for more. Issue 10 asks a single run to default to every core, but the
-# threaded kernel (soft/threaded_forces.hpp) does about 1.5x the serial work, and two threads
-# measured 0.5-0.7x the speed of one on this two-core machine for N = 10^3 - 10^5 (README,
-# "Threads"): a default of every core would slow every wide run down. Raise it when a threaded
-# kernel is faster than the serial one.
-DEFAULT_THREADS = 1
+# threads=None: a single run uses every core this process may run on (the soft engine's
+# default_threads()); the engine puts at most one thread on each grains_per_thread = 5000 grains,
+# so the paper's layers stay serial and a wide one (N >= 10^4) gets the cores (README,
+# "Threads": 2 threads ran a 10^4 - 10^5 grain layer 1.x times as fast as one here). A sweep
+# passes threads=1: one single-threaded process per core.
+DEFAULT_THREADS = None
 
 
 def check_threads(threads, allowed_max: int, engine: str = "hard") -> int:
-    """threads as an int in [1, allowed_max] (None: the default, DEFAULT_THREADS), or a
-    ValueError naming it."""
+    """threads as an int in [1, allowed_max] (None: the default, every core up to allowed_max),
+    or a ValueError naming it."""
     if threads is None:
-        return min(DEFAULT_THREADS, allowed_max)
+        if allowed_max == 1:
+            return 1
+        from sawflow import _core
+
+        return min(_core.SoftEngine.default_threads(), allowed_max)
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or \
             not 1 <= threads <= allowed_max:
         if allowed_max == 1:
             raise ValueError(f"threads = {threads!r}: the {engine} engine runs on one thread; "
                              "the allowed value is 1 (or None)")
         raise ValueError(f"threads = {threads!r}: expected an integer from 1 to {allowed_max} "
-                         "(or None: the default, 1)")
+                         "(or None: every core)")
     return int(threads)
 
 

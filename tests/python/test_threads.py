@@ -20,11 +20,14 @@ def _state(e) -> list[np.ndarray]:
             np.array([led[k] for k in sorted(led)])]
 
 
-@pytest.mark.parametrize("law", ["wca", "linear"])
-def test_any_thread_count_gives_the_serial_trajectory(law):
-    scene = _scene(**{"contact.repulsion": law})
+# The base with polydisperse grains (the default), the linear law, and the monodisperse kernel.
+@pytest.mark.parametrize("changes", [{}, {"contact.repulsion": "linear"},
+                                     {"grains.diameter_min": 1.0, "grains.diameter_max": 1.0}],
+                         ids=["wca-polydisperse", "linear", "monodisperse"])
+def test_any_thread_count_gives_the_serial_trajectory(changes):
+    scene = _scene(**changes)
     runs = []
-    for threads in (1, 2, 3):
+    for threads in (1, 2, 3, 4):
         e = SoftEngine(scene, threads=threads)
         e._engine.grains_per_thread = 1   # threads on this small layer too
         e.advance_cycles(1)
@@ -36,11 +39,39 @@ def test_any_thread_count_gives_the_serial_trajectory(law):
             assert a.tobytes() == b.tobytes()
 
 
-def test_default_is_one_thread_and_the_count_can_change():
+def test_default_is_every_core_and_the_count_can_change():
+    from sawflow import _core
+
+    assert DEFAULT_THREADS is None
     e = SoftEngine(_scene())
-    assert e.threads == DEFAULT_THREADS == 1
+    assert e.threads == _core.SoftEngine.default_threads() >= 1
+    assert e._engine.grains_per_thread == 5000   # so this 360-grain layer still steps serially
     e.threads = 2
     assert e.threads == 2
+    assert HardEngine(_scene()).scene is not None   # the hard engine's default: its one thread
+
+
+def test_a_sweep_point_runs_on_one_thread(tmp_path, monkeypatch):
+    # Whatever the single-run default, a sweep's point runs single-threaded: one worker
+    # process per core.
+    import sys
+
+    from sawflow import sweeps
+
+    run_module = sys.modules["sawflow.run"]
+
+    seen = []
+    real = run_module.run
+
+    def spy(*args, **kwargs):
+        seen.append(kwargs.get("threads"))
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(run_module, "run", spy)
+    scene = _scene(**{"measure.equilibration": 0, "measure.cycles": 2, "measure.blocks": 2})
+    status, _ = sweeps.run_point(scene.to_toml(), "soft", str(tmp_path))
+    assert status == "ran"
+    assert seen == [1]
 
 
 @pytest.mark.parametrize("bad", [0, -2, 1.5, True, "2"])

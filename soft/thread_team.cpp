@@ -1,0 +1,106 @@
+#include "soft/thread_team.hpp"
+
+#include <chrono>
+#include <climits>
+
+#include <linux/futex.h>
+#include <sys/syscall.h>
+#include <unistd.h>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
+namespace sawflow::soft {
+
+namespace {
+
+// How long a waiting thread spins before it sleeps: longer than the usual imbalance between
+// two threads' shares of a step on an idle machine (microseconds), short enough that a
+// descheduled partner on a busy one costs little.
+constexpr std::int64_t kSpinNs = 30000;
+
+inline void cpu_relax() {
+#if defined(__x86_64__) || defined(__i386__)
+    _mm_pause();
+#endif
+}
+
+void futex_wait(std::atomic<std::uint32_t>* word, std::uint32_t expected) {
+    syscall(SYS_futex, reinterpret_cast<std::uint32_t*>(word), FUTEX_WAIT_PRIVATE, expected, nullptr, nullptr, 0);
+}
+
+void futex_wake_all(std::atomic<std::uint32_t>* word) {
+    syscall(SYS_futex, reinterpret_cast<std::uint32_t*>(word), FUTEX_WAKE_PRIVATE, INT_MAX, nullptr, nullptr, 0);
+}
+
+}  // namespace
+
+void SpinBarrier::wait() {
+    if (count_ == 1) return;
+    const std::uint32_t gen = generation_.load(std::memory_order_acquire);
+    if (arrived_.fetch_add(1, std::memory_order_acq_rel) == static_cast<std::uint32_t>(count_ - 1)) {
+        arrived_.store(0, std::memory_order_relaxed);
+        generation_.fetch_add(1, std::memory_order_seq_cst);   // releases the others
+        if (sleepers_.load(std::memory_order_seq_cst) > 0) futex_wake_all(&generation_);
+        return;
+    }
+    const auto t0 = std::chrono::steady_clock::now();
+    for (int k = 1;; ++k) {
+        if (generation_.load(std::memory_order_acquire) != gen) return;
+        cpu_relax();
+        if ((k & 63) == 0 && std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0)
+                                     .count() > kSpinNs)
+            break;
+    }
+    // Sleep.  The waker bumps the generation before it reads sleepers_, and this thread counts
+    // itself before it reads the generation (both sequentially consistent), so either the waker
+    // sees the sleeper or the sleeper sees the new generation (and futex_wait returns at once).
+    sleepers_.fetch_add(1, std::memory_order_seq_cst);
+    while (generation_.load(std::memory_order_seq_cst) == gen) futex_wait(&generation_, gen);
+    sleepers_.fetch_sub(1, std::memory_order_relaxed);
+}
+
+ThreadTeam::ThreadTeam(int size) : size_(size), start_(size), barrier_(size), errors_(static_cast<std::size_t>(size)) {
+    workers_.reserve(static_cast<std::size_t>(size - 1));
+    for (int t = 1; t < size; ++t) workers_.emplace_back([this, t] { work(t); });
+}
+
+ThreadTeam::~ThreadTeam() {
+    quit_ = true;
+    start_.wait();
+    for (std::thread& w : workers_) w.join();
+}
+
+void ThreadTeam::work(int t) {
+    for (;;) {
+        start_.wait();   // a job, or the end
+        if (quit_) return;
+        try {
+            (*job_)(t);
+        } catch (...) {
+            errors_[static_cast<std::size_t>(t)] = std::current_exception();
+        }
+        barrier_.wait();   // the job's end
+    }
+}
+
+void ThreadTeam::run(const std::function<void(int)>& job) {
+    job_ = &job;
+    start_.wait();
+    try {
+        job(0);
+    } catch (...) {
+        errors_[0] = std::current_exception();
+    }
+    barrier_.wait();
+    job_ = nullptr;
+    for (std::exception_ptr& e : errors_)
+        if (e) {
+            std::exception_ptr first = e;
+            for (std::exception_ptr& f : errors_) f = nullptr;
+            std::rethrow_exception(first);
+        }
+}
+
+}  // namespace sawflow::soft
