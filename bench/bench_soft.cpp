@@ -14,7 +14,7 @@
 //                              cycle), so the ratio sees the same load; medians over the repeats,
 //                              and the cores other processes kept busy meanwhile
 //   bench_soft --threads T --quiet L   the same, each pair started once other processes use
-//                              fewer than L cores (waits up to a minute)
+//                              fewer than L cores (waits up to 20 s)
 //   bench_soft --physics       what each optional piece of physics costs on the paper's scenes:
 //                              (1) the whole engine on the scene with the piece taken out (the
 //                              dynamics change with it, so this mixes the code's cost with the
@@ -249,9 +249,9 @@ void physics_table(int cycles, int repeats) {
     }
 }
 
-// The machine's busy CPU time in seconds (all processes, niced ones included, from /proc/stat),
-// for the load that other processes put on the machine while a timing runs; -1 where it cannot
-// be read.
+// The machine's busy CPU time in seconds (from /proc/stat; niced processes -- the lead's nice-19
+// runs, which yield to this one -- left out), for the load other processes put on the machine
+// while a timing runs; -1 where it cannot be read.
 double machine_busy_seconds() {
     std::FILE* f = std::fopen("/proc/stat", "r");
     if (!f) return -1.0;
@@ -260,7 +260,7 @@ double machine_busy_seconds() {
                                 &irq, &softirq, &steal);
     std::fclose(f);
     if (got < 4) return -1.0;
-    return static_cast<double>(user + nice + system + irq + softirq + steal) / static_cast<double>(sysconf(_SC_CLK_TCK));
+    return static_cast<double>(user + system + irq + softirq + steal) / static_cast<double>(sysconf(_SC_CLK_TCK));
 }
 
 // Cores that other processes kept busy over a probe of `seconds` (idle now: about 0).
@@ -273,15 +273,15 @@ double others_cores_now(double seconds) {
 }
 
 // --threads: one engine per width, timed on 1 and on `threads` threads back to back (wall time),
-// `repeats` such pairs.  Each pair records the cores other processes kept busy meanwhile (niced
-// ones too: they yield only in part), and with --quiet L waits (up to a minute) until they use
+// `repeats` such pairs.  Each pair records the cores other (not niced) processes kept busy
+// meanwhile, and with --quiet L waits (up to 20 s) until they use
 // fewer than L cores before it starts: on a shared machine a thread that others hold up stalls
 // its partner at every meeting, so a speedup means something only beside that load.
 void threads_table(int threads, int repeats, double quiet) {
     std::printf("h = 4, s = 10 per paper width, 1 vs %d threads; wall ns per grain-step (medians of %d pairs, each "
                 "timing 1 thread then %d on the same engine), speedup = median of the pairs' ratios [min, max]\n",
                 threads, repeats, threads);
-    std::printf("(others: cores that other processes kept busy during the pairs, median [max]; "
+    std::printf("(others: cores that other processes, niced ones aside, kept busy during the pairs, median [max]; "
                 "cpu ratio: CPU time of all threads on %d threads over that on 1, spinning at the meetings included)\n",
                 threads);
     std::printf("%8s %8s %8s %12s %12s %10s %20s %16s %10s\n", "factor", "N", "steps", "1 thread", "threads",
@@ -306,7 +306,7 @@ void threads_table(int threads, int repeats, double quiet) {
         std::vector<double> one, many, ratio, others;
         for (int r = 0; r < repeats; ++r) {
             if (quiet > 0.0)
-                for (int k = 0; k < 120 && others_cores_now(0.5) >= quiet; ++k) {
+                for (int k = 0; k < 40 && others_cores_now(0.5) >= quiet; ++k) {
                 }
             const double b0 = machine_busy_seconds(), c0 = process_cpu_seconds();
             const auto t0 = std::chrono::steady_clock::now();

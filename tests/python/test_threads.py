@@ -39,16 +39,19 @@ def test_any_thread_count_gives_the_serial_trajectory(changes):
             assert a.tobytes() == b.tobytes()
 
 
-def test_default_is_every_core_and_the_count_can_change():
-    from sawflow import _core
+def test_default_and_every_core_and_the_count_can_change(monkeypatch):
+    from sawflow import _core, engine
 
-    assert DEFAULT_THREADS is None
     e = SoftEngine(_scene())
-    assert e.threads == _core.SoftEngine.default_threads() >= 1
-    assert e._engine.grains_per_thread == 5000   # so this 360-grain layer still steps serially
+    assert e.threads == DEFAULT_THREADS == 1
     e.threads = 2
     assert e.threads == 2
-    assert HardEngine(_scene()).scene is not None   # the hard engine's default: its one thread
+    # The switch to every core (DEFAULT_THREADS = None); the hard engine keeps its one thread.
+    monkeypatch.setattr(engine, "DEFAULT_THREADS", None)
+    every = SoftEngine(_scene())
+    assert every.threads == _core.SoftEngine.default_threads() >= 1
+    assert every._engine.grains_per_thread == 5000   # so this 360-grain layer still steps serially
+    HardEngine(_scene())
 
 
 def test_a_sweep_point_runs_on_one_thread(tmp_path, monkeypatch):
