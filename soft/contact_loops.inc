@@ -289,7 +289,7 @@ struct BaseBlock {
         if (c.base_dissipation_count + static_cast<std::size_t>(m) > records.size())
             records.resize(std::max(2 * records.size(), c.base_dissipation_count + kSize));
         BaseContactDissipation* rec = records.data() + c.base_dissipation_count;
-        if (c.base_terms) {   // the threaded kernel's per-contact terms of the serial sums
+        if (c.base_terms) {   // the per-contact terms of the base's force, for the ledger
             std::vector<BaseContactTerms>& terms = *c.base_terms;
             if (terms.size() < records.size()) terms.resize(records.size());
             BaseContactTerms* term = terms.data() + c.base_dissipation_count;
@@ -326,9 +326,12 @@ struct BaseBlock {
     }
 };
 
+// Grains grain_begin .. grain_end - 1, or, given a list of ascending grain indices, the listed
+// grains grains[grain_begin] .. grains[grain_end - 1] (the threaded kernel's own grains).
 template <class Law, bool Damping, bool Tangential, bool Uniform>
 void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, double& base_fy, double& base_fdy,
-                   double& base_fty, std::int32_t grain_begin, std::int32_t grain_end) {
+                   double& base_fty, std::int32_t grain_begin, std::int32_t grain_end,
+                   const std::int32_t* grains = nullptr) {
     BaseBlock<Law, Damping, Tangential, Uniform> blk;
     const BaseBins& b = *c.base;
     const double sb = c.base_sigma, width = c.width, half_w = 0.5 * c.width;
@@ -344,10 +347,17 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
     for (std::int32_t i0 = grain_begin; i0 < grain_end; i0 += kChunk) {
         const std::int32_t i1 = std::min(grain_end, i0 + kChunk);
         std::int32_t nn = 0;
-        for (std::int32_t i = i0; i < i1; ++i) {
-            near[nn] = i;
-            nn += (c.y[i] >= lo) & (c.y[i] < hi);
-        }
+        if (grains)
+            for (std::int32_t q = i0; q < i1; ++q) {
+                const std::int32_t i = grains[q];
+                near[nn] = i;
+                nn += (c.y[i] >= lo) & (c.y[i] < hi);
+            }
+        else
+            for (std::int32_t i = i0; i < i1; ++i) {
+                near[nn] = i;
+                nn += (c.y[i] >= lo) & (c.y[i] < hi);
+            }
         for (std::int32_t q = 0; q < nn; ++q) {   // pass 1
             const std::int32_t i = near[q];
             const double xi = c.x[i], yrel = c.y[i] - c.base_y;

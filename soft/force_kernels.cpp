@@ -5,7 +5,6 @@
 #include <type_traits>
 
 #include "soft/pair_forces.hpp"
-#include "soft/threaded_forces.hpp"
 
 #if SAWFLOW_SIMD_AVX512
 #include <immintrin.h>
@@ -28,20 +27,17 @@ SAWFLOW_END_AVX512
 namespace sawflow::soft {
 
 namespace {
-// The serial kernel, or the threaded one when the context carries its scratch for more than one
-// thread (the same forces bit for bit: soft/threaded_forces.hpp).  The threaded kernel is the
-// portable one on either path (its per-pair work is the same pair_force, so its bits are too).
+// The serial kernel on either path; threads run soft/threaded_forces, which calls the portable
+// contact loops per pair (the same bits: the AVX-512 copy does the same operations).
 template <class Law, bool Damping, bool Tangential, bool Uniform>
 void contact_forces(ForceContext& c) {
-    if (c.threaded && c.threaded->threads > 1) threaded_contact_forces<Law, Damping, Tangential, Uniform>(c);
-    else compute_contact_forces<Law, Damping, Tangential, Uniform>(c);
+    compute_contact_forces<Law, Damping, Tangential, Uniform>(c);
 }
 
 #if SAWFLOW_SIMD_AVX512
 template <class Law, bool Damping, bool Tangential, bool Uniform>
 void contact_forces_avx512(ForceContext& c) {
-    if (c.threaded && c.threaded->threads > 1) threaded_contact_forces<Law, Damping, Tangential, Uniform>(c);
-    else avx512::compute_contact_forces<Law, Damping, Tangential, Uniform>(c);
+    avx512::compute_contact_forces<Law, Damping, Tangential, Uniform>(c);
 }
 #endif
 

@@ -44,10 +44,8 @@ struct BaseContactDissipation {
     double torque;   // its torque on the grain
 };
 
-struct ThreadedForces;   // soft/threaded_forces.hpp
-
 // One grain-base contact's terms of the serial sums (the base's force and the elastic energy),
-// listed only for the threaded kernel, which sums them afterwards in the serial order.
+// listed when base_terms is set: the engine sums them per block of grains for the ledger.
 struct BaseContactTerms {
     double fy, fdy, fty, energy;
 };
@@ -81,8 +79,6 @@ struct ForceContext {
     std::vector<BaseContactDissipation>* base_dissipation = nullptr;
     std::size_t base_dissipation_count = 0;
     std::vector<BaseContactTerms>* base_terms = nullptr;   // parallel to base_dissipation when set
-    // The threaded kernel's scratch and thread count (soft/threaded_forces.hpp); null: serial.
-    ThreadedForces* threaded = nullptr;
     double potential_elastic = 0.0;
     double base_force_y = 0.0;        // total y force of the base on the grains
     double base_dissipative_y = 0.0;  // its damping and friction part
