@@ -1002,9 +1002,9 @@ void HardEngineImpl::collide_floor(std::size_t i, double te) {
 }
 
 // A flying grain meets a resting one: it comes to rest on it (comes_to_rest, or trapped, below);
-// or, from above (or slower than the threshold), bounces off it as off the base; or, hit from
-// below, the resting grain is released, with every resting grain it carries, and the two
-// collide as usual.
+// or, from above (or slower than the threshold, or cornered: within tc of its last collision
+// with what the base carries), bounces off it as off the base; or, hit from below, the resting
+// grain is released, with every resting grain it carries, and the two collide as usual.
 void HardEngineImpl::collide_with_resting(std::size_t f, std::size_t r, double te) {
     advance(f, te);
     advance(r, te);
@@ -1016,8 +1016,19 @@ void HardEngineImpl::collide_with_resting(std::size_t f, std::size_t r, double t
     // carries is caught between two of its parts (a valley wall and a resting grain, two resting
     // grains): with both rigid, its binary collisions would repeat at one instant for ever (the
     // TC model's elastic collisions too).  It joins them, whatever its speed, at the first such
-    // contact from below (one that carries it), while the base holds them.
-    const bool trapped = te - rigid_time[f] < tc && nyv > 0.0 && base_holds(drive, g, te);
+    // contact from below (one that carries it), while the base holds them.  Met from below or
+    // from the side (cornered, not trapped), the resting grain is not released either: at zero
+    // gap the impulse goes through it into what carries it, so it stays part of the base and the
+    // flying grain bounces off it (below).  Releasing it would have it meet its own support again
+    // at once, trapped, and rest again with its new velocity dissipated: a corner of the carried
+    // body that absorbs energy at every round is an inelastic collapse at one instant (h = 1,
+    // s = 5, f = 0.6, "soft" laws: a grain between a tooth's steep face and a grain resting on
+    // another with a near-horizontal contact, 5760 events at one time; tests/cpp/
+    // test_hard_resting.cpp, CorneredGrainDoesNotReleaseTheRestingGrain).  Against the rigid
+    // corner the TC model's elastic collisions end: a disk in a wedge of opening alpha hits its
+    // walls at most about pi / alpha times.
+    const bool cornered = te - rigid_time[f] < tc;
+    const bool trapped = cornered && nyv > 0.0 && base_holds(drive, g, te);
     rigid_time[f] = te;
     rigid_grain[f] = 1;
     if (trapped || (v_threshold > 0.0 && comes_to_rest(f, te, nxv, nyv, false, smooth(tangential_rule(false))))) {
@@ -1030,12 +1041,12 @@ void HardEngineImpl::collide_with_resting(std::size_t f, std::size_t r, double t
     const double ub = drive.velocity(te);
     GrainKinematics a{vx[f], vy[f], w[f], mass[f], inertia[f], radius[f]};
     const double approach = approach_speed_base(a, nxv, nyv, ub);
-    if (nyv > 0.0 || approach < v_threshold) {
-        // Hit from above, the resting grain is pressed onto what carries it, down to the base:
-        // it takes the impulse as part of the base (infinite mass, no spin, the base's
-        // velocity), and the flying grain bounces off it with the grain-grain law (TC model and
-        // threshold included).  A touch slower than the threshold from below does not dislodge
-        // it either (elastic and smooth, the threshold's rule).
+    if (nyv > 0.0 || approach < v_threshold || cornered) {
+        // Hit from above (or cornered, above), the resting grain is pressed onto what carries
+        // it, down to the base: it takes the impulse as part of the base (infinite mass, no
+        // spin, the base's velocity), and the flying grain bounces off it with the grain-grain
+        // law (TC model and threshold included).  A touch slower than the threshold from below
+        // does not dislodge it either (elastic and smooth, the threshold's rule).
         const CollisionModel model = collision_model(te - last_collision[f] < tc, approach, &RestitutionLaw::grain_grain,
                                                      tangential_rule(false));
         const CollisionOutcome out = collide_with_base(a, nxv, nyv, ub, model.e, model.rule);

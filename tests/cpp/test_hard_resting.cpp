@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <utility>
 #include <vector>
 
 #include <gtest/gtest.h>
@@ -412,3 +413,84 @@ TEST(HardResting, BedOnTheFloorComesToRest) {
 }
 
 }  // namespace
+
+// A grain cornered between a tooth's steep face and a resting grain (the event storm of
+// validation/thin_layers.py at h = 1, s = 5, f = 0.6 and h = 2, s = 5, f = 0.7, "soft" laws: 5760
+// and 11520 events at one time).  The three grains as they were at the storm, shifted into the
+// base frame of the first lowest point: grain 0 flying, touching a base disk of the steep face
+// (normal (1.0, -0.011)) and grain 1 (normal (-0.988, -0.154) from 1 to 0: grain 0 below it);
+// grain 1 resting on grain 2 through a near-horizontal contact (normal (-0.997, 0.083)), grain 2
+// resting.  Grain 0 moves up into that wedge (about 9.5 degrees), at 0.2.  It hit grain 1 from
+// below, which released it; pushed into grain 2 at zero gap, grain 1 was trapped and rested
+// again at once, its new velocity dissipated, and grain 0, bounced back by the face, hit it
+// again: the corner absorbed energy at every round, an inelastic collapse at one instant (82
+// releases and 281 events here, the storm's thousands there).  A cornered grain (within tc of
+// its last collision with what the base carries) leaves a resting grain resting: it bounces off
+// the rigid corner, elastically by the TC model, a few reflections (about pi / 9.5 degrees at
+// most), and falls out of it; only its first hit, not yet cornered, may release grain 1.
+TEST(HardResting, CorneredGrainDoesNotReleaseTheRestingGrain) {
+    Scene s;
+    s.grains.layers = 1;
+    s.base.teeth = 5;
+    s.drive.frequency = 0.6;
+    HardEngine e(s);
+    sawflow::hard::HardCheckpoint c = e.checkpoint();
+    const double shift = -1.0 - 0.2745880505736442;   // y_b at the first lowest point minus y_b at the storm
+    c.x = {72.50496881270743, 73.45671033095812, 74.378696308204};
+    c.y = {1.9597317460004755 + shift, 2.108349819671533 + shift, 2.031155358447193 + shift};
+    c.diameter = {0.9846310918219388, 0.9419194519054145, 0.9085044207051397};
+    c.vx = {0.0, 0.0, 0.0};
+    c.vy = {0.2, 0.0, 0.0};   // the base's velocity is 0 at its lowest point
+    c.omega = {0.0, 0.0, 0.0};
+    c.x_unwrapped = c.x;
+    c.last_collision.assign(3, -1e300);
+    c.resting = {0, 1, 1};
+    e.restore(c);
+    const DriveMotion d(s.drive);
+    const double t0 = e.time(), rest1 = c.y[1] - d.position(t0), rest2 = c.y[2] - d.position(t0);
+    const auto e0 = e.energy();
+    e.advance_to(t0 + 0.01);
+    const auto& st = e.statistics();
+    std::printf("cornered grain: %lld grain and %lld base collisions, %lld releases, %lld rest entries\n",
+                static_cast<long long>(st.grain_collisions), static_cast<long long>(st.base_collisions),
+                static_cast<long long>(st.rest_releases), static_cast<long long>(st.rest_entries));
+    EXPECT_LE(st.rest_releases, 1);
+    EXPECT_LE(st.rest_entries, 1);
+    EXPECT_LE(st.grain_collisions + st.base_collisions, 40);
+    // Grains 1 and 2 still rest where they did; grain 0 has left the corner, falling in the base
+    // frame; nothing overlaps and the ledger closes to rounding.
+    const double t = e.time();
+    for (const auto& [k, h] : {std::pair<int, double>{1, rest1}, std::pair<int, double>{2, rest2}}) {
+        EXPECT_EQ(e.vx()[k], 0.0) << "grain " << k;
+        EXPECT_NEAR(e.vy()[k], d.velocity(t), 1e-12) << "grain " << k;
+        EXPECT_NEAR(e.y()[k] - d.position(t), h, 1e-12) << "grain " << k;
+    }
+    EXPECT_LT(e.vy()[0] - d.velocity(t), 0.0);
+    EXPECT_LE(e.max_overlap(), 1e-9);
+    const auto e1 = e.energy();
+    EXPECT_NEAR(e1.total() - e0.total(), (e1.work_base - e0.work_base) - (e1.dissipated - e0.dissipated),
+                1e-12 * (1.0 + std::abs(e0.total())));
+    // The whole cycle runs (the lift-off releases both) without a storm.
+    EXPECT_NO_THROW(e.advance_cycles(1));
+    EXPECT_LE(e.max_overlap(), 1e-9);
+}
+
+// The thin layer whose run stopped with the storm: h = 1, s = 5, f = 0.6, "soft" restitution and
+// tangential rule, stopped in cycle 697 (5760 events at t = 1163.4071178989866) before the fix.
+// The cycle at which a corner forms depends on the trajectory's rounding, so this is the
+// regression on this tool chain; the test above is the mechanism itself.
+TEST(HardResting, ThinLayerWithWideTeethRunsWithoutStorm) {
+    Scene s;
+    s.grains.layers = 1;
+    s.base.teeth = 5;
+    s.drive.frequency = 0.6;
+    s.hard.restitution_law = "soft";
+    s.hard.tangential = "soft";
+    HardEngine e(s);
+    const auto e0 = e.energy();
+    EXPECT_NO_THROW(e.advance_cycles(800));
+    EXPECT_LE(e.max_overlap(), 1e-9);
+    const auto e1 = e.energy();
+    EXPECT_NEAR(e1.total() - e0.total(), (e1.work_base - e0.work_base) - (e1.dissipated - e0.dissipated),
+                1e-9 * e1.dissipated);
+}
