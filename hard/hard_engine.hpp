@@ -31,7 +31,11 @@
 // rounding).  It flies off again, with the base's velocity, at the lift-off, where the base's
 // downward acceleration reaches g (sin(omega t) = 1 / Gamma, rising: hard/collision_prediction.hpp
 // lift_off_time; every resting grain at once), or when a flying grain hits it faster than the
-// threshold (then with every resting grain it carries).  A slow flying grain that lands on a
+// threshold from below (then with every resting grain it carries), unless that grain met what
+// the base carries within tc before: cornered between two of its parts (a steep face and a
+// resting grain), it bounces off the resting grain as off the base, since releasing it into its
+// own support at zero gap made the corner an inelastic collapse at one instant (an event
+// storm; hard_engine.cpp, collide_with_resting).  A slow flying grain that lands on a
 // resting grain comes to rest on it, so a bed at rest costs a few events per grain and cycle
 // (its cell crossings as the base carries it) instead of the collapse's 10^4 per unit time.
 // Which grains rest is part of the state (checkpoints carry it).
