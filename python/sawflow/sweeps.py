@@ -69,13 +69,16 @@ __all__ = ["Sweep", "sweep", "load_sweep", "SweepPoint", "POINT_FORMAT", "DATASE
 # or the engines' trajectories change (the point must equal a plain run bit for bit): points of
 # another format are then run anew (their files have other names). The digest covers the
 # scene's keys that differ from their defaults, so a new key whose default keeps the old
-# behaviour leaves every finished point valid. (3: soft.skin's default 0.3 -> 0.6 and the
+# behaviour leaves every finished point valid. (4: in the hard engine a grain cornered
+# against what the base carries bounces off a resting grain instead of releasing it, and grains
+# rest on the floor of a box without a base, which change the trajectories of beds with resting
+# grains; 3: soft.skin's default 0.3 -> 0.6 and the
 # neighbour list in canonical pair order, which change every soft trajectory, and the hard
 # engine's grains at rest on the base, which change its beds' trajectories; 2: the digest of
 # the non-default keys; 1 was of the full scene text.) Run-file layout 3 (H5MD frames with
 # velocities, units, /base) needed no bump: the dataset reads nothing that changed, and points
 # of layout 2 still load; their checkpoints are refused by read_partial and run afresh.
-POINT_FORMAT = 3
+POINT_FORMAT = 4
 SPEC_NAME = "sweep.toml"
 DATASET_NAME = "sweep.nc"
 POINTS_DIR = "points"
