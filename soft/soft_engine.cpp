@@ -181,6 +181,12 @@ public:
     SoftEngineImpl(const core::Scene& s, int threads);
 
     void step_once();
+    // The arrays the drift reads and writes (step_once and the team's steps).
+    DriftArrays drift_arrays() {
+        return {x.data(),      y.data(),      vx.data(),       vy.data(),          xu.data(),    vpx.data(),
+                vpy.data(),    fx.data(),     fy.data(),       w.data(),           wp.data(),    torque.data(),
+                inv_mass.data(), inv_inertia.data(), sigma.data(), x_built.data(), y_built.data()};
+    }
     std::vector<core::CycleRecord> run_to_step(std::int64_t target);
     std::vector<core::CycleRecord> run_team(std::int64_t target);   // run_to_step on a team
     void compute_forces();   // accumulates into zeroed force arrays (see pair_forces.hpp)
@@ -850,10 +856,7 @@ void SoftEngineImpl::step_once() {
     const std::size_t n = x.size();
     // First half kick and drift: v_{n+1/2}, x_{n+1}; then the predicted v~_{n+1} that the
     // velocity-dependent forces at n+1 see.
-    const DriftArrays arrays{x.data(),       y.data(),  vx.data(),     vy.data(),     xu.data(),
-                             vpx.data(),     vpy.data(), fx.data(),    fy.data(),     w.data(),
-                             wp.data(),      torque.data(), inv_mass.data(), inv_inertia.data(), sigma.data(),
-                             x_built.data(), y_built.data()};
+    const DriftArrays arrays = drift_arrays();
     const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential, simd_path);
     const double width = scene.box.width, height = scene.box.height, limit2 = v_limit * v_limit, skin2 = skin * skin;
     const DriftFlags flags = drift_fn(arrays, n, dt, g, width, height, limit2, skin2);
@@ -976,10 +979,7 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
     const int T = team();
     ensure_team(T);
     const std::size_t n = x.size();
-    const DriftArrays arrays{x.data(),       y.data(),  vx.data(),     vy.data(),     xu.data(),
-                             vpx.data(),     vpy.data(), fx.data(),    fy.data(),     w.data(),
-                             wp.data(),      torque.data(), inv_mass.data(), inv_inertia.data(), sigma.data(),
-                             x_built.data(), y_built.data()};
+    const DriftArrays arrays = drift_arrays();
     const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential, simd_path);
     const double width = scene.box.width, height = scene.box.height, limit2 = v_limit * v_limit, skin2 = skin * skin;
     const std::int64_t first = step;
