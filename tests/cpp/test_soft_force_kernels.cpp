@@ -15,6 +15,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.hpp"
+
 #include "core/base_geometry.hpp"
 #include "core/contact_laws.hpp"
 #include "core/drive.hpp"
@@ -209,14 +211,7 @@ INSTANTIATE_TEST_SUITE_P(Laws, ForceKernels, ::testing::Values("wca", "linear"))
 // given the same two-diameter state, run on bit for bit alike (with the uniform kernel kept, the
 // first would treat every grain as of the first grain's diameter).
 TEST(ForceKernels, EngineSwitchesKernelWhenSetStateChangesTheDiameters) {
-    Scene s;
-    s.base.kind = "none";
-    s.box.periodic_y = true;
-    s.gravity = 0.0;
-    s.box.width = 12.0;
-    s.box.height = 12.0;
-    s.grains.columns = 10;
-    s.grains.layers = 8;
+    Scene s = sawflow::test::bulk_box(12.0, 12.0, 10, 8);
     s.grains.diameter_min = 1.0;
     s.grains.initial_speed = 1.0;
     SoftEngine mono(s);

@@ -13,6 +13,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.hpp"
+
 #include "core/scene.hpp"
 #include "soft/neighbour_list.hpp"
 #include "soft/soft_engine.hpp"
@@ -96,14 +98,7 @@ TEST(NeighbourListOrder, TrajectoryDoesNotDependOnTheSkin) {
     sawflow::core::Scene paper;
     paper.grains.layers = 4;
     paper.drive.frequency = 0.5;
-    sawflow::core::Scene bulk;
-    bulk.base.kind = "none";
-    bulk.box.periodic_y = true;
-    bulk.gravity = 0.0;
-    bulk.box.width = 12.0;
-    bulk.box.height = 12.0;
-    bulk.grains.columns = 10;
-    bulk.grains.layers = 8;
+    sawflow::core::Scene bulk = sawflow::test::bulk_box(12.0, 12.0, 10, 8);
     bulk.grains.initial_speed = 1.0;
     for (sawflow::core::Scene s : {paper, bulk}) {
         s.soft.skin = 0.2;

@@ -9,6 +9,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.hpp"
+
 #include "core/base_geometry.hpp"
 #include "core/contact_laws.hpp"
 #include "core/drive.hpp"
@@ -217,14 +219,7 @@ TEST(SimdPath, TrajectoriesAreTheSameBitForBit) {
     saw.drive.frequency = 0.5;
     Scene floor = saw;
     floor.base.kind = "none";
-    Scene bulk;
-    bulk.base.kind = "none";
-    bulk.box.periodic_y = true;
-    bulk.gravity = 0.0;
-    bulk.box.width = 12.0;
-    bulk.box.height = 12.0;
-    bulk.grains.columns = 10;
-    bulk.grains.layers = 8;
+    Scene bulk = sawflow::test::bulk_box(12.0, 12.0, 10, 8);
     bulk.grains.initial_speed = 1.0;
     Scene frictionless = saw;
     frictionless.contact.mu = 0.0;

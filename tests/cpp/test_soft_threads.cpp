@@ -113,14 +113,7 @@ TEST(SoftThreads, MonodisperseAndFrictionlessAreBitIdentical) {
 }
 
 TEST(SoftThreads, PeriodicBulkIsBitIdentical) {
-    Scene s;
-    s.base.kind = "none";
-    s.box.periodic_y = true;
-    s.gravity = 0.0;
-    s.box.width = 30.0;
-    s.box.height = 30.0;
-    s.grains.columns = 25;
-    s.grains.layers = 20;
+    Scene s = sawflow::test::bulk_box(30.0, 30.0, 25, 20);
     s.grains.initial_speed = 1.0;
     expect_thread_independent(s, 2);
 }
