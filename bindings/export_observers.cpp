@@ -17,6 +17,7 @@ void export_observers(py::module_& m) {
         .def_readonly("potential_gravity", &EnergyLedger::potential_gravity)
         .def_readonly("potential_elastic", &EnergyLedger::potential_elastic)
         .def_readonly("work_base", &EnergyLedger::work_base)
+        .def_readonly("work_walls", &EnergyLedger::work_walls)
         .def_readonly("dissipated", &EnergyLedger::dissipated)
         .def_readonly("kinetic_fluctuation", &EnergyLedger::kinetic_fluctuation)
         .def_property_readonly("dissipated_normal_grain", [](const EnergyLedger& e) { return e.channels.normal_grain; })

@@ -23,10 +23,12 @@ py::dict to_dict(const SoftCheckpoint& c) {
     d["fx"] = to_array(c.fx);
     d["fy"] = to_array(c.fy);
     d["torque"] = to_array(c.torque);
+    d["fy_dissipative"] = to_array(c.fy_dissipative);
     d["x_unwrapped"] = to_array(c.x_unwrapped);
     d["diameter"] = to_array(c.diameter);
     d["boundary_power"] = to_array(c.boundary_power);
     d["work_base_total"] = c.work_base_total;
+    d["work_walls_total"] = c.work_walls_total;
     d["dissipated_total"] = c.dissipated_total;
     d["dissipated_channels_total"] = channels_to_array(c.dissipated_channels_total);
     d["top_wall_hits_total"] = c.top_wall_hits_total;
@@ -47,10 +49,14 @@ SoftCheckpoint from_dict(const py::dict& d) {
     c.fx = vec<double>(d, "fx");
     c.fy = vec<double>(d, "fy");
     c.torque = vec<double>(d, "torque");
+    if (d.contains("fy_dissipative")) c.fy_dissipative = vec<double>(d, "fy_dissipative");
     c.x_unwrapped = vec<double>(d, "x_unwrapped");
     c.diameter = vec<double>(d, "diameter");
     c.boundary_power = vec<double>(d, "boundary_power");
     c.work_base_total = item<double>(d, "work_base_total");
+    // Checkpoints written before the walls' work was booked have none: its total starts at 0
+    // (the per-cycle values after the restart are complete; the trajectory does not depend on it).
+    c.work_walls_total = d.contains("work_walls_total") ? item<double>(d, "work_walls_total") : 0.0;
     c.dissipated_total = item<double>(d, "dissipated_total");
     c.dissipated_channels_total = channels_from_dict(d, "dissipated_channels_total");
     c.top_wall_hits_total = item<std::int64_t>(d, "top_wall_hits_total");

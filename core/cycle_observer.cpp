@@ -17,7 +17,7 @@ void CycleObserver::reassign(const std::vector<double>& y, double base_offset, c
 
 void CycleObserver::begin(const std::vector<double>& y, double base_offset, const std::vector<double>& x_unwrapped) {
     reassign(y, base_offset, x_unwrapped);
-    work_base = dissipated = 0.0;
+    work_base = work_walls = dissipated = 0.0;
     channels = DissipationChannels{};
     top_wall_hits = 0;
 }
@@ -33,6 +33,7 @@ CycleRecord CycleObserver::end(std::int64_t cycle, double time_end, double perio
     r.stratum_count = std::move(f.stratum_count);
     r.energy = state;
     r.energy.work_base = work_base;
+    r.energy.work_walls = work_walls;
     r.energy.dissipated = dissipated;
     r.energy.channels = channels;
     r.top_wall_hits = top_wall_hits;

@@ -1,7 +1,7 @@
 // What both engines measure over one cycle (a lowest point of the base to the next), as one
 // accumulator that knows nothing of the engine (shared/DESIGN.md, convention 7): the strata
 // assignment at the start (core::StrataFlow, from the heights z = y - y_b above the base), the
-// base's work, the dissipation and the top-wall reflections the engine books during the cycle,
+// base's work, the walls' work, the dissipation and the top-wall reflections the engine books during the cycle,
 // and the cycle's record at the end.
 #pragma once
 
@@ -30,6 +30,7 @@ public:
 
     // Booked by the engine during the cycle.
     double work_base = 0.0;
+    double work_walls = 0.0;
     double dissipated = 0.0;
     DissipationChannels channels;
     std::int64_t top_wall_hits = 0;

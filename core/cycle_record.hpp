@@ -14,7 +14,8 @@ struct CycleRecord {
     double flow = 0.0;         // total unwrapped x displacement / (N * period)
     std::vector<double> stratum_displacement;
     std::vector<std::int64_t> stratum_count;
-    // kinetic_* and potential_* at the end of the cycle; work_base and dissipated over the cycle.
+    // kinetic_* and potential_* at the end of the cycle; work_base, work_walls and dissipated over
+    // the cycle.
     EnergyLedger energy;
     std::int64_t top_wall_hits = 0;   // reflections at the top wall during the cycle
 };

@@ -1,6 +1,7 @@
 // Energy ledger shared by both engines (shared/DESIGN.md "Measurements").
-// kinetic and potential are values at one instant; work_base and dissipated are totals over an
-// interval.  Closure: (K + U)(t2) - (K + U)(t1) = work_base - dissipated over [t1, t2].
+// kinetic and potential are values at one instant; work_base, work_walls and dissipated are
+// totals over an interval.  Closure: (K + U)(t2) - (K + U)(t1) = work_base + work_walls -
+// dissipated over [t1, t2].
 #pragma once
 
 #include <cstddef>
@@ -35,6 +36,12 @@ struct EnergyLedger {
     double potential_gravity = 0.0;
     double potential_elastic = 0.0;
     double work_base = 0.0;    // work done by the base on the grains
+    // Work done by the box's flat walls (the lid, and the floor of a box without a base).  The
+    // hard engine's reflections are exact and do none.  The soft engine's reflection at the end
+    // of a drift keeps |v| but moves the grain by up to dt |v_y| against gravity and its contacts:
+    // an error of the discrete dynamics of order dt per reflection, booked here so that the
+    // ledger closes and the error is seen (soft/soft_engine.hpp).
+    double work_walls = 0.0;
     double dissipated = 0.0;   // energy removed by damping and friction (soft) or collisions (hard)
     DissipationChannels channels;   // dissipated by channel (same interval)
     // The translational kinetic energy relative to the centre-of-mass velocity,

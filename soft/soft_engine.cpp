@@ -59,15 +59,17 @@ namespace {
 // for value.
 struct DriftArrays {
     double *__restrict x, *__restrict y, *__restrict vx, *__restrict vy, *__restrict xu, *__restrict vpx,
-        *__restrict vpy, *__restrict fx, *__restrict fy, *__restrict w, *__restrict wp, *__restrict torque;
-    const double *__restrict inv_mass, *__restrict inv_inertia, *__restrict sigma, *__restrict x_built,
-        *__restrict y_built;
+        *__restrict vpy, *__restrict fx, *__restrict fy, *__restrict fdx, *__restrict fdy, *__restrict w, *__restrict wp, *__restrict torque,
+        *__restrict wall_work, *__restrict wall_move;
+    const double *__restrict mass, *__restrict inv_mass, *__restrict inv_inertia, *__restrict sigma,
+        *__restrict x_built, *__restrict y_built;
 };
 
 struct DriftFlags {
     bool too_fast = false;     // some |v_{n+1/2}| above the runaway limit, or not finite
     bool past_skin = false;    // some displacement since the build beyond skin / 2
     std::int64_t top_hits = 0;
+    std::int64_t bottom_hits = 0;   // reflections at the floor (a box without a base)
 };
 
 template <bool PeriodicY, bool BottomWall, bool Tangential>
@@ -76,16 +78,18 @@ template <bool PeriodicY, bool BottomWall, bool Tangential>
     // Local restrict pointers: what the compiler needs to see that the arrays do not overlap.
     double *__restrict x = arrays.x, *__restrict y = arrays.y, *__restrict vx = arrays.vx, *__restrict vy = arrays.vy,
                        *__restrict xu = arrays.xu, *__restrict vpx = arrays.vpx, *__restrict vpy = arrays.vpy,
-                       *__restrict fx = arrays.fx, *__restrict fy = arrays.fy, *__restrict w = arrays.w,
-                       *__restrict wp = arrays.wp, *__restrict torque = arrays.torque;
-    const double *__restrict inv_mass = arrays.inv_mass, *__restrict inv_inertia = arrays.inv_inertia,
+                       *__restrict fx = arrays.fx, *__restrict fy = arrays.fy, *__restrict fdx = arrays.fdx,
+                       *__restrict fdy = arrays.fdy, *__restrict w = arrays.w,
+                       *__restrict wp = arrays.wp, *__restrict torque = arrays.torque,
+                       *__restrict wall_work = arrays.wall_work, *__restrict wall_move = arrays.wall_move;
+    const double *__restrict mass = arrays.mass, *__restrict inv_mass = arrays.inv_mass, *__restrict inv_inertia = arrays.inv_inertia,
                  *__restrict sigma = arrays.sigma, *__restrict x_built = arrays.x_built,
                  *__restrict y_built = arrays.y_built;
     const double half = 0.5 * dt;
     // Counts of grains too fast, past the skin and reflected, kept as doubles (exact below 2^53),
     // the element type of the loop, so that it vectorises.
-    double too_fast = 0.0, past_skin = 0.0, hits = 0.0;
-#pragma omp simd reduction(+ : too_fast, past_skin, hits)
+    double too_fast = 0.0, past_skin = 0.0, hits = 0.0, lows = 0.0;
+#pragma omp simd reduction(+ : too_fast, past_skin, hits, lows)
     for (std::size_t i = 0; i < n; ++i) {
         const double ax = fx[i] * inv_mass[i], ay = fy[i] * inv_mass[i] - g;
         const double vxi = vx[i] + half * ax;
@@ -99,17 +103,28 @@ template <bool PeriodicY, bool BottomWall, bool Tangential>
         if constexpr (PeriodicY) {
             yi = yi >= height ? yi - height : (yi < 0.0 ? yi + height : yi);
         } else {
+            const double vy_free = vyi;
             const double top = height - 0.5 * sigma[i];
             const bool hit = yi > top;   // specular reflection at the top wall, counted
             yi = hit ? 2.0 * top - yi : yi;
             vyi = hit ? -vyi : vyi;
             hits += hit ? 1.0 : 0.0;
+            bool reflected = hit;
             if constexpr (BottomWall) {
                 const double bottom = 0.5 * sigma[i];
                 const bool low = yi < bottom;
                 yi = low ? 2.0 * bottom - yi : yi;
                 vyi = low ? -vyi : vyi;
+                lows += low ? 1.0 : 0.0;
+                reflected = reflected || low;
             }
+            // The walls' work that keeps the ledger closed (soft_engine.hpp): its F_n part now,
+            // and the factor of F_{n+1}, added by the ledger after the forces.  Exactly 0 for a
+            // grain not reflected.
+            const double moved = yi - y[i], free_move = dt * vy_free;
+            const double conservative_y = fy[i] - fdy[i] - mass[i] * g;
+            wall_work[i] = reflected ? 0.5 * conservative_y * (free_move - moved) : 0.0;
+            wall_move[i] = reflected ? -0.5 * (moved + free_move) : 0.0;
         }
         // Displacement since the neighbour list was built (a periodic wrap in y looks like a
         // jump and only causes an early rebuild).
@@ -124,6 +139,8 @@ template <bool PeriodicY, bool BottomWall, bool Tangential>
         vpy[i] = vyi + half * ay;
         fx[i] = 0.0;   // the force kernel accumulates into zeroed arrays
         fy[i] = 0.0;
+        fdx[i] = 0.0;
+        fdy[i] = 0.0;
         if constexpr (Tangential) {
             const double wi = w[i] + half * torque[i] * inv_inertia[i];
             w[i] = wi;
@@ -131,14 +148,15 @@ template <bool PeriodicY, bool BottomWall, bool Tangential>
             torque[i] = 0.0;
         }
     }
-    return {too_fast > 0.0, past_skin > 0.0, static_cast<std::int64_t>(hits)};
+    return {too_fast > 0.0, past_skin > 0.0, static_cast<std::int64_t>(hits), static_cast<std::int64_t>(lows)};
 }
 
 // The arrays from grain i0 on (a thread's slice).
 DriftArrays offset(const DriftArrays& a, std::size_t i0) {
     return {a.x + i0,        a.y + i0,        a.vx + i0,       a.vy + i0,       a.xu + i0,         a.vpx + i0,
-            a.vpy + i0,      a.fx + i0,       a.fy + i0,       a.w + i0,        a.wp + i0,         a.torque + i0,
-            a.inv_mass + i0, a.inv_inertia + i0, a.sigma + i0, a.x_built + i0, a.y_built + i0};
+            a.vpy + i0,      a.fx + i0,       a.fy + i0,       a.fdx + i0,      a.fdy + i0,        a.w + i0,        a.wp + i0,         a.torque + i0,
+            a.wall_work + i0, a.wall_move + i0, a.mass + i0,    a.inv_mass + i0, a.inv_inertia + i0, a.sigma + i0,   a.x_built + i0,
+            a.y_built + i0};
 }
 
 // The drift from the portable copy or the AVX-512 one (soft/simd_path.hpp: the same bits).
@@ -184,17 +202,20 @@ public:
     // The arrays the drift reads and writes (step_once and the team's steps).
     DriftArrays drift_arrays() {
         return {x.data(),      y.data(),      vx.data(),       vy.data(),          xu.data(),    vpx.data(),
-                vpy.data(),    fx.data(),     fy.data(),       w.data(),           wp.data(),    torque.data(),
-                inv_mass.data(), inv_inertia.data(), sigma.data(), x_built.data(), y_built.data()};
+                vpy.data(),    fx.data(),     fy.data(),       fdx.data(),         fdy.data(),   w.data(),           wp.data(),    torque.data(),
+                wall_work.data(), wall_move.data(), mass.data(), inv_mass.data(), inv_inertia.data(), sigma.data(), x_built.data(),
+                y_built.data()};
     }
     std::vector<core::CycleRecord> run_to_step(std::int64_t target);
     std::vector<core::CycleRecord> run_team(std::int64_t target);   // run_to_step on a team
     void compute_forces();   // accumulates into zeroed force arrays (see pair_forces.hpp)
     void forces_of_given_state();
-    void second_kick_and_ledger(bool kick, bool accumulate);
+    // reflected: some grain was reflected at a wall in the drift before (its walls' work).
+    void second_kick_and_ledger(bool kick, bool accumulate, bool reflected = false);
     // Its two halves: the kick and the ledger's per-block sums of grains [sl.begin, sl.end)
     // (whole blocks, grain_slice), then the step's totals from the blocks' sums in block order.
-    void kick_and_ledger_blocks(bool kick, GrainSlice sl);
+    void kick_and_ledger_blocks(bool kick, GrainSlice sl, bool reflected);
+    void wall_ledger_blocks(GrainSlice sl, bool reflected);
     void finish_ledger(bool accumulate);
     // The context of a force evaluation at step s, on the serial list or the team's.
     ForceContext context_at(std::int64_t s, bool team_list) const;
@@ -204,7 +225,7 @@ public:
     void ensure_team(int size);
     void team_build(int t, GrainSlice sl);
     void gather_forces(GrainSlice sl);
-    void team_kick_and_ledger(GrainSlice sl);
+    void team_kick_and_ledger(GrainSlice sl, bool reflected);
     void base_ledger_blocks(GrainSlice sl);
     void publish_records(int t);
     bool team_within_skin(int t, GrainSlice sl);
@@ -240,6 +261,9 @@ public:
     std::int64_t step = 0, cycle = 0;
 
     std::vector<double> x, y, vx, vy, w, sigma, mass, inv_mass, inertia, inv_inertia;
+    // Per grain, the walls' work of the latest drift: its F_n part and the factor of F_{n+1}
+    // (0 unless reflected; drift_body, kick_and_ledger_blocks).
+    std::vector<double> wall_work, wall_move;
     std::vector<double> fx, fy, fdx, fdy, torque, xu, vpx, vpy, wp;
     // The dissipative forces split by channel (soft/pair_forces.hpp, ForceContext): grain-grain
     // tangential force per grain, and each grain-base contact's parts.
@@ -278,6 +302,7 @@ public:
     // contacts' records they read: one list (serial kernel) or one per thread, each in grain order.
     struct LedgerSums {
         double dissipative, grain_tangential, base_normal, base_tangential, base_fy, base_fdy, base_fty;
+        double walls;   // the walls' work of the step (wall_ledger_blocks)
     };
     std::vector<LedgerSums> ledger_blocks;
     struct RecordList {
@@ -299,7 +324,7 @@ public:
     double elastic_energy() const;
     double step_work = 0.0, step_diss = 0.0;   // W_n, D_n of the latest force evaluation
     core::DissipationChannels step_channels;   // D_n by channel
-    double work_total = 0.0, diss_total = 0.0;
+    double work_total = 0.0, diss_total = 0.0, walls_total = 0.0;
     core::DissipationChannels channels_total;
     std::int64_t top_hits_total = 0;
     core::CycleObserver observer;
@@ -391,7 +416,7 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s, int threads_)
 
 void SoftEngineImpl::resize(std::size_t n) {
     for (auto* v : {&x, &y, &vx, &vy, &w, &sigma, &mass, &inv_mass, &inertia, &inv_inertia, &fx, &fy, &fdx, &fdy,
-                    &torque, &xu, &vpx, &vpy, &wp, &fgtx, &fgty, &x_built, &y_built})
+                    &torque, &xu, &vpx, &vpy, &wp, &fgtx, &fgty, &x_built, &y_built, &wall_work, &wall_move})
         v->assign(n, 0.0);
     ledger_blocks.assign(static_cast<std::size_t>((n + kLedgerBlock - 1) / kLedgerBlock), LedgerSums{});
     skin_blocks.assign(ledger_blocks.size(), {0.0, 0.0});
@@ -580,12 +605,13 @@ void SoftEngineImpl::gather_forces(GrainSlice sl) {
 // gather_forces, the kick and the ledger's per-block sums of kick_and_ledger_blocks in one pass
 // over the slice (the same arithmetic, value for value; the dissipative parts are read from the
 // threads' arrays, never stored in the engine's).
-void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl) {
+void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl, bool reflected) {
     const double half = 0.5 * dt;
     const std::int32_t* owner = threaded.owner.data();
     ThreadedForces::Part* parts = threaded.parts.data();
     double *__restrict vx_ = vx.data(), *__restrict vy_ = vy.data(), *__restrict w_ = w.data();
-    double *__restrict fx_ = fx.data(), *__restrict fy_ = fy.data(), *__restrict t_ = torque.data();
+    double *__restrict fx_ = fx.data(), *__restrict fy_ = fy.data(), *__restrict fdy_ = fdy.data(),
+                       *__restrict t_ = torque.data();
     const double *__restrict im = inv_mass.data(), *__restrict ii = inv_inertia.data();
     for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
         const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
@@ -596,6 +622,7 @@ void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl) {
             p.fx[i] = p.fy[i] = p.fdx[i] = p.fdy[i] = 0.0;
             fx_[i] = fxi;
             fy_[i] = fyi;
+            fdy_[i] = fdyi;   // for the walls' work (wall_ledger_blocks, the next drift)
             const double vxi = vx_[i] + half * fxi * im[i], vyi = vy_[i] + half * (fyi * im[i] - g);
             vx_[i] = vxi;
             vy_[i] = vyi;
@@ -615,6 +642,7 @@ void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl) {
         ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].grain_tangential = p_gt;
     }
     base_ledger_blocks(sl);
+    wall_ledger_blocks(sl, reflected);
 }
 
 // Thread t's base records, for the ledger's blocks (every thread reads them after the next meeting).
@@ -722,12 +750,12 @@ KickFunction select_kick(SimdPath path) {
 // Second half kick v_n = v_{n-1/2} + dt/2 a_n (skipped at construction and after set_state,
 // where v_n is given), then the ledger's W_n and D_n with the synchronised velocity v_n (see the
 // header); accumulate adds the step's trapezoid share to the totals.
-void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate) {
-    kick_and_ledger_blocks(kick, {0, x.size()});
+void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate, bool reflected) {
+    kick_and_ledger_blocks(kick, {0, x.size()}, reflected);
     finish_ledger(accumulate);
 }
 
-void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl) {
+void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool reflected) {
     const double half = 0.5 * dt;
     if (kick) {   // its own loop, which vectorises (the sums below keep their order: they cannot)
         const KickArrays arrays{vx.data(), vy.data(), w.data(), fx.data(), fy.data(), torque.data(), inv_mass.data(),
@@ -745,8 +773,8 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl) {
         const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
         double power_dissipative = 0.0, p_gt = 0.0;
         for (std::size_t i = b0; i < b1; ++i) {
+            // (fdx, fdy: zeroed by the next drift, which reads fdy for the walls' work)
             power_dissipative += fdx[i] * vx[i] + fdy[i] * vy[i];
-            fdx[i] = fdy[i] = 0.0;   // read only here: zeroed for the next force evaluation
             if (tangential) {
                 const double pw = torque[i] * w[i];
                 power_dissipative += pw;
@@ -758,6 +786,23 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl) {
         ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].grain_tangential = p_gt;
     }
     base_ledger_blocks(sl);
+    wall_ledger_blocks(sl, reflected);
+}
+
+// The walls' work of the step's reflections per block of grains, in grain order (the same sums
+// for any number of threads and either SIMD path): the F_n part the drift left in wall_work
+// plus wall_move times the conservative y-force F_{n+1} (gravity and fy - fdy: the damping and
+// friction forces' power is booked as dissipation, and they flip with the velocity at a
+// reflection).  Booked whole in this step.
+void SoftEngineImpl::wall_ledger_blocks(GrainSlice sl, bool reflected) {
+    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
+        const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
+        double walls = 0.0;
+        if (reflected)
+            for (std::size_t i = b0; i < b1; ++i)
+                walls += wall_work[i] + wall_move[i] * (fy[i] - fdy[i] - mass[i] * g);
+        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].walls = walls;
+    }
 }
 
 // The base contacts' part of the ledger's block sums (after the grains' part of each block).
@@ -805,7 +850,7 @@ void SoftEngineImpl::base_ledger_blocks(GrainSlice sl) {
                 if (tangential) base_fty_ += term.fty;
             }
         }
-        sums = {sums.dissipative, p_gt, p_bn, p_bt, base_fy_, base_fdy_, base_fty_};
+        sums = {sums.dissipative, p_gt, p_bn, p_bt, base_fy_, base_fdy_, base_fty_, sums.walls};
     }
 }
 
@@ -821,6 +866,7 @@ void SoftEngineImpl::finish_ledger(bool accumulate) {
         sum.base_fy += l.base_fy;
         sum.base_fdy += l.base_fdy;
         sum.base_fty += l.base_fty;
+        sum.walls += l.walls;
     }
     const double power_dissipative = sum.dissipative, p_gt = sum.grain_tangential, p_bn = sum.base_normal,
                  p_bt = sum.base_tangential;
@@ -841,6 +887,8 @@ void SoftEngineImpl::finish_ledger(bool accumulate) {
         const double dw = 0.5 * (w_prev + step_work), dd = 0.5 * (d_prev + step_diss);
         work_total += dw;
         diss_total += dd;
+        walls_total += sum.walls;
+        observer.work_walls += sum.walls;
         observer.work_base += dw;
         observer.dissipated += dd;
         const core::DissipationChannels dc{0.5 * (c_prev.normal_grain + step_channels.normal_grain),
@@ -870,7 +918,7 @@ void SoftEngineImpl::step_once() {
     // displacement also discounts the layer's coherent flight, which is most of the motion here.
     if (flags.past_skin && !within_skin_of_mean()) rebuild_pending = true;
     compute_forces();
-    second_kick_and_ledger(true, true);
+    second_kick_and_ledger(true, true, flags.top_hits + flags.bottom_hits > 0);
 }
 
 void SoftEngineImpl::fail_too_fast() const {
@@ -992,11 +1040,12 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
             mine.drift = drift_fn(offset(arrays, sl.begin), sl.end - sl.begin, dt, g, width, height, limit2, skin2);
             team_->barrier();
             bool fast = false, past = false;
-            std::int64_t hits = 0;
+            std::int64_t hits = 0, lows = 0;
             for (const TeamFlags& f : team_flags) {
                 fast = fast || f.drift.too_fast;
                 past = past || f.drift.past_skin;
                 hits += f.drift.top_hits;
+                lows += f.drift.bottom_hits;
             }
             ++s;
             if (t == 0) {
@@ -1020,7 +1069,7 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
                 if (t == 0) overlap = true;
                 break;
             }
-            team_kick_and_ledger(sl);
+            team_kick_and_ledger(sl, hits + lows > 0);
             ledger_open = true;
             if (s % steps_per_cycle == 0) {
                 team_->barrier();
@@ -1057,6 +1106,7 @@ core::EnergyLedger SoftEngineImpl::ledger_now() const {
     }
     e.potential_elastic = elastic_energy();
     e.work_base = work_total;
+    e.work_walls = walls_total;
     e.dissipated = diss_total;
     e.channels = channels_total;
     e.kinetic_fluctuation = core::fluctuation_kinetic_energy(mass, vx, vy);
@@ -1196,7 +1246,9 @@ SoftCheckpoint SoftEngine::checkpoint() const {
     c.diameter = e.sigma;
     c.boundary_power = {e.step_work, e.step_diss, e.step_channels.normal_grain, e.step_channels.tangential_grain,
                         e.step_channels.normal_base, e.step_channels.tangential_base};
+    c.fy_dissipative = e.fdy;
     c.work_base_total = e.work_total;
+    c.work_walls_total = e.walls_total;
     c.dissipated_total = e.diss_total;
     c.dissipated_channels_total = e.channels_total;
     c.top_wall_hits_total = e.top_hits_total;
@@ -1228,9 +1280,14 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
     finite(c.fx, "fx");
     finite(c.fy, "fy");
     finite(c.torque, "torque");
+    finite(c.fy_dissipative, "fy_dissipative");
+    if (!c.fy_dissipative.empty() && c.fy_dissipative.size() != n)
+        throw std::invalid_argument("restore: fy_dissipative holds " + std::to_string(c.fy_dissipative.size()) +
+                                    " values for " + std::to_string(n) + " grains");
     finite(c.x_unwrapped, "x_unwrapped");
     finite(c.boundary_power, "boundary_power");
-    finite({c.work_base_total, c.dissipated_total}, "work_base_total, dissipated_total");
+    finite({c.work_base_total, c.work_walls_total, c.dissipated_total},
+           "work_base_total, work_walls_total, dissipated_total");
     if (c.step % e.steps_per_cycle != 0 || c.step != c.cycle * e.steps_per_cycle)
         throw std::invalid_argument("restore: step " + std::to_string(c.step) + " and cycle " + std::to_string(c.cycle) +
                                     " are not a cycle boundary of this scene (" + std::to_string(e.steps_per_cycle) +
@@ -1257,6 +1314,7 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
                                                       c.boundary_power[5]}
                           : core::DissipationChannels{};
     e.work_total = c.work_base_total;
+    e.walls_total = c.work_walls_total;
     e.diss_total = c.dissipated_total;
     e.channels_total = c.dissipated_channels_total;
     e.top_hits_total = c.top_wall_hits_total;
@@ -1270,8 +1328,10 @@ void SoftEngine::restore(const SoftCheckpoint& c) {
         e.fx.swap(fx_keep);
         e.fy.swap(fy_keep);
         e.torque.swap(t_keep);
-        // As after the boundary step of the original run: the dissipative parts were read there.
-        for (auto* v : {&e.fdx, &e.fdy, &e.fgtx, &e.fgty}) std::fill(v->begin(), v->end(), 0.0);
+        // As after the boundary step of the original run: the dissipative parts were read there,
+        // and fdy is kept for the next drift's walls' work.
+        for (auto* v : {&e.fdx, &e.fgtx, &e.fgty}) std::fill(v->begin(), v->end(), 0.0);
+        if (c.fy_dissipative.size() == n) e.fdy = c.fy_dissipative;
         e.ctx.base_dissipation_count = 0;
     }
     e.begin_cycle();

@@ -17,6 +17,15 @@
 // the conservative forces in the closure.  The sums over grains and base contacts are taken per
 // block of 1024 grains and the blocks' sums added in order, so they are the same for any number
 // of threads (one block, the plain sum, up to 1024 grains).
+//
+// Walls: a grain past the lid (or the floor of a box without a base) at the end of a drift is
+// reflected, y -> 2 y_wall - y and v_y -> -v_y.  That keeps the kinetic identity above (the
+// reflection comes after v_{n+1/2} is formed), but the force terms of the step's two ledger
+// entries then see v_{n+1/2} and -v_{n+1/2} and book no work in y, while the grain moved by
+// y_{n+1} - y_n against the total force F_n on it (gravity and contacts).  The ledger books
+// (m g - F^contact_y)(y_{n+1} - y_n) of each reflection as work_walls, so the closure keeps
+// (to O(dt^2)) the quadrature error it has without walls; work_walls itself is the size of the
+// reflections' error of the dynamics, O(dt |v_y|) per reflection (docs/validation/extremes.md).
 #pragma once
 
 #include <cstdint>
@@ -35,10 +44,16 @@ struct SoftCheckpoint {
     std::int64_t step = 0;
     std::int64_t cycle = 0;
     std::vector<double> x, y, vx, vy, omega, fx, fy, torque, x_unwrapped, diameter;
+    // The damping and friction part of fy at the boundary, which the next drift's walls' work
+    // reads; empty in checkpoints from before it was kept (restore then uses fy's part at the
+    // restored state's velocities: the trajectory is the same, a reflection in the first step
+    // books a slightly different walls' work).
+    std::vector<double> fy_dissipative;
     // {work_base, dissipated, its 4 channels} of the boundary step (full weight); 2 values in
     // checkpoints from before the channels (their boundary channels then count as 0).
     std::vector<double> boundary_power;
     double work_base_total = 0.0, dissipated_total = 0.0;
+    double work_walls_total = 0.0;   // 0 in checkpoints from before the walls' work was booked
     core::DissipationChannels dissipated_channels_total;
     std::int64_t top_wall_hits_total = 0;
     std::int64_t neighbour_rebuilds = 0;   // builds so far, so a resumed run reports the same count

@@ -62,7 +62,8 @@ def closure_run(scene, cycles):
         return c, float("nan")
     b = eng.energy()
     work = b["work_base"] - a["work_base"]
-    residual = (b["total"] - a["total"]) - (work - (b["dissipated"] - a["dissipated"]))
+    walls = b["work_walls"] - a["work_walls"]   # the lid's, if a grain reaches it
+    residual = (b["total"] - a["total"]) - (work + walls - (b["dissipated"] - a["dissipated"]))
     return None, residual / work
 
 

@@ -320,6 +320,9 @@ class EnergyLedger:
     @property
     def work_base(self) -> float:
         ...
+    @property
+    def work_walls(self) -> float:
+        ...
 class CycleRecord:
     @property
     def cycle(self) -> int:

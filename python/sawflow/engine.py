@@ -18,7 +18,8 @@ __all__ = ["SoftEngine", "HardEngine", "ledger_dict"]
 
 
 def ledger_dict(ledger) -> dict[str, float]:
-    """A ``_core.EnergyLedger`` as a dict: its six terms, the four dissipation channels
+    """A ``_core.EnergyLedger`` as a dict: its seven terms (work_walls: the box's flat walls,
+    soft engine only), the four dissipation channels
     (result.ENERGY_CHANNEL_KEYS), the kinetic energy of the velocity fluctuations, plus kinetic,
     potential and total."""
     return {
@@ -27,6 +28,7 @@ def ledger_dict(ledger) -> dict[str, float]:
         "potential_gravity": ledger.potential_gravity,
         "potential_elastic": ledger.potential_elastic,
         "work_base": ledger.work_base,
+        "work_walls": ledger.work_walls,
         "dissipated": ledger.dissipated,
         "dissipated_normal_grain": ledger.dissipated_normal_grain,
         "dissipated_tangential_grain": ledger.dissipated_tangential_grain,
@@ -165,8 +167,9 @@ class _Engine:
                                diameters=diameters)
 
     def energy(self) -> dict[str, float]:
-        """The ledger so far: kinetic and potential now, work_base and dissipated since the
-        engine was created (plus kinetic, potential and total)."""
+        """The ledger so far: kinetic and potential now, work_base, work_walls and dissipated
+        since the engine was created (plus kinetic, potential and total): total changes by
+        work_base + work_walls - dissipated."""
         return ledger_dict(self._engine.energy())
 
     # ---- checkpoints --------------------------------------------------------------------

@@ -14,6 +14,8 @@ spin 1/tau; "1" for counts and ratios); attributes' units are given here::
     /cycles/energy/{kinetic, potential, kinetic_translational, kinetic_rotational,
                     potential_gravity, potential_elastic}   values at the end of each cycle
     /cycles/energy/{work_base, dissipated}                  totals over each cycle
+    /cycles/energy/work_walls   the flat walls' work over each cycle (the soft engine's
+                   reflections; 0 for the hard engine; absent in older files)
     /cycles/energy/dissipated_{normal,tangential}_{grain,base}   dissipated by channel (absent in
                    files written before the channels; result.ENERGY_CHANNEL_KEYS)
     /cycles/energy/kinetic_fluctuation   kinetic energy relative to the centre-of-mass velocity at
@@ -345,8 +347,8 @@ _H5MD_VALUE_UNITS = {"particles/grains/position": "d", "particles/grains/velocit
 # Engine checkpoint keys (both engines); the others are counters or raw bytes ("1").
 _CHECKPOINT_UNITS = {
     "time": "tau", "x": "d", "y": "d", "x_unwrapped": "d", "diameter": "d", "vx": "d/tau",
-    "vy": "d/tau", "omega": "1/tau", "fx": "eps/d", "fy": "eps/d", "torque": "eps",
-    "boundary_power": "eps/tau", "work_base_total": "eps", "dissipated_total": "eps",
+    "vy": "d/tau", "omega": "1/tau", "fx": "eps/d", "fy": "eps/d", "fy_dissipative": "eps/d", "torque": "eps",
+    "boundary_power": "eps/tau", "work_base_total": "eps", "work_walls_total": "eps", "dissipated_total": "eps",
     "dissipated_channels_total": "eps",
     "last_collision": "tau", "collision_virial": "eps tau",
     "step": "1", "cycle": "1", "top_wall_hits_total": "1", "neighbour_rebuilds": "1",

@@ -174,7 +174,8 @@ def plot_snapshot(result: Result, ax=None, portion: tuple[float, float] | None =
 
 def plot_energy(result: Result):
     """Per cycle: kinetic and potential energy at the end of the cycle, work done by the base
-    and energy dissipated over it, and the closure residual d(K + U) - (W_base - D) relative
+    and energy dissipated over it (and the flat walls' work where there is any), and the closure
+    residual d(K + U) - (W_base + W_walls - D) relative
     to the cycle's base work. Points, not lines: vibrated beds often alternate between two
     states from cycle to cycle (period doubling), which lines would turn into a solid band."""
     e = result.energy
@@ -192,6 +193,9 @@ def plot_energy(result: Result):
     ax_u.legend(fontsize=8, markerscale=4)
     ax_w.plot(c, e["work_base"], label="work by base", **dots)
     ax_w.plot(c, e["dissipated"], label="dissipated", **dots)
+    walls = e.get("work_walls")
+    if walls is not None and np.any(np.asarray(walls) != 0.0):
+        ax_w.plot(c, walls, label="work by walls", **dots)
     ax_w.set_ylabel("per cycle")
     ax_w.legend(fontsize=8, markerscale=4)
     residual = result.closure_residual()
@@ -204,7 +208,7 @@ def plot_energy(result: Result):
     ax_r.plot(c, relative, color="k", **dots)
     ax_r.set_ylabel("closure / W_base")
     ax_r.set_xlabel("measured cycle")
-    ax_r.set_title(f"Δ(K+U) − (W − D) over the run: {overall:.2e} of the base work", fontsize=9)
+    ax_r.set_title(f"Δ(K+U) − (W + W_walls − D) over the run: {overall:.2e} of the base work", fontsize=9)
     ax_k.set_title(f"energy ledger: {_label(result)}")
     return fig
 

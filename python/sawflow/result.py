@@ -20,14 +20,16 @@ __all__ = ["Result", "Profile", "Strata", "Frames", "ENERGY_KEYS", "ENERGY_STATE
 ENERGY_CHANNEL_KEYS = ("dissipated_normal_grain", "dissipated_tangential_grain",
                        "dissipated_normal_base", "dissipated_tangential_base")
 # Per-cycle energy ledger: kinetic* and potential* at the end of each cycle, work_base,
-# dissipated and its channels summed over it (core/cycle_record.hpp), and kinetic_fluctuation
+# work_walls (the box's flat walls: the soft engine's reflections, an O(dt) artefact of its
+# drift booked so that the ledger closes; 0 in the hard engine), dissipated and its channels
+# summed over it (core/cycle_record.hpp), and kinetic_fluctuation
 # (the translational kinetic energy relative to the centre-of-mass velocity) at the end of each
 # cycle, from which Result.fluidization is computed.
-ENERGY_KEYS = ("kinetic", "potential", "work_base", "dissipated", "kinetic_translational",
+ENERGY_KEYS = ("kinetic", "potential", "work_base", "work_walls", "dissipated", "kinetic_translational",
                "kinetic_rotational", "potential_gravity", "potential_elastic") + \
     ENERGY_CHANNEL_KEYS + ("kinetic_fluctuation",)
 # The keys that files written before them lack (they load absent).
-ENERGY_OPTIONAL_KEYS = ENERGY_CHANNEL_KEYS + ("kinetic_fluctuation",)
+ENERGY_OPTIONAL_KEYS = ENERGY_CHANNEL_KEYS + ("kinetic_fluctuation", "work_walls")
 # The instantaneous terms, also recorded at the start of the first measured cycle.
 ENERGY_STATE_KEYS = ("kinetic", "potential", "kinetic_translational", "kinetic_rotational",
                      "potential_gravity", "potential_elastic")
@@ -185,12 +187,14 @@ class Result(_ExactEq):
         return float(np.mean(k) / len(d) / (np.mean(d * d) * self.scene.gravity * np.mean(d)))
 
     def closure_residual(self) -> np.ndarray:
-        """Per cycle: change of kinetic + potential minus (work_base - dissipated); O(dt^2) for
-        the soft engine, rounding for the hard one."""
+        """Per cycle: change of kinetic + potential minus (work_base + work_walls - dissipated);
+        O(dt^2) for the soft engine, rounding for the hard one. Files from before work_walls
+        was booked lack it (taken as 0 here: their soft runs with reflections do not close)."""
         e_end = self.energy["kinetic"] + self.energy["potential"]
         e_start = np.concatenate(
             [[self.energy_initial["kinetic"] + self.energy_initial["potential"]], e_end[:-1]])
-        return (e_end - e_start) - (self.energy["work_base"] - self.energy["dissipated"])
+        walls = self.energy.get("work_walls", 0.0)
+        return (e_end - e_start) - (self.energy["work_base"] + walls - self.energy["dissipated"])
 
     def __repr__(self) -> str:
         return (f"<sawflow.Result {self.engine}: flow = {self.flow:.6g} ± {self.flow_err:.2g} "

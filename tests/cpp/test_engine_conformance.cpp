@@ -99,6 +99,7 @@ void expect_same_records(const std::vector<CycleRecord>& a, const std::vector<Cy
         EXPECT_EQ(a[k].stratum_displacement, b[k].stratum_displacement);
         EXPECT_EQ(a[k].stratum_count, b[k].stratum_count);
         EXPECT_EQ(a[k].energy.work_base, b[k].energy.work_base);
+        EXPECT_EQ(a[k].energy.work_walls, b[k].energy.work_walls);
         EXPECT_EQ(a[k].energy.dissipated, b[k].energy.dissipated);
         EXPECT_EQ(a[k].energy.total(), b[k].energy.total());
     }
@@ -144,7 +145,8 @@ TYPED_TEST(Conformance, CycleRecordsFeedTheObserversConsistently) {
         // The ledger: K + U changes by the base's work minus the dissipation.
         EXPECT_GT(r.energy.work_base, 0.0) << "cycle " << k;
         EXPECT_GT(r.energy.dissipated, 0.0) << "cycle " << k;
-        const double closure = (r.energy.total() - e_prev) - (r.energy.work_base - r.energy.dissipated);
+        const double closure =
+            (r.energy.total() - e_prev) - (r.energy.work_base + r.energy.work_walls - r.energy.dissipated);
         EXPECT_LT(std::abs(closure), Traits<TypeParam>::kLedgerClosure * r.energy.work_base)
             << Traits<TypeParam>::name() << " cycle " << k << ": closure " << closure << " of W = "
             << r.energy.work_base;

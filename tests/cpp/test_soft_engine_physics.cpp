@@ -623,7 +623,8 @@ double paper_scene_closure(double dt, std::int64_t skip, std::int64_t cycles) {
     e.advance_cycles(cycles);
     const EnergyLedger b = e.energy();
     const double w = b.work_base - a.work_base, d = b.dissipated - a.dissipated;
-    return std::abs(b.total() - a.total() - (w - d)) / w;
+    const double walls = b.work_walls - a.work_walls;   // the lid's, if a grain reaches it
+    return std::abs(b.total() - a.total() - (w + walls - d)) / w;
 }
 
 TEST(SoftEnginePhysics, EnergyLedgerConvergesSecondOrderOnPaperScene) {
@@ -656,15 +657,17 @@ TEST(SoftEnginePhysics, EnergyLedgerClosesOnPaperScene) {
     const double de_all = end.total() - start.total();
     const double w_95 = end.work_base - after5.work_base, d_95 = end.dissipated - after5.dissipated;
     const double de_95 = end.total() - after5.total();
-    const double closure_all = std::abs(de_all - (w_all - d_all)) / w_all;
-    const double closure_95 = std::abs(de_95 - (w_95 - d_95)) / w_95;
+    const double lid_all = end.work_walls - start.work_walls, lid_95 = end.work_walls - after5.work_walls;
+    const double closure_all = std::abs(de_all - (w_all + lid_all - d_all)) / w_all;
+    const double closure_95 = std::abs(de_95 - (w_95 + lid_95 - d_95)) / w_95;
 
     double w_sum = 0.0, d_sum = 0.0, worst_cycle = 0.0;
     double prev_total = start.total();
     for (const auto& r : recs) {
         w_sum += r.energy.work_base;
         d_sum += r.energy.dissipated;
-        const double c = std::abs(r.energy.total() - prev_total - (r.energy.work_base - r.energy.dissipated));
+        const double c = std::abs(r.energy.total() - prev_total -
+                                  (r.energy.work_base + r.energy.work_walls - r.energy.dissipated));
         worst_cycle = std::max(worst_cycle, c / r.energy.work_base);
         prev_total = r.energy.total();
     }
@@ -710,6 +713,7 @@ void expect_bitwise_equal(const SoftEngine& a, const SoftEngine& b) {
     const EnergyLedger la = a.energy(), lb = b.energy();
     EXPECT_EQ(la.total(), lb.total());
     EXPECT_EQ(la.work_base, lb.work_base);
+    EXPECT_EQ(la.work_walls, lb.work_walls);
     EXPECT_EQ(la.dissipated, lb.dissipated);
     EXPECT_EQ(a.time(), b.time());
     EXPECT_EQ(a.step(), b.step());
@@ -736,6 +740,7 @@ TEST(SoftEnginePhysics, SameSeedSameBitsAndCheckpointContinues) {
         EXPECT_EQ(rc2[k].cycle, ra2[k].cycle);
         EXPECT_EQ(rc2[k].flow, ra2[k].flow);
         EXPECT_EQ(rc2[k].energy.work_base, ra2[k].energy.work_base);
+        EXPECT_EQ(rc2[k].energy.work_walls, ra2[k].energy.work_walls);
         EXPECT_EQ(rc2[k].energy.dissipated, ra2[k].energy.dissipated);
         EXPECT_EQ(rc2[k].energy.total(), ra2[k].energy.total());
         EXPECT_EQ(rc2[k].stratum_count, ra2[k].stratum_count);
@@ -854,7 +859,7 @@ TEST(SoftEnginePhysics, TopWallReflectsAndCounts) {
     SoftEngine e(s);
     e.set_state({5.0}, {3.0}, {0.0}, {10.0}, {0.0}, {1.0});
     const double top = s.box.height - 0.5;
-    double e_before = e.energy().total(), vy_before = 10.0;
+    double e_before = e.energy().total(), vy_before = 10.0, walls_before = 0.0;
     std::int64_t hits = 0;
     std::vector<sawflow::core::CycleRecord> recs;
     while (e.time() < 0.75 * e.period() + 0.3) {
@@ -866,9 +871,13 @@ TEST(SoftEnginePhysics, TopWallReflectsAndCounts) {
             EXPECT_LT(e.vy()[0], 0.0) << "reflected";
             const double de = e.energy().total() - e_before;
             EXPECT_LE(std::abs(de), 2.0 * 5.0 * std::abs(vy_before) * e.dt()) << "energy jump at the wall " << de;
+            // The ledger books the jump as the walls' work: for a free grain (constant force) exactly.
+            EXPECT_NE(e.energy().work_walls - walls_before, 0.0);
+            EXPECT_NEAR(de, e.energy().work_walls - walls_before, 1e-12 * std::abs(e_before));
             std::printf("top wall hit at t = %.4f, v_y %.4f -> %.4f, dE = %.3e\n", e.time(), vy_before, e.vy()[0], de);
         }
         e_before = e.energy().total();
+        walls_before = e.energy().work_walls;
         vy_before = e.vy()[0];
     }
     EXPECT_EQ(hits, 1);
@@ -877,6 +886,109 @@ TEST(SoftEnginePhysics, TopWallReflectsAndCounts) {
     std::int64_t rec_hits = 0;
     for (const auto& c : recs) rec_hits += c.top_wall_hits;
     EXPECT_EQ(rec_hits, e.top_wall_hits());
+}
+
+// A grain dropped onto the floor of a box without a base bounces on it, undamped.  Each
+// reflection keeps |v| but moves the grain by up to 2 |v_y| dt against gravity: here the total
+// energy steps by +0.075 at one bounce and back at the next.  The ledger books that as the
+// walls' work, exactly for a free grain (its force is constant), so at every step the total
+// energy differs from the start by work_walls to rounding.
+TEST(SoftEnginePhysics, FloorBouncesAreBookedAsTheWallsWork) {
+    Scene s;
+    s.base.kind = "none";
+    s.box.width = 10.0;
+    s.box.height = 10.0;
+    s.grains.columns = 1;
+    s.grains.layers = 1;
+    s.contact.gamma_n = 0.0;
+    s.contact.gamma_s = 0.0;
+    SoftEngine e(s);
+    e.set_state({5.0}, {3.0}, {0.0}, {0.0}, {0.0}, {1.0});
+    const double e0 = e.energy().total();
+    double largest_walls = 0.0, worst = 0.0, walls_at_cycle_end = 0.0;
+    std::vector<sawflow::core::CycleRecord> recs;
+    for (int k = 0; k < 2000; ++k) {   // 10 time units: five bounces
+        const auto r = e.advance_to(e.time() + e.dt());
+        recs.insert(recs.end(), r.begin(), r.end());
+        const EnergyLedger l = e.energy();
+        if (!r.empty()) walls_at_cycle_end = l.work_walls;   // the step ended a cycle
+        largest_walls = std::max(largest_walls, std::abs(l.work_walls));
+        worst = std::max(worst, std::abs(l.total() - e0 - l.work_walls));
+        ASSERT_GE(e.y()[0], 0.5 - 1e-12) << "below the floor at step " << k;
+    }
+    double walls = 0.0;
+    for (const auto& r : recs) walls += r.energy.work_walls;
+    std::printf("a grain bouncing on the floor: largest |work_walls| %.4f (E0 = %.4f), worst |E - E0 - work_walls| "
+                "%.2e\n", largest_walls, e0, worst);
+    EXPECT_GT(largest_walls, 1e-3 * e0) << "the reflections' energy steps are booked";
+    EXPECT_LT(worst, 1e-12 * e0);
+    EXPECT_EQ(e.energy().work_base, 0.0);
+    EXPECT_EQ(e.energy().dissipated, 0.0);
+    ASSERT_GE(recs.size(), 4u);
+    EXPECT_NEAR(walls, walls_at_cycle_end, 1e-14 * e0) << "the records' walls' work adds up to the total";
+}
+
+// A two-layer bed on the floor of a box without a base: grains pressed by the layer above
+// reflect at the floor nearly every few steps.  With the walls' work booked the ledger closes to
+// its O(dt^2) quadrature error (it was O(dt), 0.29 of D, before); the walls' work itself, the
+// reflections' error of the dynamics, shrinks like dt.
+Scene floor_bed_scene() {
+    Scene s;
+    s.base.kind = "none";
+    s.box.width = 20.0;
+    s.grains.columns = 20;
+    s.grains.layers = 2;
+    return s;
+}
+
+EnergyLedger floor_bed_ledger_change(double dt, double* closure) {
+    Scene s = floor_bed_scene();
+    s.soft.dt = dt;
+    SoftEngine e(s);
+    const EnergyLedger a = e.energy();
+    e.advance_cycles(4);
+    const EnergyLedger b = e.energy();
+    EnergyLedger d;
+    d.work_base = b.work_base - a.work_base;
+    d.work_walls = b.work_walls - a.work_walls;
+    d.dissipated = b.dissipated - a.dissipated;
+    *closure = std::abs(b.total() - a.total() - (d.work_base + d.work_walls - d.dissipated)) / d.dissipated;
+    return d;
+}
+
+TEST(SoftEnginePhysics, FloorBedLedgerClosesSecondOrderWithTheWallsWork) {
+    double c1 = 0.0, c2 = 0.0, c3 = 0.0;
+    const EnergyLedger d1 = floor_bed_ledger_change(0.005, &c1), d2 = floor_bed_ledger_change(0.0025, &c2),
+                       d3 = floor_bed_ledger_change(0.00125, &c3);
+    std::printf("floor bed, 4 cycles: closure / D = %.2e, %.2e, %.2e at dt = 0.005, 0.0025, 0.00125 (ratios %.2f, "
+                "%.2f); work_walls / D = %.3f, %.3f, %.3f\n", c1, c2, c3, c1 / c2, c2 / c3,
+                d1.work_walls / d1.dissipated, d2.work_walls / d2.dissipated, d3.work_walls / d3.dissipated);
+    EXPECT_EQ(d1.work_base, 0.0) << "no base";
+    EXPECT_LT(c1, 2e-3);
+    EXPECT_GT(c1 / c2, 2.5);
+    EXPECT_GT(c2 / c3, 2.5);
+    EXPECT_LT(std::abs(d2.work_walls), 0.6 * std::abs(d1.work_walls));
+    EXPECT_LT(std::abs(d3.work_walls), 0.6 * std::abs(d2.work_walls));
+}
+
+// A checkpoint in the middle of the floor bed's reflections continues bit for bit, the walls'
+// work included (the checkpoint carries the damping part of fy that the next drift reads).
+TEST(SoftEnginePhysics, FloorBedCheckpointContinuesTheWallsWork) {
+    const Scene s = floor_bed_scene();
+    SoftEngine a(s);
+    a.advance_cycles(2);
+    const sawflow::soft::SoftCheckpoint ck = a.checkpoint();
+    const auto ra = a.advance_cycles(3);
+    SoftEngine c(s);
+    c.restore(ck);
+    const auto rc = c.advance_cycles(3);
+    ASSERT_EQ(rc.size(), ra.size());
+    for (std::size_t k = 0; k < ra.size(); ++k) {
+        EXPECT_NE(ra[k].energy.work_walls, 0.0);
+        EXPECT_EQ(rc[k].energy.work_walls, ra[k].energy.work_walls) << "cycle " << k;
+        EXPECT_EQ(rc[k].energy.dissipated, ra[k].energy.dissipated) << "cycle " << k;
+    }
+    expect_bitwise_equal(a, c);
 }
 
 }  // namespace

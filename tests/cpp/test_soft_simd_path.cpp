@@ -240,6 +240,7 @@ TEST(SimdPath, TrajectoriesAreTheSameBitForBit) {
         for (std::size_t k = 0; k < ra.size(); ++k) {
             EXPECT_TRUE(same_bits(ra[k].flow, rb[k].flow));
             EXPECT_TRUE(same_bits(ra[k].energy.work_base, rb[k].energy.work_base));
+            EXPECT_TRUE(same_bits(ra[k].energy.work_walls, rb[k].energy.work_walls));
             EXPECT_TRUE(same_bits(ra[k].energy.dissipated, rb[k].energy.dissipated));
             EXPECT_TRUE(same_bits(ra[k].energy.potential_elastic, rb[k].energy.potential_elastic));
         }

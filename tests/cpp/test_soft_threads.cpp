@@ -36,7 +36,7 @@ std::vector<std::uint64_t> trajectory_bits(const Scene& s, int threads, int cycl
     };
     auto add_ledger = [&](const sawflow::core::EnergyLedger& l) {
         for (double v : {l.kinetic_translational, l.kinetic_rotational, l.potential_gravity, l.potential_elastic,
-                         l.work_base, l.dissipated, l.channels.normal_grain, l.channels.tangential_grain,
+                         l.work_base, l.work_walls, l.dissipated, l.channels.normal_grain, l.channels.tangential_grain,
                          l.channels.normal_base, l.channels.tangential_base})
             add(v);
     };
@@ -56,7 +56,7 @@ std::vector<std::uint64_t> trajectory_bits(const Scene& s, int threads, int cycl
             for (double d : v) add(d);
     }
     const auto l = e.energy();
-    for (double v : {l.potential_elastic, l.work_base, l.dissipated}) add(v);
+    for (double v : {l.potential_elastic, l.work_base, l.work_walls, l.dissipated}) add(v);
     bits.push_back(static_cast<std::uint64_t>(e.neighbour_rebuilds()));
     return bits;
 }
@@ -110,6 +110,14 @@ TEST(SoftThreads, MonodisperseAndFrictionlessAreBitIdentical) {
     Scene f = paper_scene("linear");
     f.contact.mu = 0.0;   // no tangential kernel
     expect_thread_independent(f, 1);
+}
+
+// A bed on the floor of a box without a base: reflections at the floor every few steps, whose
+// walls' work is summed by block in grain order.
+TEST(SoftThreads, FloorBedIsBitIdenticalWithTheWallsWork) {
+    Scene s = paper_scene("wca");
+    s.base.kind = "none";
+    expect_thread_independent(s, 2);
 }
 
 TEST(SoftThreads, PeriodicBulkIsBitIdentical) {

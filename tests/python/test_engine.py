@@ -86,7 +86,8 @@ def test_energy_dict(engine):
     engine.advance_cycles(1)
     e = engine.energy()
     for k in ("kinetic_translational", "kinetic_rotational", "potential_gravity",
-              "potential_elastic", "work_base", "dissipated", "kinetic", "potential", "total"):
+              "potential_elastic", "work_base", "work_walls", "dissipated", "kinetic", "potential",
+              "total"):
         assert np.isfinite(e[k]), k
     assert e["kinetic"] == e["kinetic_translational"] + e["kinetic_rotational"]
     assert e["total"] == pytest.approx(e["kinetic"] + e["potential"])

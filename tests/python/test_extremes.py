@@ -115,9 +115,10 @@ def _cases():
         ("gravity 0", "soft", {**SMALL, "gravity": 0.0}, "run", "quick", None, False),
         ("gravity 0", "hard", {**SMALL, "gravity": 0.0}, "run", "quick", None, False),
         # a bed on the floor of a box without a base: it settles onto the (elastic) floor, where the
-        # hard engine's grains rest (2e4 events per grain per cycle before, hard-floor).  (The soft
-        # engine's floor is not in this table: its reflection is missing from the ledger, an O(dt)
-        # closure of 0.29 here, docs/validation/extremes.md.)
+        # hard engine's grains rest (2e4 events per grain per cycle before, hard-floor).  The soft
+        # engine's reflections at the floor are booked as the walls' work (an O(dt) closure of
+        # 0.29 here before, docs/validation/extremes.md).
+        ("flat floor (base.kind = none)", "soft", {**SMALL, "base.kind": "none"}, "run", "quick", None, False),
         ("flat floor (base.kind = none)", "hard", {**SMALL, "base.kind": "none"}, "run", "quick", None, True),
         # the hard engine's collision model
         ("restitution 0.05", "hard", {**SMALL, "hard.restitution": 0.05}, "run", "quick", None, False),
@@ -216,7 +217,8 @@ def outcome(case):
             records = eng.advance_cycles(scene.measure.cycles)
             assert np.isfinite(eng.positions).all() and np.isfinite(eng.velocities).all()
             a = eng.energy()
-            closure = abs(a["total"] - (a["work_base"] - a["dissipated"]) - _initial_total(scene, engine, state))
+            booked = a["work_base"] + a["work_walls"] - a["dissipated"]
+            closure = abs(a["total"] - booked - _initial_total(scene, engine, state))
             closure /= max(abs(a["work_base"]), a["dissipated"], a["kinetic"], 1e-12)
             if engine == "hard":
                 assert eng.max_overlap < OVERLAP, f"overlap {eng.max_overlap}"

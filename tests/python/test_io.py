@@ -12,7 +12,7 @@ from sawflow.io import write_result
 
 DATASETS = [
     "cycles/time", "cycles/flow", "cycles/top_wall_hits",
-    *(f"cycles/energy/{k}" for k in ("kinetic", "potential", "work_base", "dissipated",
+    *(f"cycles/energy/{k}" for k in ("kinetic", "potential", "work_base", "work_walls", "dissipated",
                                      "kinetic_translational", "kinetic_rotational",
                                      "potential_gravity", "potential_elastic")),
     "strata/z", "strata/velocity", "strata/count",

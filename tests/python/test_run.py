@@ -8,7 +8,7 @@ import pytest
 
 import sawflow
 from sawflow import _core
-from sawflow.io import read_partial
+from sawflow.io import DIGEST_ATTR, read_partial
 from sawflow.result import ENERGY_KEYS, same_values
 from conftest import small_scene
 
@@ -47,6 +47,34 @@ def test_energy_ledger_closes(run_file):
     res = r.closure_residual()
     work = np.abs(r.energy["work_base"]).max()
     assert np.all(np.abs(res) < 0.02 * work)   # O(dt^2) closure at dt = 0.005
+
+
+def test_floor_reflections_are_booked_as_the_walls_work(tmp_path):
+    """A bed on the floor of a box without a base: the soft engine's reflections there are
+    booked as work_walls (tests/cpp/test_soft_engine_physics.cpp derives it), the run file keeps
+    them, the closure counts them, and a file from before them loads without them."""
+    scene = sawflow.Scene().replace(**{"base.kind": "none", "box.width": 20.0, "grains.columns": 20,
+                                       "grains.layers": 2, "measure.cycles": 4, "measure.blocks": 2})
+    out = tmp_path / "floor.h5"
+    r = sawflow.run(scene, output=out, progress=False)
+    walls, diss = r.energy["work_walls"], r.energy["dissipated"]
+    assert np.all(walls != 0.0) and abs(walls.sum()) > 0.1 * diss.sum()   # 0.29 of D at dt = 0.005
+    assert np.abs(r.closure_residual()).sum() < 2e-3 * diss.sum()
+    unbooked = r.closure_residual() + walls   # the residual were the walls' work left out
+    assert np.abs(unbooked.sum()) > 0.1 * diss.sum()
+    loaded = sawflow.load(out)
+    np.testing.assert_array_equal(loaded.energy["work_walls"], walls)
+    hard = sawflow.run(scene, engine="hard", progress=False)
+    assert np.all(hard.energy["work_walls"] == 0.0)   # its reflections are exact
+    old = tmp_path / "old.h5"
+    with h5py.File(out, "r") as src, h5py.File(old, "w") as dst:
+        for k in src:
+            src.copy(k, dst)
+        dst.attrs.update({k: v for k, v in src.attrs.items() if k != DIGEST_ATTR})
+        del dst["cycles/energy/work_walls"]
+    before = sawflow.load(old)
+    assert "work_walls" not in before.energy
+    np.testing.assert_allclose(before.closure_residual(), unbooked, rtol=0, atol=1e-12 * diss.sum())
 
 
 def test_flow_summary_is_block_statistics(run_file, scene):

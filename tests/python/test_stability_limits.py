@@ -26,7 +26,8 @@ def ledger_closure(eng, cycles):
     eng.advance_cycles(cycles)
     b = eng.energy()
     work = b["work_base"] - a["work_base"]
-    residual = (b["total"] - a["total"]) - (work - (b["dissipated"] - a["dissipated"]))
+    walls = b["work_walls"] - a["work_walls"]   # the lid's, if a grain reaches it
+    residual = (b["total"] - a["total"]) - (work + walls - (b["dissipated"] - a["dissipated"]))
     return residual / work
 
 
