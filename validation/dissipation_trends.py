@@ -200,6 +200,11 @@ def figure(res: dict, p: dict, path: str) -> None:
                             label=engine)
             if isinstance(values[0], str):
                 ax.set_xticks(x, values)
+            # D / K spans two decades where a bed barely moves (K_lowest small): a log axis keeps
+            # the other points readable.
+            shown = [v[q] for engine in ENGINES for v in res[(trend, engine)]]
+            if row == 1 and min(shown) > 0.0 and max(shown) > 20.0 * min(shown):
+                ax.set_yscale("log")
             ax.set_xlabel(key, fontsize=8)
             if j == 0:
                 ax.set_ylabel(label, fontsize=8)
