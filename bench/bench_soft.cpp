@@ -42,13 +42,9 @@
 #include <utility>
 #include <vector>
 
-#include "core/base_geometry.hpp"
-#include "core/contact_laws.hpp"
 #include "core/cycle_observer.hpp"
 #include "core/drive.hpp"
-#include "soft/base_bins.hpp"
-#include "soft/neighbour_list.hpp"
-#include "soft/pair_forces.hpp"
+#include "soft/frozen_evaluation.hpp"
 #include "soft/soft_engine.hpp"
 
 using sawflow::core::Scene;
@@ -125,52 +121,17 @@ Timing time_scene(const Scene& s, int cycles, int repeats) {   // fresh engines,
 double time_kernel(const Scene& scene, const SoftEngine& e, bool damping, bool tangential, bool uniform, bool base,
                    int evaluations) {
     using namespace sawflow::soft;
-    const sawflow::core::ScaledContact contact = sawflow::core::scaled_contact(scene.contact);
-    const double range_factor =
-        sawflow::core::visit_contact_law(contact, [](const auto& law) { return law.range(1.0); });
-    const std::vector<double> x = e.x(), y = e.y(), vx = e.vx(), vy = e.vy(), w = e.omega(), sigma = e.diameter();
-    NeighbourList nlist(scene.box.width, scene.box.height, false,
-                        range_factor * scene.grains.diameter_max + scene.soft.skin);
-    nlist.build(x, y);
-    const BaseBins bins(sawflow::core::build_base_geometry(scene.base, scene.box.width), scene.box.width,
-                        range_factor * 0.5 * (scene.grains.diameter_max + scene.base.disk_diameter));
     const sawflow::core::DriveMotion drive(scene.drive);
-    const std::size_t n = x.size();
-    std::vector<double> fx(n), fy(n), fdx(n), fdy(n), torque(n), fgtx(n), fgty(n);
-    std::vector<BaseContactDissipation> records;
-    ForceContext c;
-    c.n = n;
-    c.x = x.data();
-    c.y = y.data();
-    c.vx = vx.data();
-    c.vy = vy.data();
-    c.w = w.data();
-    c.sigma = sigma.data();
-    c.sigma_uniform = sigma[0];
-    c.set_neighbours(nlist);
-    c.width = scene.box.width;
-    c.height = scene.box.height;
-    c.base = base ? &bins : nullptr;
-    c.base_y = drive.position(e.time());
-    c.base_v = drive.velocity(e.time());
-    c.base_sigma = scene.base.disk_diameter;
-    c.set_contact(contact);
-    c.fx = fx.data();
-    c.fy = fy.data();
-    c.fdx = fdx.data();
-    c.fdy = fdy.data();
-    c.torque = torque.data();
-    c.fgtx = fgtx.data();
-    c.fgty = fgty.data();
-    c.base_dissipation = &records;
-    const ForceKernel kernel = select_force_kernel(contact.law, damping, tangential, uniform, g_simd);
+    FrozenEvaluation f(scene, {e.x(), e.y(), e.vx(), e.vy(), e.omega(), e.diameter()}, drive.position(e.time()),
+                       drive.velocity(e.time()), base);
+    const ForceKernel kernel = select_force_kernel(f.contact().law, damping, tangential, uniform, g_simd);
+    const std::size_t n = f.fx.size();
     std::vector<double> ns;
     for (int r = 0; r < 5; ++r) {
         const double t0 = thread_cpu_seconds();
         for (int k = 0; k < evaluations; ++k) {
-            for (auto* v : {&fx, &fy, &fdx, &fdy, &torque, &fgtx, &fgty}) std::fill(v->begin(), v->end(), 0.0);
-            c.base_dissipation_count = 0;
-            kernel(c);
+            f.reset();
+            kernel(f.context);
         }
         ns.push_back(1e9 * (thread_cpu_seconds() - t0) / (static_cast<double>(evaluations) * static_cast<double>(n)));
     }

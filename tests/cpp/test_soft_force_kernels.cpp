@@ -17,12 +17,9 @@
 
 #include "test_support.hpp"
 
-#include "core/base_geometry.hpp"
-#include "core/contact_laws.hpp"
 #include "core/drive.hpp"
 #include "core/scene.hpp"
-#include "soft/base_bins.hpp"
-#include "soft/neighbour_list.hpp"
+#include "soft/frozen_evaluation.hpp"
 #include "soft/pair_forces.hpp"
 #include "soft/soft_engine.hpp"
 
@@ -73,53 +70,27 @@ struct KernelOutput {
 // and mu as given (the scene's otherwise).
 KernelOutput evaluate(const FrozenState& f, bool damping, bool tangential, bool uniform, double gamma_n,
                       double gamma_s, double mu) {
-    const sawflow::core::ScaledContact contact = sawflow::core::scaled_contact(f.scene.contact);
-    const double range_factor =
-        sawflow::core::visit_contact_law(contact, [](const auto& law) { return law.range(1.0); });
-    NeighbourList nlist(f.scene.box.width, f.scene.box.height, false,
-                        range_factor * f.scene.grains.diameter_max + f.scene.soft.skin);
-    nlist.build(f.x, f.y);
-    const BaseBins bins(sawflow::core::build_base_geometry(f.scene.base, f.scene.box.width), f.scene.box.width,
-                        range_factor * 0.5 * (f.scene.grains.diameter_max + f.scene.base.disk_diameter));
-    const std::size_t n = f.x.size();
-    KernelOutput out;
-    for (auto* v : {&out.fx, &out.fy, &out.fdx, &out.fdy, &out.torque, &out.fgtx, &out.fgty}) v->assign(n, 0.0);
-    std::vector<BaseContactDissipation> records;
-    ForceContext c;
-    c.n = n;
-    c.x = f.x.data();
-    c.y = f.y.data();
-    c.vx = f.vx.data();
-    c.vy = f.vy.data();
-    c.w = f.w.data();
-    c.sigma = f.sigma.data();
-    c.sigma_uniform = f.sigma[0];
-    c.set_neighbours(nlist);
-    c.width = f.scene.box.width;
-    c.height = f.scene.box.height;
-    c.base = &bins;
-    c.base_y = f.base_y;
-    c.base_v = f.base_v;
-    c.base_sigma = f.scene.base.disk_diameter;
-    c.set_contact(contact);
+    FrozenEvaluation e(f.scene, {f.x, f.y, f.vx, f.vy, f.w, f.sigma}, f.base_y, f.base_v);
+    ForceContext& c = e.context;
     c.gamma_n = gamma_n;   // the flags' variants: these three as given
     c.gamma_s = gamma_s;
     c.mu = mu;
-    c.fx = out.fx.data();
-    c.fy = out.fy.data();
-    c.fdx = out.fdx.data();
-    c.fdy = out.fdy.data();
-    c.torque = out.torque.data();
-    c.fgtx = out.fgtx.data();
-    c.fgty = out.fgty.data();
-    c.base_dissipation = &records;
-    select_force_kernel(contact.law, damping, tangential, uniform)(c);
+    select_force_kernel(e.contact().law, damping, tangential, uniform)(c);
+    KernelOutput out;
+    out.fx = e.fx;
+    out.fy = e.fy;
+    out.fdx = e.fdx;
+    out.fdy = e.fdy;
+    out.torque = e.torque;
+    out.fgtx = e.fgtx;
+    out.fgty = e.fgty;
+    const std::vector<BaseContactDissipation>& records = e.records;
     out.base.assign(records.begin(), records.begin() + static_cast<std::ptrdiff_t>(c.base_dissipation_count));
     out.potential = c.potential_elastic;
     out.base_fy = c.base_force_y;
     out.base_fdy = c.base_dissipative_y;
     out.base_fty = c.base_tangential_y;
-    out.contacts_listed = nlist.partners().size();
+    out.contacts_listed = e.neighbours().partners().size();
     return out;
 }
 

@@ -16,6 +16,7 @@
 #include "core/drive.hpp"
 #include "core/scene.hpp"
 #include "soft/base_bins.hpp"
+#include "soft/frozen_evaluation.hpp"
 #include "soft/neighbour_list.hpp"
 #include "soft/pair_forces.hpp"
 #include "soft/soft_engine.hpp"
@@ -77,43 +78,19 @@ Outputs evaluate(const std::string& repulsion, double diameter_min, bool damping
             x[k] = x[k - 1] + 0.3;
             y[k] = y[k - 1] + 0.1 * static_cast<double>(k % 3);
         }
-    const sawflow::core::ScaledContact contact = sawflow::core::scaled_contact(s.contact);
-    const double range = sawflow::core::visit_contact_law(contact, [](const auto& law) { return law.range(1.0); });
-    NeighbourList nlist(s.box.width, s.box.height, false, range * s.grains.diameter_max + s.soft.skin);
-    nlist.build(x, y);
-    const BaseBins bins(sawflow::core::build_base_geometry(s.base, s.box.width), s.box.width,
-                        range * 0.5 * (s.grains.diameter_max + s.base.disk_diameter));
     const sawflow::core::DriveMotion drive(s.drive);
-    const std::size_t n = x.size();
+    FrozenEvaluation f(s, {x, y, vx, vy, w, sigma}, drive.position(e.time()), drive.velocity(e.time()));
+    const ForceContext& c = f.context;
+    select_force_kernel(f.contact().law, damping, tangential, uniform, path)(f.context);
     Outputs out;
-    for (auto* v : {&out.fx, &out.fy, &out.fdx, &out.fdy, &out.torque, &out.fgtx, &out.fgty}) v->assign(n, 0.0);
-    std::vector<BaseContactDissipation> records;
-    ForceContext c;
-    c.n = n;
-    c.x = x.data();
-    c.y = y.data();
-    c.vx = vx.data();
-    c.vy = vy.data();
-    c.w = w.data();
-    c.sigma = sigma.data();
-    c.sigma_uniform = sigma[0];
-    c.set_neighbours(nlist);
-    c.width = s.box.width;
-    c.height = s.box.height;
-    c.base = &bins;
-    c.base_y = drive.position(e.time());
-    c.base_v = drive.velocity(e.time());
-    c.base_sigma = s.base.disk_diameter;
-    c.set_contact(contact);
-    c.fx = out.fx.data();
-    c.fy = out.fy.data();
-    c.fdx = out.fdx.data();
-    c.fdy = out.fdy.data();
-    c.torque = out.torque.data();
-    c.fgtx = out.fgtx.data();
-    c.fgty = out.fgty.data();
-    c.base_dissipation = &records;
-    select_force_kernel(contact.law, damping, tangential, uniform, path)(c);
+    out.fx = f.fx;
+    out.fy = f.fy;
+    out.fdx = f.fdx;
+    out.fdy = f.fdy;
+    out.torque = f.torque;
+    out.fgtx = f.fgtx;
+    out.fgty = f.fgty;
+    const std::vector<BaseContactDissipation>& records = f.records;
     for (std::size_t k = 0; k < c.base_dissipation_count; ++k) {
         const BaseContactDissipation& b = records[k];
         out.base.insert(out.base.end(), {static_cast<double>(b.grain), b.nx, b.ny, b.tx, b.ty, b.torque});
