@@ -109,9 +109,12 @@ inline __m128d disk_disk_time2(__m128d dx, __m128d dy, __m128d dvx, __m128d dvy,
     const __m128d c = _mm_sub_pd(_mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy)), _mm_mul_pd(sigma, sigma));
     const __m128d bb = _mm_mul_pd(b, b);
     const __m128d disc = _mm_sub_pd(bb, _mm_mul_pd(a, c));
-    const __m128d minus_b = _mm_xor_pd(b, _mm_set1_pd(-0.0));
-    const __m128d root = _mm_sqrt_pd(detail::select2(_mm_cmplt_pd(disc, zero), zero, disc));
-    const __m128d s = _mm_div_pd(detail::select2(_mm_cmpgt_pd(c, zero), c, zero), _mm_add_pd(minus_b, root));
+    // Fewer operations than the scalar code's, the same results bit for bit: maxpd(x, y) is
+    // x > y ? x : y, so max(0, disc) is disc < 0 ? 0 : disc (a NaN or -0 disc passes, as there)
+    // and max(c, 0) is c > 0 ? c : 0 (a NaN or -0 c gives +0, as there); and -b + root is
+    // root - b, one IEEE operation either way.
+    const __m128d root = _mm_sqrt_pd(_mm_max_pd(zero, disc));
+    const __m128d s = _mm_div_pd(_mm_max_pd(c, zero), _mm_sub_pd(root, b));
     const __m128d tangential =
         _mm_cmple_pd(bb, _mm_mul_pd(_mm_mul_pd(_mm_mul_pd(_mm_set1_pd(1e-24), a), sigma), sigma));
     const __m128d slow = _mm_cmpge_pd(b, _mm_mul_pd(_mm_set1_pd(-1e-18), sigma));

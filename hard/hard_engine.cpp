@@ -104,7 +104,7 @@ public:
         CellExit exit;
         double pair_best;              // earliest pair delay so far, +inf if none
         std::uint32_t pair_partner;
-        const std::uint32_t* cand;     // candidates not yet scanned
+        std::uint32_t* cand;           // candidates not yet scanned (one word of room after them)
         std::size_t n_cand;
     };
     void begin_prediction(Prediction& p, std::size_t i, int entered, std::uint32_t* cand);
@@ -115,6 +115,17 @@ public:
     void handle(std::size_t i, double te);
     // The nearest periodic image of a separation (x always periodic, y in a bulk box); in the
     // class so that it inlines into predict's candidate loop.
+#if defined(__SSE2__)
+    // minimum_image of one coordinate, lane by lane (half = period / 2): d - period if
+    // d > half, d - (-period) = d + period if d < -half, else d - 0 = d, each the scalar
+    // operation's result bit for bit (d - +0 is d, -0 and NaN included), in six operations
+    // instead of the two nested selects' ten.
+    static __m128d nearest_image2(__m128d d, __m128d half, __m128d period) {
+        const __m128d minus = _mm_xor_pd(half, _mm_set1_pd(-0.0));
+        return _mm_sub_pd(d, _mm_or_pd(_mm_and_pd(_mm_cmpgt_pd(d, half), period),
+                                       _mm_and_pd(_mm_cmplt_pd(d, minus), _mm_xor_pd(period, _mm_set1_pd(-0.0)))));
+    }
+#endif
     void minimum_image(double& dx, double& dy) const {
         if (dx > 0.5 * width) dx -= width;
         else if (dx < -0.5 * width) dx += width;
@@ -550,13 +561,13 @@ void HardEngineImpl::begin_prediction(Prediction& p, std::size_t i, int entered,
         gather(rows[1], cols[2]);
         for (const int col : cols) gather(rows[2], col);
     } else {
-        // The face crossed is the direction of motion: the new column or row is on the far side.
-        switch (entered) {
-        case 0: for (const int row : rows) gather(row, cols[0]); break;
-        case 1: for (const int row : rows) gather(row, cols[2]); break;
-        case 2: for (const int col : cols) gather(rows[0], col); break;
-        default: for (const int col : cols) gather(rows[2], col); break;
-        }
+        // The face crossed is the direction of motion: the new column (faces 0, 1: the block's
+        // first or last, every row) or row (faces 2, 3) is on the far side.  The cells are picked
+        // by selects in the order a switch on the face took (rows, or columns, ascending): the
+        // face is a coin toss, and the switch's jump was mispredicted at a third of the crossings.
+        const bool column = entered < 2;
+        const int new_col = cols[entered == 0 ? 0 : 2], new_row = rows[entered == 2 ? 0 : 2];
+        for (int k = 0; k < 3; ++k) gather(column ? rows[k] : new_row, column ? new_col : cols[k]);
     }
     p.pair_best = pair_best;
     p.pair_partner = pair_partner;
@@ -586,12 +597,18 @@ void HardEngineImpl::scan_pairs(Prediction& p) {
             const __m128d tv = _mm_set1_pd(t), half_g = _mm_set1_pd(0.5 * g), gv = _mm_set1_pd(g);
             const __m128d xi = _mm_set1_pd(fi.x), yi = _mm_set1_pd(fi.y), vxi = _mm_set1_pd(fi.vx),
                           vyi = _mm_set1_pd(fi.vy), ri = _mm_set1_pd(radius[i]);
-            const __m128d w = _mm_set1_pd(width), hw = _mm_set1_pd(0.5 * width), mhw = _mm_set1_pd(-0.5 * width);
-            const __m128d h = _mm_set1_pd(height), hh = _mm_set1_pd(0.5 * height), mhh = _mm_set1_pd(-0.5 * height);
+            const __m128d w = _mm_set1_pd(width), hw = _mm_set1_pd(0.5 * width);
+            const __m128d h = _mm_set1_pd(height), hh = _mm_set1_pd(0.5 * height);
             const auto pair2 = [&](const double* v, std::uint32_t j0, std::uint32_t j1) {
                 return _mm_set_pd(v[j1], v[j0]);   // lane 0: j0
             };
-            for (; k + 1 < n_cand; k += 2) {
+            // An odd last candidate runs in both lanes (copied after the list: the buffer has room,
+            // and a list of 0 copies its first word onto itself): the copy's delay equals the
+            // original's, so it never beats it and the result is the scalar loop's, bit for bit,
+            // without that loop's exit, a coin toss at every prediction.
+            p.cand[n_cand] = cand[n_cand - (n_cand > 0)];
+            const std::size_t n_pairs = n_cand + (n_cand & 1);
+            for (; k < n_pairs; k += 2) {
                 const std::uint32_t j0 = cand[k], j1 = cand[k + 1];
                 const __m128d sj = _mm_sub_pd(tv, pair2(tl.data(), j0, j1));
                 const __m128d vxj = pair2(vx.data(), j0, j1), vyj = pair2(vy.data(), j0, j1);
@@ -600,11 +617,8 @@ void HardEngineImpl::scan_pairs(Prediction& p) {
                     _mm_add_pd(pair2(y.data(), j0, j1), _mm_mul_pd(_mm_sub_pd(vyj, _mm_mul_pd(half_g, sj)), sj));
                 __m128d dx = _mm_sub_pd(xi, xj), dy = _mm_sub_pd(yi, yj);
                 // minimum_image, lane by lane.
-                dx = detail::select2(_mm_cmpgt_pd(dx, hw), _mm_sub_pd(dx, w),
-                                     detail::select2(_mm_cmplt_pd(dx, mhw), _mm_add_pd(dx, w), dx));
-                if (periodic_y)
-                    dy = detail::select2(_mm_cmpgt_pd(dy, hh), _mm_sub_pd(dy, h),
-                                         detail::select2(_mm_cmplt_pd(dy, mhh), _mm_add_pd(dy, h), dy));
+                dx = nearest_image2(dx, hw, w);
+                if (periodic_y) dy = nearest_image2(dy, hh, h);
                 const __m128d st = disk_disk_time2(dx, dy, _mm_sub_pd(vxi, vxj),
                                                    _mm_sub_pd(vyi, _mm_sub_pd(vyj, _mm_mul_pd(gv, sj))),
                                                    _mm_add_pd(ri, pair2(radius.data(), j0, j1)));
@@ -657,8 +671,8 @@ void HardEngineImpl::scan_pairs2(Prediction& a, Prediction& b) {
         const __m128d xi = _mm_set_pd(b.fi.x, a.fi.x), yi = _mm_set_pd(b.fi.y, a.fi.y),
                       vxi = _mm_set_pd(b.fi.vx, a.fi.vx), vyi = _mm_set_pd(b.fi.vy, a.fi.vy),
                       ri = _mm_set_pd(radius[b.i], radius[a.i]);
-        const __m128d w = _mm_set1_pd(width), hw = _mm_set1_pd(0.5 * width), mhw = _mm_set1_pd(-0.5 * width);
-        const __m128d h = _mm_set1_pd(height), hh = _mm_set1_pd(0.5 * height), mhh = _mm_set1_pd(-0.5 * height);
+        const __m128d w = _mm_set1_pd(width), hw = _mm_set1_pd(0.5 * width);
+        const __m128d h = _mm_set1_pd(height), hh = _mm_set1_pd(0.5 * height);
         const std::size_t both = std::min(a.n_cand, b.n_cand);
         double best0 = a.pair_best, best1 = b.pair_best;
         std::uint32_t partner0 = a.pair_partner, partner1 = b.pair_partner;
@@ -670,11 +684,8 @@ void HardEngineImpl::scan_pairs2(Prediction& a, Prediction& b) {
             const __m128d yj =
                 _mm_add_pd(_mm_set_pd(y[j1], y[j0]), _mm_mul_pd(_mm_sub_pd(vyj, _mm_mul_pd(half_g, sj)), sj));
             __m128d dx = _mm_sub_pd(xi, xj), dy = _mm_sub_pd(yi, yj);
-            dx = detail::select2(_mm_cmpgt_pd(dx, hw), _mm_sub_pd(dx, w),
-                                 detail::select2(_mm_cmplt_pd(dx, mhw), _mm_add_pd(dx, w), dx));
-            if (periodic_y)
-                dy = detail::select2(_mm_cmpgt_pd(dy, hh), _mm_sub_pd(dy, h),
-                                     detail::select2(_mm_cmplt_pd(dy, mhh), _mm_add_pd(dy, h), dy));
+            dx = nearest_image2(dx, hw, w);
+            if (periodic_y) dy = nearest_image2(dy, hh, h);
             const __m128d st = disk_disk_time2(dx, dy, _mm_sub_pd(vxi, vxj),
                                                _mm_sub_pd(vyi, _mm_sub_pd(vyj, _mm_mul_pd(gv, sj))),
                                                _mm_add_pd(ri, _mm_set_pd(radius[j1], radius[j0])));
@@ -708,23 +719,23 @@ void HardEngineImpl::end_prediction(Prediction& p) {
     const double pair_best = p.pair_best;
     const std::uint32_t pair_partner = p.pair_partner;
     constexpr double inf = std::numeric_limits<double>::infinity();
-    double best = exit.time;
-    EventKind kind = std::isfinite(best) ? EventKind::Cell : EventKind::None;
-    std::uint32_t partner = 0;
-    CollisionCount partner_counter = 0;
-    double shift = 0.0;
     // The partner's counter now: nothing has changed since the scan, and a pending event is
     // kept only while its partner's counter is unchanged (meaningless, and unused, if none).
     const CollisionCount pair_counter = counter[pair_partner];
-    pend_time[i] = pair_best < inf ? t + pair_best : inf;
+    pend_time[i] = t + pair_best;   // +inf if none (t is finite)
     pend_partner[i] = pair_partner;
     pend_counter[i] = pair_counter;
-    if (pair_best < best) {
-        best = pair_best;
-        kind = EventKind::Grain;
-        partner = pair_partner;
-        partner_counter = pair_counter;
-    }
+    // The pair event or the cell exit, whichever is earlier (the exit on ties), chosen by masks:
+    // which comes first is a coin toss in a gas, and the branch the compiler made of it was half
+    // a misprediction per prediction on bench_hard --gas.
+    const bool pair_first = pair_best < exit.time;
+    const std::uint32_t pair_mask = 0u - static_cast<std::uint32_t>(pair_first);
+    double best = detail::select(pair_first, pair_best, exit.time);
+    const auto exit_kind = static_cast<std::uint32_t>(std::isfinite(exit.time) ? EventKind::Cell : EventKind::None);
+    EventKind kind = static_cast<EventKind>((static_cast<std::uint32_t>(EventKind::Grain) & pair_mask) | (exit_kind & ~pair_mask));
+    std::uint32_t partner = pair_partner & pair_mask;
+    CollisionCount partner_counter = pair_counter & pair_mask;
+    double shift = 0.0;
     if (top_wall) {
         const double s = top_wall_time(fi, g, radius[i], height);
         if (s < best) {
@@ -988,36 +999,19 @@ void HardEngineImpl::handle(std::size_t i, double te) {
 }
 
 void HardEngineImpl::move_cell(std::size_t i, int face) {
-    const int nx = cells.nx(), ny = cells.ny();
-    int cx = cell_col[i], cy = cell_row[i];
-    switch (face) {
-    case 0:
-        if (--cx < 0) {
-            cx = nx - 1;
-            x[i] += width;
-        }
-        break;
-    case 1:
-        if (++cx == nx) {
-            cx = 0;
-            x[i] -= width;
-        }
-        break;
-    case 2:
-        if (--cy < 0) {
-            cy = ny - 1;   // only periodic boxes have a face below the bottom row
-            y[i] += height;
-        }
-        break;
-    case 3:
-        if (++cy == ny) {
-            cy = 0;
-            y[i] -= height;
-        }
-        break;
-    default:
+    if (face < 0 || face > 3)
         fail("internal error: cell crossing of grain " + std::to_string(i) + " through face " + std::to_string(face));
-    }
+    const int nx = cells.nx(), ny = cells.ny();
+    // One step through the face (0: -x, 1: +x, 2: -y, 3: +y), wrapped at the box's periodic
+    // faces (only periodic boxes have a face below the bottom row or above the top one), by
+    // selects: the face is a coin toss, and a switch on it was mispredicted at half the crossings.
+    int cx = cell_col[i] + (face == 1) - (face == 0);
+    int cy = cell_row[i] + (face == 3) - (face == 2);
+    const bool x_low = cx < 0, x_high = cx == nx, y_low = cy < 0, y_high = cy == ny;
+    cx = x_low ? nx - 1 : (x_high ? 0 : cx);
+    cy = y_low ? ny - 1 : (y_high ? 0 : cy);
+    x[i] = detail::select(x_low, x[i] + width, detail::select(x_high, x[i] - width, x[i]));
+    y[i] = detail::select(y_low, y[i] + height, detail::select(y_high, y[i] - height, y[i]));
     cell_remove(i);
     cell_insert(i, cx, cy);
 }
