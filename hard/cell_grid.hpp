@@ -58,9 +58,9 @@ public:
     std::uint32_t capacity() const { return capacity_; }
     std::size_t chunks() const { return chunks_; }   // ceil(capacity / kChunk)
     // Words a candidate list gathered from 9 cells needs (8 full cells, the own one without the
-    // grain, plus the chunk overrun), and one more: the engine's pair scan copies an odd last
-    // candidate after the list.
-    std::size_t candidate_words() const { return 8 * static_cast<std::size_t>(capacity_) + chunks_ * kChunk + 1; }
+    // grain, plus the chunk overrun), and three more: the engine's pair scans pad the list with
+    // copies of its last candidate to a whole number of passes (of 2 or 4).
+    std::size_t candidate_words() const { return 8 * static_cast<std::size_t>(capacity_) + chunks_ * kChunk + 3; }
 
     const std::uint32_t* block(std::size_t c) const { return blocks_.data() + c * stride_; }
     std::uint32_t count(std::size_t c) const { return block(c)[capacity_]; }

@@ -35,6 +35,9 @@
 #if defined(__SSE2__)
 #include <emmintrin.h>
 #endif
+#if defined(__x86_64__) && defined(__GNUC__)
+#include <immintrin.h>
+#endif
 
 #include "core/drive.hpp"
 
@@ -124,6 +127,32 @@ inline __m128d disk_disk_time2(__m128d dx, __m128d dy, __m128d dvx, __m128d dvy,
 }
 #else
 inline constexpr int kPairLanes = 1;
+#endif
+
+// disk_disk_time2 in four lanes of an AVX2 register, for the engine's scans on a CPU that has
+// AVX2 (chosen at run time: the portable build stays SSE2-only, and this is compiled for AVX2
+// alone, without FMA, so nothing is contracted): the same operations in the same order, each
+// lane disk_disk_time's result bit for bit (test_hard_prediction, where the CPU has AVX2).
+#if defined(__x86_64__) && defined(__GNUC__)
+#define SAWFLOW_HARD_AVX2 1
+__attribute__((target("avx2"))) inline __m256d disk_disk_time4(__m256d dx, __m256d dy, __m256d dvx, __m256d dvy,
+                                                               __m256d sigma) {
+    const __m256d zero = _mm256_setzero_pd();
+    const __m256d b = _mm256_add_pd(_mm256_mul_pd(dx, dvx), _mm256_mul_pd(dy, dvy));
+    const __m256d a = _mm256_add_pd(_mm256_mul_pd(dvx, dvx), _mm256_mul_pd(dvy, dvy));
+    const __m256d c = _mm256_sub_pd(_mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy)), _mm256_mul_pd(sigma, sigma));
+    const __m256d bb = _mm256_mul_pd(b, b);
+    const __m256d disc = _mm256_sub_pd(bb, _mm256_mul_pd(a, c));
+    const __m256d root = _mm256_sqrt_pd(_mm256_max_pd(zero, disc));
+    const __m256d s = _mm256_div_pd(_mm256_max_pd(c, zero), _mm256_sub_pd(root, b));
+    const __m256d tangential = _mm256_cmp_pd(
+        bb, _mm256_mul_pd(_mm256_mul_pd(_mm256_mul_pd(_mm256_set1_pd(1e-24), a), sigma), sigma), _CMP_LE_OQ);
+    const __m256d slow = _mm256_cmp_pd(b, _mm256_mul_pd(_mm256_set1_pd(-1e-18), sigma), _CMP_GE_OQ);
+    const __m256d graze = _mm256_and_pd(_mm256_cmp_pd(c, zero, _CMP_LE_OQ), _mm256_or_pd(tangential, slow));
+    const __m256d never =
+        _mm256_or_pd(_mm256_or_pd(_mm256_cmp_pd(b, zero, _CMP_GE_OQ), _mm256_cmp_pd(disc, zero, _CMP_LT_OQ)), graze);
+    return _mm256_blendv_pd(s, _mm256_set1_pd(kNever), never);
+}
 #endif
 
 // Grain against a point fixed in the base frame at (px, py): a base disk (sigma = grain radius

@@ -110,6 +110,15 @@ public:
     void begin_prediction(Prediction& p, std::size_t i, int entered, std::uint32_t* cand);
     void scan_pairs(Prediction& p);
     void scan_pairs2(Prediction& a, Prediction& b);
+#if SAWFLOW_HARD_AVX2
+    // The same scans four candidates per pass (disk_disk_time4), on a CPU with AVX2 (avx2, set
+    // at construction), for flying candidates only (while grains rest, scan_pairs): the same
+    // results bit for bit, every candidate's delay being the scalar one and the earliest kept in
+    // candidate order.
+    __attribute__((target("avx2"))) void scan_pairs_avx2(Prediction& p);
+    __attribute__((target("avx2"))) void scan_pairs2_avx2(Prediction& a, Prediction& b);
+    bool avx2 = false;
+#endif
     void end_prediction(Prediction& p);
     void predict_resting(std::size_t i);
     void handle(std::size_t i, double te);
@@ -293,6 +302,9 @@ HardEngineImpl::HardEngineImpl(const core::Scene& s)
       horizon_cap(drive.period / 8.0),
       observer(scene) {
     if (walton.mu == 0.0) walton.beta0 = -1.0;   // smooth: no tangential impulse at all
+#if SAWFLOW_HARD_AVX2
+    avx2 = __builtin_cpu_supports("avx2");
+#endif
     const core::GrainSet grains = core::generate_grains(scene);
     resize(grains.size());
     x = grains.x;
@@ -452,7 +464,12 @@ void HardEngineImpl::predict(std::size_t i, int entered) {
     }
     Prediction p;
     begin_prediction(p, i, entered, candidates.data());
+#if SAWFLOW_HARD_AVX2
+    if (avx2 && n_resting == 0) scan_pairs_avx2(p);
+    else scan_pairs(p);
+#else
     scan_pairs(p);
+#endif
     end_prediction(p);
 }
 
@@ -471,7 +488,12 @@ void HardEngineImpl::predict_pair(std::size_t i, std::size_t j) {
     Prediction a, b;
     begin_prediction(a, i, -1, candidates.data());
     begin_prediction(b, j, -1, candidates_b.data());
+#if SAWFLOW_HARD_AVX2
+    if (avx2) scan_pairs2_avx2(a, b);
+    else scan_pairs2(a, b);
+#else
     scan_pairs2(a, b);
+#endif
     end_prediction(a);
     end_prediction(b);
 }
@@ -709,6 +731,122 @@ void HardEngineImpl::scan_pairs2(Prediction& a, Prediction& b) {
     scan_pairs(a);
     scan_pairs(b);
 }
+
+#if SAWFLOW_HARD_AVX2
+namespace {
+// nearest_image2 in four lanes.
+__attribute__((target("avx2"))) inline __m256d nearest_image4(__m256d d, __m256d half, __m256d period) {
+    const __m256d sign = _mm256_set1_pd(-0.0);
+    return _mm256_sub_pd(d, _mm256_or_pd(_mm256_and_pd(_mm256_cmp_pd(d, half, _CMP_GT_OQ), period),
+                                         _mm256_and_pd(_mm256_cmp_pd(d, _mm256_xor_pd(half, sign), _CMP_LT_OQ),
+                                                       _mm256_xor_pd(period, sign))));
+}
+}  // namespace
+
+// Lanes 0-3: grain p.i against candidates k .. k + 3.  The list is padded to a multiple of 4 with
+// copies of its last candidate (the buffer has room; a list of 0 copies its first word and runs
+// no pass): a copy's delay equals the original's, so it never beats it.
+void HardEngineImpl::scan_pairs_avx2(Prediction& p) {
+    rest_candidates.clear();   // none while nothing rests (end_prediction reads them)
+    const std::size_t n_cand = p.n_cand;
+    std::uint32_t* cand = p.cand;
+    const std::uint32_t last = cand[n_cand - (n_cand > 0)];
+    cand[n_cand] = cand[n_cand + 1] = cand[n_cand + 2] = last;
+    const std::size_t n_pass = (n_cand + 3) & ~std::size_t{3};
+    const __m256d tv = _mm256_set1_pd(p.t), half_g = _mm256_set1_pd(0.5 * g), gv = _mm256_set1_pd(g);
+    const __m256d xi = _mm256_set1_pd(p.fi.x), yi = _mm256_set1_pd(p.fi.y), vxi = _mm256_set1_pd(p.fi.vx),
+                  vyi = _mm256_set1_pd(p.fi.vy), ri = _mm256_set1_pd(radius[p.i]);
+    const __m256d w = _mm256_set1_pd(width), hw = _mm256_set1_pd(0.5 * width);
+    const __m256d h = _mm256_set1_pd(height), hh = _mm256_set1_pd(0.5 * height);
+    const double *px = x.data(), *py = y.data(), *pvx = vx.data(), *pvy = vy.data(), *ptl = tl.data(),
+                 *pr = radius.data();
+    double best = p.pair_best;
+    std::uint32_t partner = p.pair_partner;
+    for (std::size_t k = 0; k < n_pass; k += 4) {
+        const std::uint32_t j0 = cand[k], j1 = cand[k + 1], j2 = cand[k + 2], j3 = cand[k + 3];
+#define SAWFLOW_GATHER4(v) _mm256_set_pd((v)[j3], (v)[j2], (v)[j1], (v)[j0])
+        const __m256d sj = _mm256_sub_pd(tv, SAWFLOW_GATHER4(ptl));
+        const __m256d vxj = SAWFLOW_GATHER4(pvx), vyj = SAWFLOW_GATHER4(pvy);
+        const __m256d xj = _mm256_add_pd(SAWFLOW_GATHER4(px), _mm256_mul_pd(vxj, sj));
+        const __m256d yj =
+            _mm256_add_pd(SAWFLOW_GATHER4(py), _mm256_mul_pd(_mm256_sub_pd(vyj, _mm256_mul_pd(half_g, sj)), sj));
+        __m256d dx = _mm256_sub_pd(xi, xj), dy = _mm256_sub_pd(yi, yj);
+        dx = nearest_image4(dx, hw, w);
+        if (periodic_y) dy = nearest_image4(dy, hh, h);
+        const __m256d st = disk_disk_time4(dx, dy, _mm256_sub_pd(vxi, vxj),
+                                           _mm256_sub_pd(vyi, _mm256_sub_pd(vyj, _mm256_mul_pd(gv, sj))),
+                                           _mm256_add_pd(ri, SAWFLOW_GATHER4(pr)));
+#undef SAWFLOW_GATHER4
+        alignas(32) double s[4];
+        _mm256_store_pd(s, st);
+        const std::uint32_t js[4] = {j0, j1, j2, j3};
+        for (int q = 0; q < 4; ++q) {
+            partner = s[q] < best ? js[q] : partner;
+            best = std::min(best, s[q]);
+        }
+    }
+    p.pair_best = best;
+    p.pair_partner = partner;
+    p.cand += n_cand;
+    p.n_cand = 0;
+}
+
+// Lanes 0, 1: grain a.i against its candidates k, k + 1; lanes 2, 3: b.i against its own.  Both
+// lists are padded to even lengths (as in scan_pairs_avx2); the passes run while both have
+// candidates, and the rest of the longer list goes to scan_pairs_avx2.
+void HardEngineImpl::scan_pairs2_avx2(Prediction& a, Prediction& b) {
+    for (Prediction* p : {&a, &b}) p->cand[p->n_cand] = p->cand[p->n_cand - (p->n_cand > 0)];
+    const std::size_t passes = std::min((a.n_cand + 1) / 2, (b.n_cand + 1) / 2);
+    const __m256d tv = _mm256_set_pd(b.t, b.t, a.t, a.t), half_g = _mm256_set1_pd(0.5 * g), gv = _mm256_set1_pd(g);
+    const __m256d xi = _mm256_set_pd(b.fi.x, b.fi.x, a.fi.x, a.fi.x), yi = _mm256_set_pd(b.fi.y, b.fi.y, a.fi.y, a.fi.y),
+                  vxi = _mm256_set_pd(b.fi.vx, b.fi.vx, a.fi.vx, a.fi.vx),
+                  vyi = _mm256_set_pd(b.fi.vy, b.fi.vy, a.fi.vy, a.fi.vy),
+                  ri = _mm256_set_pd(radius[b.i], radius[b.i], radius[a.i], radius[a.i]);
+    const __m256d w = _mm256_set1_pd(width), hw = _mm256_set1_pd(0.5 * width);
+    const __m256d h = _mm256_set1_pd(height), hh = _mm256_set1_pd(0.5 * height);
+    const double *px = x.data(), *py = y.data(), *pvx = vx.data(), *pvy = vy.data(), *ptl = tl.data(),
+                 *pr = radius.data();
+    double best_a = a.pair_best, best_b = b.pair_best;
+    std::uint32_t partner_a = a.pair_partner, partner_b = b.pair_partner;
+    const std::uint32_t *ca = a.cand, *cb = b.cand;
+    for (std::size_t q = 0; q < 2 * passes; q += 2) {
+        const std::uint32_t j0 = ca[q], j1 = ca[q + 1], j2 = cb[q], j3 = cb[q + 1];
+#define SAWFLOW_GATHER4(v) _mm256_set_pd((v)[j3], (v)[j2], (v)[j1], (v)[j0])
+        const __m256d sj = _mm256_sub_pd(tv, SAWFLOW_GATHER4(ptl));
+        const __m256d vxj = SAWFLOW_GATHER4(pvx), vyj = SAWFLOW_GATHER4(pvy);
+        const __m256d xj = _mm256_add_pd(SAWFLOW_GATHER4(px), _mm256_mul_pd(vxj, sj));
+        const __m256d yj =
+            _mm256_add_pd(SAWFLOW_GATHER4(py), _mm256_mul_pd(_mm256_sub_pd(vyj, _mm256_mul_pd(half_g, sj)), sj));
+        __m256d dx = _mm256_sub_pd(xi, xj), dy = _mm256_sub_pd(yi, yj);
+        dx = nearest_image4(dx, hw, w);
+        if (periodic_y) dy = nearest_image4(dy, hh, h);
+        const __m256d st = disk_disk_time4(dx, dy, _mm256_sub_pd(vxi, vxj),
+                                           _mm256_sub_pd(vyi, _mm256_sub_pd(vyj, _mm256_mul_pd(gv, sj))),
+                                           _mm256_add_pd(ri, SAWFLOW_GATHER4(pr)));
+#undef SAWFLOW_GATHER4
+        alignas(32) double s[4];
+        _mm256_store_pd(s, st);
+        partner_a = s[0] < best_a ? j0 : partner_a;
+        best_a = std::min(best_a, s[0]);
+        partner_a = s[1] < best_a ? j1 : partner_a;
+        best_a = std::min(best_a, s[1]);
+        partner_b = s[2] < best_b ? j2 : partner_b;
+        best_b = std::min(best_b, s[2]);
+        partner_b = s[3] < best_b ? j3 : partner_b;
+        best_b = std::min(best_b, s[3]);
+    }
+    a.pair_best = best_a;
+    a.pair_partner = partner_a;
+    b.pair_best = best_b;
+    b.pair_partner = partner_b;
+    for (Prediction* p : {&a, &b}) {
+        const std::size_t done = std::min(2 * passes, p->n_cand);
+        p->cand += done;
+        p->n_cand -= done;
+        scan_pairs_avx2(*p);
+    }
+}
+#endif
 
 void HardEngineImpl::end_prediction(Prediction& p) {
     const std::size_t i = p.i;

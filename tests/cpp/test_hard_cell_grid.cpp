@@ -58,7 +58,7 @@ TEST(HardCellGrid, SlotsNewestFirstAndRemovalKeepsOrder) {
     // A 2 x 2 cell of unit disks holds at most 9 (Oler: exact for a square of side 2).
     EXPECT_EQ(g.capacity(), 9u);
     EXPECT_EQ(g.chunks(), 3u);
-    EXPECT_EQ(g.candidate_words(), 8u * 9u + 12u + 1u);   // and the odd candidate's copy
+    EXPECT_EQ(g.candidate_words(), 8u * 9u + 12u + 3u);   // and the padding copies
     for (std::uint32_t i : {4u, 7u, 1u}) EXPECT_TRUE(g.insert(i, 5));
     EXPECT_EQ(slots(g, 5), (std::vector<std::uint32_t>{1, 7, 4}));
     g.remove(7, 5);

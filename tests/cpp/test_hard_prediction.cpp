@@ -154,6 +154,64 @@ TEST(HardPredictionDiskDisk, TwoLanesEqualTheScalarBitForBit) {
 }
 #endif
 
+#if SAWFLOW_HARD_AVX2
+// disk_disk_time4 on four pairs (in[l] = dx, dy, dvx, dvy, sigma of lane l), compiled for AVX2.
+__attribute__((target("avx2"))) void four_lanes(const double (&in)[4][5], double (&out)[4]) {
+    __m256d v[5];
+    for (int q = 0; q < 5; ++q) v[q] = _mm256_set_pd(in[3][q], in[2][q], in[1][q], in[0][q]);
+    _mm256_storeu_pd(out, sawflow::hard::disk_disk_time4(v[0], v[1], v[2], v[3], v[4]));
+}
+
+// The four-lane version the engine's scans use on a CPU with AVX2: each lane the scalar result
+// bit for bit, on the same kinds of pairs as the two-lane test.
+TEST(HardPredictionDiskDisk, FourLanesEqualTheScalarBitForBit) {
+    if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "this CPU has no AVX2 (the engine uses SSE2 there)";
+    Uniform u(0x5eed0003);
+    const auto bits = [](double v) {
+        std::uint64_t b;
+        std::memcpy(&b, &v, sizeof b);
+        return b;
+    };
+    int finite = 0, never = 0, zero = 0;
+    for (int k = 0; k < 100000; ++k) {
+        double in[4][5];
+        for (int l = 0; l < 4; ++l) {
+            auto& p = in[l];
+            const double sigma = u(0.5, 1.0);
+            double dx = u(-3.0, 3.0), dy = u(-3.0, 3.0), dvx = u(-2.0, 2.0), dvy = u(-2.0, 2.0);
+            switch ((k + l) % 5) {
+            case 1: {   // at contact within rounding, approaching or grazing
+                const double a = u(0.0, 2.0 * M_PI), r = sigma * (1.0 + u(-1e-15, 1e-15));
+                dx = r * std::cos(a);
+                dy = r * std::sin(a);
+                if (k % 2 == 1) {   // tangential, or moving together
+                    dvx = -dy * u(-1.0, 1.0);
+                    dvy = dx * u(-1.0, 1.0);
+                }
+                break;
+            }
+            case 2: dvx = dvy = 0.0; break;
+            case 3: dvx = u(-1e-20, 1e-20); dvy = u(-1e-20, 1e-20); break;
+            default: break;
+            }
+            p[0] = dx; p[1] = dy; p[2] = dvx; p[3] = dvy; p[4] = sigma;
+        }
+        double lanes[4];
+        four_lanes(in, lanes);
+        for (int l = 0; l < 4; ++l) {
+            const double s = disk_disk_time(in[l][0], in[l][1], in[l][2], in[l][3], in[l][4]);
+            ASSERT_EQ(bits(lanes[l]), bits(s)) << "k = " << k << ", lane " << l << ": " << lanes[l] << " vs " << s;
+            finite += std::isfinite(s) && s > 0.0;
+            never += s == kNever;
+            zero += s == 0.0;
+        }
+    }
+    EXPECT_GT(finite, 1000);
+    EXPECT_GT(never, 1000);
+    EXPECT_GT(zero, 100);
+}
+#endif
+
 TEST(HardPredictionDiskDisk, BruteForce) {
     Uniform u(0x5eed0001);
     const int n = 100000;
