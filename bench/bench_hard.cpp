@@ -9,6 +9,8 @@
 //                              the hard engine with hard.restitution = 0.9 (the default) and, on
 //                              the disks, with "soft" (matched to the soft law, as the
 //                              cross-engine comparison runs it)
+//                              (the gas also prints its cost per unit of simulated time, which a
+//                              change of what counts as an event, e.g. the cell size, leaves fair)
 //   bench_hard --gas | --bed   only (a) or only (b)
 //   bench_hard --grains N      gas size (default 10000; a square lattice of ceil(sqrt N)^2 sites)
 //   bench_hard --eta ETA       gas area fraction (default 0.4)
@@ -87,6 +89,7 @@ Spread spread(std::vector<double> v) {
 
 struct GasTiming {
     Spread events_per_s, ns_per_event;
+    Spread cost_per_time;   // seconds of (wall or CPU) time per unit of simulated time
     double events, grain_fraction, cell_fraction, stale_per_event;
     std::size_t grains;
     double side;
@@ -127,7 +130,7 @@ GasTiming time_gas(std::size_t n_target, double eta, double events, int repeats,
         vx[k] -= mx / static_cast<double>(n);
         vy[k] -= my / static_cast<double>(n);
     }
-    std::vector<double> rate, ns;
+    std::vector<double> rate, ns, cost;
     GasTiming out{};
     out.grains = n;
     out.side = side;
@@ -156,6 +159,7 @@ GasTiming time_gas(std::size_t n_target, double eta, double events, int repeats,
         const double wall = c1 - c0;
         rate.push_back(ev / wall);
         ns.push_back(1e9 * wall / ev);
+        cost.push_back(wall / span);
         out.events = ev;
         out.grain_fraction = static_cast<double>(st2.grain_collisions - st1.grain_collisions) / ev;
         out.cell_fraction = static_cast<double>(st2.cell_crossings - st1.cell_crossings) / ev;
@@ -163,6 +167,7 @@ GasTiming time_gas(std::size_t n_target, double eta, double events, int repeats,
     }
     out.events_per_s = spread(rate);
     out.ns_per_event = spread(ns);
+    out.cost_per_time = spread(cost);
     return out;
 }
 
@@ -359,6 +364,10 @@ int main(int argc, char** argv) {
         // The physics done per second, whatever the share of cell crossings (which a change of the
         // cell size would move): the collisions at the median rate.
         std::printf("    grain collisions/s %.4g (at the median events/s)\n", g.events_per_s.median * g.grain_fraction);
+        // The cost of the physics itself, whatever counts as an event (a cell size that added
+        // cheap crossings would raise events/s, not lower this): time per unit of simulated time.
+        std::printf("    cost per unit simulated time %.4g s [%.4g, %.4g] = %.1f ns per grain\n", g.cost_per_time.median,
+                    g.cost_per_time.min, g.cost_per_time.max, 1e9 * g.cost_per_time.median / static_cast<double>(g.grains));
     }
     if (bed) {
         std::printf("(b) vibrated bed h = 2, s = 10, f = 0.6 (width 90, 90 columns), %d cycles per repeat after 5 "
