@@ -21,6 +21,10 @@
 #include <cstring>
 #include <vector>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 namespace sawflow::hard {
 
 class CellGrid {
@@ -75,19 +79,55 @@ public:
     }
 
     // Puts grain i first in cell c; false (and nothing changed) if the cell is full, which only a
-    // grain outside the box can cause.
+    // grain outside the box can cause.  The slots past the count are never read, so a block of
+    // one chunk (capacity 4, the cells of a monodisperse layer) is shifted whole, in one SSE2
+    // register, instead of by a loop of the count's length (an unpredictable exit).
     bool insert(std::uint32_t i, std::size_t c) {
         std::uint32_t* b = blocks_.data() + c * stride_;
         const std::uint32_t n = b[capacity_];
         if (n == capacity_) return false;
+#if defined(__SSE2__)
+        if (capacity_ == kChunk) {
+            const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b));
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(b), _mm_or_si128(_mm_slli_si128(v, 4), _mm_cvtsi32_si128(static_cast<int>(i))));
+            b[capacity_] = n + 1;
+            return true;
+        }
+#endif
         std::copy_backward(b, b + n, b + n + 1);
         b[0] = i;
         b[capacity_] = n + 1;
         return true;
     }
+    // The slot of grain i in block b (where it must be).
+    std::uint32_t slot_of(const std::uint32_t* b, std::uint32_t i) const {
+        const std::uint32_t count = b[capacity_];
+#if defined(__SSE2__)
+        if (capacity_ == kChunk) {   // one chunk: by a comparison of the whole block, no loop
+            const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b));
+            const __m128i valid = _mm_cmplt_epi32(_mm_setr_epi32(0, 1, 2, 3), _mm_set1_epi32(static_cast<int>(count)));
+            const __m128i hit = _mm_and_si128(_mm_cmpeq_epi32(v, _mm_set1_epi32(static_cast<int>(i))), valid);
+            return static_cast<std::uint32_t>(__builtin_ctz(static_cast<unsigned>(_mm_movemask_ps(_mm_castsi128_ps(hit)))));
+        }
+#endif
+        std::uint32_t at = 0;
+        for (std::uint32_t k = 0; k < capacity_; ++k) at += static_cast<std::uint32_t>((k < count) & (b[k] == i)) * k;
+        return at;
+    }
     // Takes grain i out of cell c (where it must be), keeping the others' order.
     void remove(std::uint32_t i, std::size_t c) {
         std::uint32_t* b = blocks_.data() + c * stride_;
+#if defined(__SSE2__)
+        if (capacity_ == kChunk) {   // the slots after i's moved down one, by a select
+            const __m128i v = _mm_loadu_si128(reinterpret_cast<const __m128i*>(b));
+            const int at = static_cast<int>(slot_of(b, i));
+            const __m128i keep = _mm_cmplt_epi32(_mm_setr_epi32(0, 1, 2, 3), _mm_set1_epi32(at));
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(b),
+                             _mm_or_si128(_mm_and_si128(keep, v), _mm_andnot_si128(keep, _mm_srli_si128(v, 4))));
+            --b[capacity_];
+            return;
+        }
+#endif
         std::uint32_t* last = b + b[capacity_]--;
         std::uint32_t* at = std::find(b, last, i);
         std::copy(at + 1, last, at);

@@ -570,9 +570,7 @@ void HardEngineImpl::begin_prediction(Prediction& p, std::size_t i, int entered,
         auto gather_others = [&]() {
             const std::uint32_t* block = cells.block(cell[i]);
             const std::uint32_t count = block[capacity];
-            std::uint32_t at = 0;
-            for (std::uint32_t k = 0; k < capacity; ++k)
-                at += static_cast<std::uint32_t>((k < count) & (block[k] == i)) * k;
+            const std::uint32_t at = cells.slot_of(block, static_cast<std::uint32_t>(i));
             cells.copy_slots(cand + n_cand, block);
             cells.copy_slots(cand + n_cand + at, block + at + 1);
             n_cand += count - 1;

@@ -4,6 +4,7 @@
 // from Oler's bound, the base lists against brute force, and named overlaps.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <string>
@@ -76,6 +77,48 @@ TEST(HardCellGrid, SlotsNewestFirstAndRemovalKeepsOrder) {
     g.size_for(2, 1.0);
     EXPECT_EQ(g.capacity(), 2u);
     EXPECT_EQ(g.count(5), 0u);
+}
+
+// Blocks of one chunk (capacity 4: unit cells of unit disks, the monodisperse gas's) are shifted
+// whole in a register: random inserts and removals against a list kept by hand, the slot order
+// (newest first, removal keeping the others' order) and slot_of, the neighbours' blocks untouched.
+TEST(HardCellGrid, OneChunkBlocksMatchAListKeptByHand) {
+    CellGrid g(5.0, 5.0, true, 0.0, 1.0);
+    g.size_for(100, 1.0);
+    ASSERT_EQ(g.capacity(), 4u);
+    ASSERT_EQ(g.chunks(), 1u);
+    std::vector<std::vector<std::uint32_t>> model(g.total());
+    std::uint32_t next = 0, seed = 12345;
+    const auto draw = [&seed](std::uint32_t n) {
+        seed = seed * 1664525u + 1013904223u;
+        return (seed >> 8) % n;
+    };
+    for (int step = 0; step < 20000; ++step) {
+        const std::size_t c = draw(static_cast<std::uint32_t>(g.total()));
+        auto& m = model[c];
+        if (m.size() < 4 && (m.empty() || draw(2) == 0)) {
+            ASSERT_TRUE(g.insert(next, c));
+            m.insert(m.begin(), next++);
+        } else if (!m.empty()) {
+            const std::uint32_t i = m[draw(static_cast<std::uint32_t>(m.size()))];
+            g.remove(i, c);
+            m.erase(std::find(m.begin(), m.end(), i));
+        } else {
+            continue;
+        }
+        ASSERT_EQ(slots(g, c), m) << "step " << step;
+        for (std::uint32_t k = 0; k < m.size(); ++k) ASSERT_EQ(g.slot_of(g.block(c), m[k]), k);
+        if (step % 1000 == 0)
+            for (std::size_t q = 0; q < g.total(); ++q) ASSERT_EQ(slots(g, q), model[q]) << "cell " << q;
+    }
+    // A full block refuses a fifth grain and stays as it was.
+    while (model[0].size() < 4) {
+        ASSERT_TRUE(g.insert(next, 0));
+        model[0].insert(model[0].begin(), next++);
+    }
+    EXPECT_FALSE(g.insert(next, 0));
+    EXPECT_EQ(slots(g, 0), model[0]);
+    EXPECT_EQ(slots(g, 1), model[1]);
 }
 
 // Every base element within a contact distance of a column's x range, through the periodic
