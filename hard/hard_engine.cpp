@@ -303,6 +303,7 @@ HardEngineImpl::HardEngineImpl(const core::Scene& s)
       observer(scene) {
     if (walton.mu == 0.0) walton.beta0 = -1.0;   // smooth: no tangential impulse at all
 #if SAWFLOW_HARD_AVX2
+    __builtin_cpu_init();   // needed if an engine is ever built before main (a static one)
     avx2 = __builtin_cpu_supports("avx2");
 #endif
     const core::GrainSet grains = core::generate_grains(scene);
