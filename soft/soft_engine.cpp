@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <array>
 #include <cmath>
+#include <limits>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -70,9 +71,16 @@ struct DriftFlags {
     bool past_skin = false;    // some displacement since the build beyond skin / 2
     std::int64_t top_hits = 0;
     std::int64_t bottom_hits = 0;   // reflections at the floor (a box without a base)
+    // The drifted grains' highest top and lowest bottom (y +- sigma / 2; walled boxes only): how
+    // close the next drift can come to the walls (SoftEngineImpl::walls_within_reach).
+    double highest = -std::numeric_limits<double>::infinity();
+    double lowest = std::numeric_limits<double>::infinity();
 };
 
-template <bool PeriodicY, bool BottomWall, bool Tangential>
+// BookWalls: the drift leaves each reflected grain's walls' work for the ledger (wall_work,
+// wall_move).  The engine asks for it only when a wall is within one step's reach of some grain,
+// so a layer far below its lid does not pay for the stores.
+template <bool PeriodicY, bool BottomWall, bool Tangential, bool BookWalls>
 [[gnu::always_inline]] inline DriftFlags drift_body(const DriftArrays& arrays, std::size_t n, double dt, double g,
                                                     double width, double height, double limit2, double skin2) {
     // Local restrict pointers: what the compiler needs to see that the arrays do not overlap.
@@ -89,7 +97,8 @@ template <bool PeriodicY, bool BottomWall, bool Tangential>
     // Counts of grains too fast, past the skin and reflected, kept as doubles (exact below 2^53),
     // the element type of the loop, so that it vectorises.
     double too_fast = 0.0, past_skin = 0.0, hits = 0.0, lows = 0.0;
-#pragma omp simd reduction(+ : too_fast, past_skin, hits, lows)
+    double highest = -std::numeric_limits<double>::infinity(), lowest = std::numeric_limits<double>::infinity();
+#pragma omp simd reduction(+ : too_fast, past_skin, hits, lows) reduction(max : highest) reduction(min : lowest)
     for (std::size_t i = 0; i < n; ++i) {
         const double ax = fx[i] * inv_mass[i], ay = fy[i] * inv_mass[i] - g;
         const double vxi = vx[i] + half * ax;
@@ -118,13 +127,20 @@ template <bool PeriodicY, bool BottomWall, bool Tangential>
                 lows += low ? 1.0 : 0.0;
                 reflected = reflected || low;
             }
-            // The walls' work that keeps the ledger closed (soft_engine.hpp): its F_n part now,
-            // and the factor of F_{n+1}, added by the ledger after the forces.  Exactly 0 for a
-            // grain not reflected.
-            const double moved = yi - y[i], free_move = dt * vy_free;
-            const double conservative_y = fy[i] - fdy[i] - mass[i] * g;
-            wall_work[i] = reflected ? 0.5 * conservative_y * (free_move - moved) : 0.0;
-            wall_move[i] = reflected ? -0.5 * (moved + free_move) : 0.0;
+            if constexpr (BookWalls) {
+                // The walls' work that keeps the ledger closed (soft_engine.hpp): its F_n part
+                // now, and the factor of F_{n+1}, added by the ledger after the forces.  Exactly
+                // 0 for a grain not reflected.
+                const double moved = yi - y[i], free_move = dt * vy_free;
+                const double conservative_y = fy[i] - fdy[i] - mass[i] * g;
+                wall_work[i] = reflected ? 0.5 * conservative_y * (free_move - moved) : 0.0;
+                wall_move[i] = reflected ? -0.5 * (moved + free_move) : 0.0;
+            } else {
+                (void)vy_free;
+                (void)reflected;
+            }
+            highest = std::max(highest, yi + 0.5 * sigma[i]);
+            lowest = std::min(lowest, yi - 0.5 * sigma[i]);
         }
         // Displacement since the neighbour list was built (a periodic wrap in y looks like a
         // jump and only causes an early rebuild).
@@ -148,7 +164,8 @@ template <bool PeriodicY, bool BottomWall, bool Tangential>
             torque[i] = 0.0;
         }
     }
-    return {too_fast > 0.0, past_skin > 0.0, static_cast<std::int64_t>(hits), static_cast<std::int64_t>(lows)};
+    return {too_fast > 0.0, past_skin > 0.0, static_cast<std::int64_t>(hits), static_cast<std::int64_t>(lows), highest,
+            lowest};
 }
 
 // The arrays from grain i0 on (a thread's slice).
@@ -160,36 +177,45 @@ DriftArrays offset(const DriftArrays& a, std::size_t i0) {
 }
 
 // The drift from the portable copy or the AVX-512 one (soft/simd_path.hpp: the same bits).
-template <bool PeriodicY, bool BottomWall, bool Tangential>
+template <bool PeriodicY, bool BottomWall, bool Tangential, bool BookWalls>
 DriftFlags drift(const DriftArrays& arrays, std::size_t n, double dt, double g, double width, double height,
                  double limit2, double skin2) {
-    return drift_body<PeriodicY, BottomWall, Tangential>(arrays, n, dt, g, width, height, limit2, skin2);
+    return drift_body<PeriodicY, BottomWall, Tangential, BookWalls>(arrays, n, dt, g, width, height, limit2, skin2);
 }
 
 #if SAWFLOW_SIMD_AVX512
 SAWFLOW_BEGIN_AVX512
-template <bool PeriodicY, bool BottomWall, bool Tangential>
+template <bool PeriodicY, bool BottomWall, bool Tangential, bool BookWalls>
 DriftFlags drift_avx512(const DriftArrays& arrays, std::size_t n, double dt, double g, double width, double height,
                         double limit2, double skin2) {
-    return drift_body<PeriodicY, BottomWall, Tangential>(arrays, n, dt, g, width, height, limit2, skin2);
+    return drift_body<PeriodicY, BottomWall, Tangential, BookWalls>(arrays, n, dt, g, width, height, limit2, skin2);
 }
 SAWFLOW_END_AVX512
 #endif
 
 using DriftFunction = DriftFlags (*)(const DriftArrays&, std::size_t, double, double, double, double, double, double);
 
-DriftFunction select_drift(bool periodic_y, bool bottom_wall, bool tangential, SimdPath path) {
+template <bool BookWalls>
+DriftFunction select_drift_booking(bool periodic_y, bool bottom_wall, bool tangential, SimdPath path) {
 #if SAWFLOW_SIMD_AVX512
     if (path == SimdPath::avx512) {
-        if (periodic_y) return tangential ? drift_avx512<true, false, true> : drift_avx512<true, false, false>;
-        if (bottom_wall) return tangential ? drift_avx512<false, true, true> : drift_avx512<false, true, false>;
-        return tangential ? drift_avx512<false, false, true> : drift_avx512<false, false, false>;
+        if (periodic_y)
+            return tangential ? drift_avx512<true, false, true, false> : drift_avx512<true, false, false, false>;
+        if (bottom_wall)
+            return tangential ? drift_avx512<false, true, true, BookWalls> : drift_avx512<false, true, false, BookWalls>;
+        return tangential ? drift_avx512<false, false, true, BookWalls> : drift_avx512<false, false, false, BookWalls>;
     }
 #endif
     (void)path;
-    if (periodic_y) return tangential ? drift<true, false, true> : drift<true, false, false>;
-    if (bottom_wall) return tangential ? drift<false, true, true> : drift<false, true, false>;
-    return tangential ? drift<false, false, true> : drift<false, false, false>;
+    if (periodic_y) return tangential ? drift<true, false, true, false> : drift<true, false, false, false>;
+    if (bottom_wall) return tangential ? drift<false, true, true, BookWalls> : drift<false, true, false, BookWalls>;
+    return tangential ? drift<false, false, true, BookWalls> : drift<false, false, false, BookWalls>;
+}
+
+// The drift for the walls' distance: book_walls when a wall is within one step's reach.
+DriftFunction select_drift(bool periodic_y, bool bottom_wall, bool tangential, bool book_walls, SimdPath path) {
+    return book_walls ? select_drift_booking<true>(periodic_y, bottom_wall, tangential, path)
+                      : select_drift_booking<false>(periodic_y, bottom_wall, tangential, path);
 }
 
 }  // namespace
@@ -278,6 +304,15 @@ public:
     double uniform_diameter = 0.0;  // every grain's diameter if they are all equal, else 0
     ForceContext ctx;
     double v_limit = 0.0;
+    // A wall within one step's reach of some grain (walls_within_reach), so that the next drift
+    // books the walls' work; true until a drift has measured it (construction, set_state, restore).
+    bool walls_near = true;
+    bool walls_within_reach(double highest, double lowest) const {
+        // No grain slower than the runaway limit (a faster one stops the run) moves more than
+        // dt v_limit in a step; the margin covers the rounding of y + dt v.
+        const double reach = dt * v_limit * (1.0 + 1e-9) + 1e-12 * scene.box.height;
+        return highest + reach > scene.box.height || (bottom_wall && lowest - reach < 0.0);
+    }
     // Threads of a step (1: the serial path).
     int threads = 1;
     // A thread gets at least this many grains: below that the barriers of a step cost more
@@ -427,6 +462,7 @@ void SoftEngineImpl::resize(std::size_t n) {
 // Forces of a state given from outside (construction, set_state, restore): the velocity-dependent
 // forces see the given velocities, and the neighbour list is built afresh.
 void SoftEngineImpl::forces_of_given_state() {
+    walls_near = true;   // measured again by the next drift
     vpx = vx;
     vpy = vy;
     wp = w;
@@ -905,9 +941,11 @@ void SoftEngineImpl::step_once() {
     // First half kick and drift: v_{n+1/2}, x_{n+1}; then the predicted v~_{n+1} that the
     // velocity-dependent forces at n+1 see.
     const DriftArrays arrays = drift_arrays();
-    const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential, simd_path);
+    const bool booked = walls_near && !periodic_y;
+    const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential, booked, simd_path);
     const double width = scene.box.width, height = scene.box.height, limit2 = v_limit * v_limit, skin2 = skin * skin;
     const DriftFlags flags = drift_fn(arrays, n, dt, g, width, height, limit2, skin2);
+    walls_near = walls_within_reach(flags.highest, flags.lowest);
     observer.top_wall_hits += flags.top_hits;
     top_hits_total += flags.top_hits;
     ++step;   // the positions are now those of the new step, where any failure is reported
@@ -918,7 +956,9 @@ void SoftEngineImpl::step_once() {
     // displacement also discounts the layer's coherent flight, which is most of the motion here.
     if (flags.past_skin && !within_skin_of_mean()) rebuild_pending = true;
     compute_forces();
-    second_kick_and_ledger(true, true, flags.top_hits + flags.bottom_hits > 0);
+    // (A reflection in an unbooked drift would need a grain past the runaway limit: the run has
+    // stopped above.)
+    second_kick_and_ledger(true, true, booked && flags.top_hits + flags.bottom_hits > 0);
 }
 
 void SoftEngineImpl::fail_too_fast() const {
@@ -1028,7 +1068,8 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
     ensure_team(T);
     const std::size_t n = x.size();
     const DriftArrays arrays = drift_arrays();
-    const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential, simd_path);
+    const DriftFunction drift_lean = select_drift(periodic_y, bottom_wall, tangential, false, simd_path),
+                        drift_booking = select_drift(periodic_y, bottom_wall, tangential, !periodic_y, simd_path);
     const double width = scene.box.width, height = scene.box.height, limit2 = v_limit * v_limit, skin2 = skin * skin;
     const std::int64_t first = step;
     bool too_fast = false, overlap = false, last_ledger_open = false;
@@ -1036,17 +1077,24 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
         const GrainSlice sl = grain_slice(n, t, T);
         TeamFlags& mine = team_flags[static_cast<std::size_t>(t)];
         bool ledger_open = false;   // thread 0: a step's ledger blocks not yet added up
+        bool near = walls_near;     // every thread decides alike, from the same flags
         for (std::int64_t s = first; s < target;) {
-            mine.drift = drift_fn(offset(arrays, sl.begin), sl.end - sl.begin, dt, g, width, height, limit2, skin2);
+            const bool booked = near && !periodic_y;
+            mine.drift = (booked ? drift_booking : drift_lean)(offset(arrays, sl.begin), sl.end - sl.begin, dt, g, width,
+                                                                height, limit2, skin2);
             team_->barrier();
             bool fast = false, past = false;
             std::int64_t hits = 0, lows = 0;
+            double highest = -std::numeric_limits<double>::infinity(), lowest = std::numeric_limits<double>::infinity();
             for (const TeamFlags& f : team_flags) {
                 fast = fast || f.drift.too_fast;
                 past = past || f.drift.past_skin;
                 hits += f.drift.top_hits;
                 lows += f.drift.bottom_hits;
+                highest = std::max(highest, f.drift.highest);
+                lowest = std::min(lowest, f.drift.lowest);
             }
+            near = walls_within_reach(highest, lowest);
             ++s;
             if (t == 0) {
                 if (ledger_open) finish_ledger(true);
@@ -1069,7 +1117,7 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
                 if (t == 0) overlap = true;
                 break;
             }
-            team_kick_and_ledger(sl, hits + lows > 0);
+            team_kick_and_ledger(sl, booked && hits + lows > 0);
             ledger_open = true;
             if (s % steps_per_cycle == 0) {
                 team_->barrier();
@@ -1084,7 +1132,10 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
                 team_->barrier();
             }
         }
-        if (t == 0) last_ledger_open = ledger_open;   // added up once every thread has finished
+        if (t == 0) {   // added up once every thread has finished
+            last_ledger_open = ledger_open;
+            walls_near = near;
+        }
     });
     if (last_ledger_open) finish_ledger(true);
     energy_pending = true;

@@ -26,6 +26,9 @@
 // (m g - F^contact_y)(y_{n+1} - y_n) of each reflection as work_walls, so the closure keeps
 // (to O(dt^2)) the quadrature error it has without walls; work_walls itself is the size of the
 // reflections' error of the dynamics, O(dt |v_y|) per reflection (docs/validation/extremes.md).
+// The drift stores those terms only while a wall is within one step's reach of some grain (no
+// grain slower than the runaway limit moves more than dt v_limit): a layer far below its lid
+// pays two reductions per grain, not two stores.
 #pragma once
 
 #include <cstdint>
