@@ -740,6 +740,39 @@ __attribute__((target("avx2"))) inline __m256d nearest_image4(__m256d d, __m256d
                                          _mm256_and_pd(_mm256_cmp_pd(d, _mm256_xor_pd(half, sign), _CMP_LT_OQ),
                                                        _mm256_xor_pd(period, sign))));
 }
+
+// What a 4-lane pair scan reads of the engine, and the delays to contact of four candidate
+// partners j0..j3 of the four lanes' grains (t: the lanes' prediction times; x, y, vx, vy, r:
+// their grains at t).  The partners are advanced to t from their local times, the separation
+// taken to the nearest image, and disk_disk_time4 solves each lane: the scalar scan's
+// arithmetic, lane for lane.
+struct PairLanes4 {
+    explicit __attribute__((target("avx2"))) PairLanes4(const HardEngineImpl& e)
+        : px(e.x.data()), py(e.y.data()), pvx(e.vx.data()), pvy(e.vy.data()), ptl(e.tl.data()), pr(e.radius.data()),
+          half_g(_mm256_set1_pd(0.5 * e.g)), gv(_mm256_set1_pd(e.g)), w(_mm256_set1_pd(e.width)),
+          hw(_mm256_set1_pd(0.5 * e.width)), h(_mm256_set1_pd(e.height)), hh(_mm256_set1_pd(0.5 * e.height)),
+          periodic_y(e.periodic_y) {}
+    __attribute__((target("avx2"))) inline __m256d delays(__m256d tv, __m256d xi, __m256d yi, __m256d vxi,
+                                                          __m256d vyi, __m256d ri, std::uint32_t j0, std::uint32_t j1,
+                                                          std::uint32_t j2, std::uint32_t j3) const {
+#define SAWFLOW_GATHER4(v) _mm256_set_pd((v)[j3], (v)[j2], (v)[j1], (v)[j0])
+        const __m256d sj = _mm256_sub_pd(tv, SAWFLOW_GATHER4(ptl));
+        const __m256d vxj = SAWFLOW_GATHER4(pvx), vyj = SAWFLOW_GATHER4(pvy);
+        const __m256d xj = _mm256_add_pd(SAWFLOW_GATHER4(px), _mm256_mul_pd(vxj, sj));
+        const __m256d yj =
+            _mm256_add_pd(SAWFLOW_GATHER4(py), _mm256_mul_pd(_mm256_sub_pd(vyj, _mm256_mul_pd(half_g, sj)), sj));
+        __m256d dx = _mm256_sub_pd(xi, xj), dy = _mm256_sub_pd(yi, yj);
+        dx = nearest_image4(dx, hw, w);
+        if (periodic_y) dy = nearest_image4(dy, hh, h);
+        return disk_disk_time4(dx, dy, _mm256_sub_pd(vxi, vxj),
+                               _mm256_sub_pd(vyi, _mm256_sub_pd(vyj, _mm256_mul_pd(gv, sj))),
+                               _mm256_add_pd(ri, SAWFLOW_GATHER4(pr)));
+#undef SAWFLOW_GATHER4
+    }
+    const double *px, *py, *pvx, *pvy, *ptl, *pr;
+    __m256d half_g, gv, w, hw, h, hh;
+    bool periodic_y;
+};
 }  // namespace
 
 // Lanes 0-3: grain p.i against candidates k .. k + 3.  The list is padded to a multiple of 4 with
@@ -752,30 +785,15 @@ void HardEngineImpl::scan_pairs_avx2(Prediction& p) {
     const std::uint32_t last = cand[n_cand - (n_cand > 0)];
     cand[n_cand] = cand[n_cand + 1] = cand[n_cand + 2] = last;
     const std::size_t n_pass = (n_cand + 3) & ~std::size_t{3};
-    const __m256d tv = _mm256_set1_pd(p.t), half_g = _mm256_set1_pd(0.5 * g), gv = _mm256_set1_pd(g);
+    const __m256d tv = _mm256_set1_pd(p.t);
     const __m256d xi = _mm256_set1_pd(p.fi.x), yi = _mm256_set1_pd(p.fi.y), vxi = _mm256_set1_pd(p.fi.vx),
                   vyi = _mm256_set1_pd(p.fi.vy), ri = _mm256_set1_pd(radius[p.i]);
-    const __m256d w = _mm256_set1_pd(width), hw = _mm256_set1_pd(0.5 * width);
-    const __m256d h = _mm256_set1_pd(height), hh = _mm256_set1_pd(0.5 * height);
-    const double *px = x.data(), *py = y.data(), *pvx = vx.data(), *pvy = vy.data(), *ptl = tl.data(),
-                 *pr = radius.data();
+    const PairLanes4 lanes(*this);
     double best = p.pair_best;
     std::uint32_t partner = p.pair_partner;
     for (std::size_t k = 0; k < n_pass; k += 4) {
         const std::uint32_t j0 = cand[k], j1 = cand[k + 1], j2 = cand[k + 2], j3 = cand[k + 3];
-#define SAWFLOW_GATHER4(v) _mm256_set_pd((v)[j3], (v)[j2], (v)[j1], (v)[j0])
-        const __m256d sj = _mm256_sub_pd(tv, SAWFLOW_GATHER4(ptl));
-        const __m256d vxj = SAWFLOW_GATHER4(pvx), vyj = SAWFLOW_GATHER4(pvy);
-        const __m256d xj = _mm256_add_pd(SAWFLOW_GATHER4(px), _mm256_mul_pd(vxj, sj));
-        const __m256d yj =
-            _mm256_add_pd(SAWFLOW_GATHER4(py), _mm256_mul_pd(_mm256_sub_pd(vyj, _mm256_mul_pd(half_g, sj)), sj));
-        __m256d dx = _mm256_sub_pd(xi, xj), dy = _mm256_sub_pd(yi, yj);
-        dx = nearest_image4(dx, hw, w);
-        if (periodic_y) dy = nearest_image4(dy, hh, h);
-        const __m256d st = disk_disk_time4(dx, dy, _mm256_sub_pd(vxi, vxj),
-                                           _mm256_sub_pd(vyi, _mm256_sub_pd(vyj, _mm256_mul_pd(gv, sj))),
-                                           _mm256_add_pd(ri, SAWFLOW_GATHER4(pr)));
-#undef SAWFLOW_GATHER4
+        const __m256d st = lanes.delays(tv, xi, yi, vxi, vyi, ri, j0, j1, j2, j3);
         alignas(32) double s[4];
         _mm256_store_pd(s, st);
         const std::uint32_t js[4] = {j0, j1, j2, j3};
@@ -796,33 +814,18 @@ void HardEngineImpl::scan_pairs_avx2(Prediction& p) {
 void HardEngineImpl::scan_pairs2_avx2(Prediction& a, Prediction& b) {
     for (Prediction* p : {&a, &b}) p->cand[p->n_cand] = p->cand[p->n_cand - (p->n_cand > 0)];
     const std::size_t passes = std::min((a.n_cand + 1) / 2, (b.n_cand + 1) / 2);
-    const __m256d tv = _mm256_set_pd(b.t, b.t, a.t, a.t), half_g = _mm256_set1_pd(0.5 * g), gv = _mm256_set1_pd(g);
+    const __m256d tv = _mm256_set_pd(b.t, b.t, a.t, a.t);
     const __m256d xi = _mm256_set_pd(b.fi.x, b.fi.x, a.fi.x, a.fi.x), yi = _mm256_set_pd(b.fi.y, b.fi.y, a.fi.y, a.fi.y),
                   vxi = _mm256_set_pd(b.fi.vx, b.fi.vx, a.fi.vx, a.fi.vx),
                   vyi = _mm256_set_pd(b.fi.vy, b.fi.vy, a.fi.vy, a.fi.vy),
                   ri = _mm256_set_pd(radius[b.i], radius[b.i], radius[a.i], radius[a.i]);
-    const __m256d w = _mm256_set1_pd(width), hw = _mm256_set1_pd(0.5 * width);
-    const __m256d h = _mm256_set1_pd(height), hh = _mm256_set1_pd(0.5 * height);
-    const double *px = x.data(), *py = y.data(), *pvx = vx.data(), *pvy = vy.data(), *ptl = tl.data(),
-                 *pr = radius.data();
+    const PairLanes4 lanes(*this);
     double best_a = a.pair_best, best_b = b.pair_best;
     std::uint32_t partner_a = a.pair_partner, partner_b = b.pair_partner;
     const std::uint32_t *ca = a.cand, *cb = b.cand;
     for (std::size_t q = 0; q < 2 * passes; q += 2) {
         const std::uint32_t j0 = ca[q], j1 = ca[q + 1], j2 = cb[q], j3 = cb[q + 1];
-#define SAWFLOW_GATHER4(v) _mm256_set_pd((v)[j3], (v)[j2], (v)[j1], (v)[j0])
-        const __m256d sj = _mm256_sub_pd(tv, SAWFLOW_GATHER4(ptl));
-        const __m256d vxj = SAWFLOW_GATHER4(pvx), vyj = SAWFLOW_GATHER4(pvy);
-        const __m256d xj = _mm256_add_pd(SAWFLOW_GATHER4(px), _mm256_mul_pd(vxj, sj));
-        const __m256d yj =
-            _mm256_add_pd(SAWFLOW_GATHER4(py), _mm256_mul_pd(_mm256_sub_pd(vyj, _mm256_mul_pd(half_g, sj)), sj));
-        __m256d dx = _mm256_sub_pd(xi, xj), dy = _mm256_sub_pd(yi, yj);
-        dx = nearest_image4(dx, hw, w);
-        if (periodic_y) dy = nearest_image4(dy, hh, h);
-        const __m256d st = disk_disk_time4(dx, dy, _mm256_sub_pd(vxi, vxj),
-                                           _mm256_sub_pd(vyi, _mm256_sub_pd(vyj, _mm256_mul_pd(gv, sj))),
-                                           _mm256_add_pd(ri, SAWFLOW_GATHER4(pr)));
-#undef SAWFLOW_GATHER4
+        const __m256d st = lanes.delays(tv, xi, yi, vxi, vyi, ri, j0, j1, j2, j3);
         alignas(32) double s[4];
         _mm256_store_pd(s, st);
         partner_a = s[0] < best_a ? j0 : partner_a;
