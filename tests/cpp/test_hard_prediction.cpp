@@ -101,39 +101,61 @@ TEST(HardPredictionDiskDisk, TinyGapKeepsRelativePrecision) {
 }
 
 #if defined(__SSE2__)
+// The raw bits of a double: the lane tests compare results bit for bit.
+std::uint64_t bits_of(double v) {
+    std::uint64_t b;
+    std::memcpy(&b, &v, sizeof b);
+    return b;
+}
+
+// One pair (dx, dy, dvx, dvy, sigma) of the lane tests, by kind: random (0, 4), at contact
+// within rounding, approaching or grazing (1; tangential or moving together when `tangential`),
+// at rest relative to each other (2), or drifting by ~1e-20 (3).
+void lane_test_pair(Uniform& u, int kind, bool tangential, double (&p)[5]) {
+    const double sigma = u(0.5, 1.0);
+    double dx = u(-3.0, 3.0), dy = u(-3.0, 3.0), dvx = u(-2.0, 2.0), dvy = u(-2.0, 2.0);
+    switch (kind) {
+    case 1: {
+        const double a = u(0.0, 2.0 * M_PI), r = sigma * (1.0 + u(-1e-15, 1e-15));
+        dx = r * std::cos(a);
+        dy = r * std::sin(a);
+        if (tangential) {
+            dvx = -dy * u(-1.0, 1.0);
+            dvy = dx * u(-1.0, 1.0);
+        }
+        break;
+    }
+    case 2: dvx = dvy = 0.0; break;
+    case 3: dvx = u(-1e-20, 1e-20); dvy = u(-1e-20, 1e-20); break;
+    default: break;
+    }
+    p[0] = dx; p[1] = dy; p[2] = dvx; p[3] = dvy; p[4] = sigma;
+}
+
+// How many scalar results of a lane test fell in each branch of disk_disk_time.
+struct BranchCounts {
+    int finite = 0, never = 0, zero = 0;
+    void add(double s) {
+        finite += std::isfinite(s) && s > 0.0;
+        never += s == kNever;
+        zero += s == 0.0;
+    }
+    void expect_every_branch() const {
+        EXPECT_GT(finite, 1000);
+        EXPECT_GT(never, 1000);
+        EXPECT_GT(zero, 100);
+    }
+};
+
 // The two-lane version the engine's scans use must give the scalar one's result bit for bit in
 // each lane (its trajectories are the scalar code's): random pairs, grazes at contact
 // (overlapping by rounding, tangential, moving together), receding and missing pairs.
 TEST(HardPredictionDiskDisk, TwoLanesEqualTheScalarBitForBit) {
     Uniform u(0x5eed0002);
-    const auto bits = [](double v) {
-        std::uint64_t b;
-        std::memcpy(&b, &v, sizeof b);
-        return b;
-    };
-    int finite = 0, never = 0, zero = 0;
+    BranchCounts counts;
     for (int k = 0; k < 200000; ++k) {
         double in[2][5];
-        for (auto& p : in) {
-            const double sigma = u(0.5, 1.0);
-            double dx = u(-3.0, 3.0), dy = u(-3.0, 3.0), dvx = u(-2.0, 2.0), dvy = u(-2.0, 2.0);
-            switch (k % 5) {
-            case 1: {   // at contact within rounding, approaching or grazing
-                const double a = u(0.0, 2.0 * M_PI), r = sigma * (1.0 + u(-1e-15, 1e-15));
-                dx = r * std::cos(a);
-                dy = r * std::sin(a);
-                if (k % 10 == 1) {   // tangential, or moving together
-                    dvx = -dy * u(-1.0, 1.0);
-                    dvy = dx * u(-1.0, 1.0);
-                }
-                break;
-            }
-            case 2: dvx = dvy = 0.0; break;
-            case 3: dvx = u(-1e-20, 1e-20); dvy = u(-1e-20, 1e-20); break;
-            default: break;
-            }
-            p[0] = dx; p[1] = dy; p[2] = dvx; p[3] = dvy; p[4] = sigma;
-        }
+        for (auto& p : in) lane_test_pair(u, k % 5, k % 10 == 1, p);
         const __m128d s2 = sawflow::hard::disk_disk_time2(
             _mm_set_pd(in[1][0], in[0][0]), _mm_set_pd(in[1][1], in[0][1]), _mm_set_pd(in[1][2], in[0][2]),
             _mm_set_pd(in[1][3], in[0][3]), _mm_set_pd(in[1][4], in[0][4]));
@@ -141,18 +163,12 @@ TEST(HardPredictionDiskDisk, TwoLanesEqualTheScalarBitForBit) {
         _mm_storeu_pd(lanes, s2);
         for (int l = 0; l < 2; ++l) {
             const double s = disk_disk_time(in[l][0], in[l][1], in[l][2], in[l][3], in[l][4]);
-            ASSERT_EQ(bits(lanes[l]), bits(s)) << "k = " << k << ", lane " << l << ": " << lanes[l] << " vs " << s;
-            finite += std::isfinite(s) && s > 0.0;
-            never += s == kNever;
-            zero += s == 0.0;
+            ASSERT_EQ(bits_of(lanes[l]), bits_of(s)) << "k = " << k << ", lane " << l << ": " << lanes[l] << " vs " << s;
+            counts.add(s);
         }
     }
-    // Every branch of the function is exercised.
-    EXPECT_GT(finite, 1000);
-    EXPECT_GT(never, 1000);
-    EXPECT_GT(zero, 100);
+    counts.expect_every_branch();   // every branch of the function is exercised
 }
-#endif
 
 #if SAWFLOW_HARD_AVX2
 // disk_disk_time4 on four pairs (in[l] = dx, dy, dvx, dvy, sigma of lane l), compiled for AVX2.
@@ -167,49 +183,21 @@ __attribute__((target("avx2"))) void four_lanes(const double (&in)[4][5], double
 TEST(HardPredictionDiskDisk, FourLanesEqualTheScalarBitForBit) {
     if (!__builtin_cpu_supports("avx2")) GTEST_SKIP() << "this CPU has no AVX2 (the engine uses SSE2 there)";
     Uniform u(0x5eed0003);
-    const auto bits = [](double v) {
-        std::uint64_t b;
-        std::memcpy(&b, &v, sizeof b);
-        return b;
-    };
-    int finite = 0, never = 0, zero = 0;
+    BranchCounts counts;
     for (int k = 0; k < 100000; ++k) {
         double in[4][5];
-        for (int l = 0; l < 4; ++l) {
-            auto& p = in[l];
-            const double sigma = u(0.5, 1.0);
-            double dx = u(-3.0, 3.0), dy = u(-3.0, 3.0), dvx = u(-2.0, 2.0), dvy = u(-2.0, 2.0);
-            switch ((k + l) % 5) {
-            case 1: {   // at contact within rounding, approaching or grazing
-                const double a = u(0.0, 2.0 * M_PI), r = sigma * (1.0 + u(-1e-15, 1e-15));
-                dx = r * std::cos(a);
-                dy = r * std::sin(a);
-                if (k % 2 == 1) {   // tangential, or moving together
-                    dvx = -dy * u(-1.0, 1.0);
-                    dvy = dx * u(-1.0, 1.0);
-                }
-                break;
-            }
-            case 2: dvx = dvy = 0.0; break;
-            case 3: dvx = u(-1e-20, 1e-20); dvy = u(-1e-20, 1e-20); break;
-            default: break;
-            }
-            p[0] = dx; p[1] = dy; p[2] = dvx; p[3] = dvy; p[4] = sigma;
-        }
+        for (int l = 0; l < 4; ++l) lane_test_pair(u, (k + l) % 5, k % 2 == 1, in[l]);
         double lanes[4];
         four_lanes(in, lanes);
         for (int l = 0; l < 4; ++l) {
             const double s = disk_disk_time(in[l][0], in[l][1], in[l][2], in[l][3], in[l][4]);
-            ASSERT_EQ(bits(lanes[l]), bits(s)) << "k = " << k << ", lane " << l << ": " << lanes[l] << " vs " << s;
-            finite += std::isfinite(s) && s > 0.0;
-            never += s == kNever;
-            zero += s == 0.0;
+            ASSERT_EQ(bits_of(lanes[l]), bits_of(s)) << "k = " << k << ", lane " << l << ": " << lanes[l] << " vs " << s;
+            counts.add(s);
         }
     }
-    EXPECT_GT(finite, 1000);
-    EXPECT_GT(never, 1000);
-    EXPECT_GT(zero, 100);
+    counts.expect_every_branch();
 }
+#endif
 #endif
 
 TEST(HardPredictionDiskDisk, BruteForce) {
