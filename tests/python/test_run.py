@@ -8,7 +8,7 @@ import pytest
 
 import sawflow
 from sawflow import _core
-from sawflow.io import DIGEST_ATTR, read_partial
+from sawflow.io import DIGEST_ATTR, read_partial, write_result
 from sawflow.result import ENERGY_KEYS, same_values
 from conftest import small_scene
 
@@ -66,12 +66,11 @@ def test_floor_reflections_are_booked_as_the_walls_work(tmp_path):
     np.testing.assert_array_equal(loaded.energy["work_walls"], walls)
     hard = sawflow.run(scene, engine="hard", progress=False)
     assert np.all(hard.energy["work_walls"] == 0.0)   # its reflections are exact
-    old = tmp_path / "old.h5"
-    with h5py.File(out, "r") as src, h5py.File(old, "w") as dst:
-        for k in src:
-            src.copy(k, dst)
-        dst.attrs.update({k: v for k, v in src.attrs.items() if k != DIGEST_ATTR})
-        del dst["cycles/energy/work_walls"]
+    old = tmp_path / "old.h5"   # as test_models' files from before the channels
+    write_result(r, old)
+    with h5py.File(old, "a") as f:
+        del f["cycles/energy/work_walls"]
+        del f.attrs[DIGEST_ATTR]
     before = sawflow.load(old)
     assert "work_walls" not in before.energy
     np.testing.assert_allclose(before.closure_residual(), unbooked, rtol=0, atol=1e-12 * diss.sum())
