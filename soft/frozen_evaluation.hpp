@@ -50,13 +50,7 @@ public:
         c.base_v = base_v;
         c.base_sigma = scene.base.disk_diameter;
         c.set_contact(contact_);
-        c.fx = fx.data();
-        c.fy = fy.data();
-        c.fdx = fdx.data();
-        c.fdy = fdy.data();
-        c.torque = torque.data();
-        c.fgtx = fgtx.data();
-        c.fgty = fgty.data();
+        c.set_outputs(fx.data(), fy.data(), fdx.data(), fdy.data(), torque.data(), fgtx.data(), fgty.data());
         c.base_dissipation = &records;
     }
     // The context points into this object.

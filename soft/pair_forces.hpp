@@ -94,6 +94,18 @@ struct ForceContext {
         partners = list.partners().data();
         owners = list.owners().data();
     }
+    // The output arrays, in ForceContext's order: force, its dissipative part, torque, and the
+    // grain-grain tangential force.
+    void set_outputs(double* fx_, double* fy_, double* fdx_, double* fdy_, double* torque_, double* fgtx_,
+                     double* fgty_) {
+        fx = fx_;
+        fy = fy_;
+        fdx = fdx_;
+        fdy = fdy_;
+        torque = torque_;
+        fgtx = fgtx_;
+        fgty = fgty_;
+    }
     void set_contact(const core::ScaledContact& contact) {
         gamma_n = contact.gamma_n;
         gamma_s = contact.gamma_s;

@@ -540,13 +540,8 @@ ForceContext SoftEngineImpl::context_at(std::int64_t s, bool team_list) const {
     c.set_contact(contact);
     // Outputs (the serial kernel's; the team kernel writes its parts' arrays).
     auto* self = const_cast<SoftEngineImpl*>(this);
-    c.fx = self->fx.data();
-    c.fy = self->fy.data();
-    c.fdx = self->fdx.data();
-    c.fdy = self->fdy.data();
-    c.torque = self->torque.data();
-    c.fgtx = self->fgtx.data();
-    c.fgty = self->fgty.data();
+    c.set_outputs(self->fx.data(), self->fy.data(), self->fdx.data(), self->fdy.data(), self->torque.data(),
+                  self->fgtx.data(), self->fgty.data());
     c.base_dissipation = &self->base_dissipation;
     c.base_terms = &self->base_terms;
     c.base_dissipation_count = 0;
@@ -703,13 +698,7 @@ double SoftEngineImpl::elastic_energy() const {
         ForceContext c = ctx;
         scratch_force.assign(7 * n, 0.0);
         double* f = scratch_force.data();
-        c.fx = f;
-        c.fy = f + n;
-        c.fdx = f + 2 * n;
-        c.fdy = f + 3 * n;
-        c.torque = f + 4 * n;
-        c.fgtx = f + 5 * n;
-        c.fgty = f + 6 * n;
+        c.set_outputs(f, f + n, f + 2 * n, f + 3 * n, f + 4 * n, f + 5 * n, f + 6 * n);
         c.base_dissipation = &scratch_records;
         c.base_terms = nullptr;
         c.base_dissipation_count = 0;
