@@ -9,6 +9,31 @@
 constexpr std::int32_t kFilterSlack = 8;
 
 #ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+// The owners' values of eight list entries or contacts, v[i] lane by lane.  The owners ascend
+// (the list's rows are by owner), so eight consecutive entries usually belong to a few
+// consecutive grains: when their indices span fewer than eight and the eight values from the
+// first owner on lie inside the array, one contiguous load and a permute give each lane its
+// owner's value (the same value a gather reads, at a fraction of a gather's cost); otherwise
+// the gather.  `first` and `last` are the first and the last active lane's owner.
+struct OwnerWindow {
+    bool contiguous;
+    std::int32_t first;
+    __m512i lane_index;   // owner - first, per 64-bit lane (contiguous only)
+
+    [[gnu::always_inline]] OwnerWindow(__m256i owners, std::int32_t first_owner, std::int32_t last_owner,
+                                       std::size_t n)
+        : contiguous(last_owner - first_owner < 8 && static_cast<std::size_t>(first_owner) + 8 <= n),
+          first(first_owner),
+          lane_index(_mm512_maskz_cvtepi32_epi64(0xff, _mm256_sub_epi32(owners, _mm256_set1_epi32(first_owner)))) {}
+
+    [[gnu::always_inline]] __m512d values(const double* v, __mmask8 lanes, __m256i owners) const {
+        // (The zero-masking forms with every lane set: GCC 12 warns of the plain forms' undefined
+        // pass-through operand.)
+        if (contiguous) return _mm512_maskz_permutexvar_pd(0xff, lane_index, _mm512_loadu_pd(v + first));
+        return _mm512_mask_i32gather_pd(_mm512_setzero_pd(), lanes, owners, v, 8);
+    }
+};
+
 // Pass 1 of grain_contacts (below) eight list entries at a time: entry_in_range's arithmetic
 // lane by lane (the same IEEE operations: a wrap is a select of the same sum, the square and
 // the comparison the same), the diameters and positions gathered, and the kept entries packed
@@ -31,16 +56,15 @@ template <bool Uniform, bool PeriodicY>
         const __m256i i = _mm256_maskz_loadu_epi32(lanes, c.owners + k);
         const __m256i j = _mm256_maskz_loadu_epi32(lanes, c.partners + k);
         const __m512d zero = _mm512_setzero_pd();
-        __m512d dx = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.x, 8),
-                                   _mm512_mask_i32gather_pd(zero, lanes, j, c.x, 8));
+        const OwnerWindow own(i, c.owners[k], c.owners[std::min(k1, k + 8) - 1], c.n);
+        __m512d dx = _mm512_sub_pd(own.values(c.x, lanes, i), _mm512_mask_i32gather_pd(zero, lanes, j, c.x, 8));
         {
             const __mmask8 above = _mm512_cmp_pd_mask(dx, hw, _CMP_GT_OQ);
             const __mmask8 below = _mm512_cmp_pd_mask(dx, neg_hw, _CMP_LT_OQ);
             dx = _mm512_mask_sub_pd(dx, above, dx, width);
             dx = _mm512_mask_add_pd(dx, below, dx, width);
         }
-        __m512d dy = _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.y, 8),
-                                   _mm512_mask_i32gather_pd(zero, lanes, j, c.y, 8));
+        __m512d dy = _mm512_sub_pd(own.values(c.y, lanes, i), _mm512_mask_i32gather_pd(zero, lanes, j, c.y, 8));
         if constexpr (PeriodicY) {
             const __mmask8 above = _mm512_cmp_pd_mask(dy, hh, _CMP_GT_OQ);
             const __mmask8 below = _mm512_cmp_pd_mask(dy, neg_hh, _CMP_LT_OQ);
@@ -50,8 +74,7 @@ template <bool Uniform, bool PeriodicY>
         __m512d sum;
         if constexpr (Uniform) sum = uniform_sum;
         else
-            sum = _mm512_add_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.sigma, 8),
-                                _mm512_mask_i32gather_pd(zero, lanes, j, c.sigma, 8));
+            sum = _mm512_add_pd(own.values(c.sigma, lanes, i), _mm512_mask_i32gather_pd(zero, lanes, j, c.sigma, 8));
         const __m512d rc = _mm512_mul_pd(factor, _mm512_mul_pd(half, sum));
         const __m512d rr = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
         const __mmask8 kept = _mm512_mask_cmp_pd_mask(lanes, rr, _mm512_mul_pd(rc, rc), _CMP_LT_OQ);
@@ -75,18 +98,17 @@ template <bool Uniform, bool Tangential>
         const __mmask8 lanes = m - q >= 8 ? __mmask8(0xff) : __mmask8((1u << (m - q)) - 1u);
         const __m256i i = _mm256_maskz_loadu_epi32(lanes, ci + q);
         const __m256i j = _mm256_maskz_loadu_epi32(lanes, cj + q);
+        const OwnerWindow own(i, ci[q], ci[std::min(m, q + 8) - 1], c.n);
         if constexpr (!Uniform) {
-            _mm512_mask_storeu_pd(si + q, lanes, _mm512_mask_i32gather_pd(zero, lanes, i, c.sigma, 8));
+            _mm512_mask_storeu_pd(si + q, lanes, own.values(c.sigma, lanes, i));
             _mm512_mask_storeu_pd(sj + q, lanes, _mm512_mask_i32gather_pd(zero, lanes, j, c.sigma, 8));
         }
         _mm512_mask_storeu_pd(dvx + q, lanes,
-                              _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.vx, 8),
-                                            _mm512_mask_i32gather_pd(zero, lanes, j, c.vx, 8)));
+                              _mm512_sub_pd(own.values(c.vx, lanes, i), _mm512_mask_i32gather_pd(zero, lanes, j, c.vx, 8)));
         _mm512_mask_storeu_pd(dvy + q, lanes,
-                              _mm512_sub_pd(_mm512_mask_i32gather_pd(zero, lanes, i, c.vy, 8),
-                                            _mm512_mask_i32gather_pd(zero, lanes, j, c.vy, 8)));
+                              _mm512_sub_pd(own.values(c.vy, lanes, i), _mm512_mask_i32gather_pd(zero, lanes, j, c.vy, 8)));
         if constexpr (Tangential) {
-            _mm512_mask_storeu_pd(wi + q, lanes, _mm512_mask_i32gather_pd(zero, lanes, i, c.w, 8));
+            _mm512_mask_storeu_pd(wi + q, lanes, own.values(c.w, lanes, i));
             _mm512_mask_storeu_pd(wj + q, lanes, _mm512_mask_i32gather_pd(zero, lanes, j, c.w, 8));
         }
     }

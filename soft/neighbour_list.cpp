@@ -293,16 +293,24 @@ void NeighbourList::canonical_order(std::size_t n, std::size_t m) {
     by_hi_hi_.resize(m);
     count_lo_.assign(n + 1, 0);
     count_hi_.assign(n + 1, 0);
+    // A row's own index is one end of each of its pairs: its two counts are summed in registers
+    // and added once, so that only the partners' counts are incremented in memory (incrementing
+    // the row's own count entry by entry made each increment wait for the previous one's store).
     for (std::size_t i = 0; i < n; ++i) {
         const auto self = static_cast<std::int32_t>(i);
+        std::int32_t self_lo = 0, self_hi = 0;
         for (std::int32_t k = start[i]; k < start[i + 1]; ++k) {
             const std::int32_t j = found[k];
-            const std::int32_t lo = std::min(self, j), hi = std::max(self, j);
-            lo_[static_cast<std::size_t>(k)] = lo;
-            hi_[static_cast<std::size_t>(k)] = hi;
-            ++count_lo_[static_cast<std::size_t>(lo) + 1];
-            ++count_hi_[static_cast<std::size_t>(hi) + 1];
+            const bool up = j > self;
+            lo_[static_cast<std::size_t>(k)] = up ? self : j;
+            hi_[static_cast<std::size_t>(k)] = up ? j : self;
+            count_hi_[static_cast<std::size_t>(j) + 1] += up;
+            count_lo_[static_cast<std::size_t>(j) + 1] += !up;
+            self_lo += up;
+            self_hi += !up;
         }
+        count_lo_[i + 1] += self_lo;
+        count_hi_[i + 1] += self_hi;
     }
     for (std::size_t i = 0; i < n; ++i) {
         count_lo_[i + 1] += count_lo_[i];
