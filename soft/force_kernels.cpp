@@ -5,6 +5,7 @@
 #include <type_traits>
 
 #include "soft/pair_forces.hpp"
+#include "soft/threaded_forces.hpp"
 
 #if SAWFLOW_SIMD_AVX512
 #include <immintrin.h>
@@ -19,6 +20,7 @@ SAWFLOW_BEGIN_AVX512
 namespace sawflow::soft::avx512 {
 #define SAWFLOW_CONTACT_LOOPS_AVX512 1   // the loops' vector pass 1 (contact_loops.inc)
 #include "soft/contact_loops.inc"
+#include "soft/team_loops.inc"
 #undef SAWFLOW_CONTACT_LOOPS_AVX512
 }  // namespace sawflow::soft::avx512
 SAWFLOW_END_AVX512
@@ -26,9 +28,12 @@ SAWFLOW_END_AVX512
 
 namespace sawflow::soft {
 
+// The team's loops, portable copy (the serial loops' portable copy is in pair_forces.hpp).
+#include "soft/team_loops.inc"
+
 namespace {
-// The serial kernel on either path; threads run soft/threaded_forces, which calls the portable
-// contact loops per pair (the same bits: the AVX-512 copy does the same operations).
+// The serial kernel on either path (the team's below: the same bits, the AVX-512 copies doing
+// the same operations).
 template <class Law, bool Damping, bool Tangential, bool Uniform>
 void contact_forces(ForceContext& c) {
     compute_contact_forces<Law, Damping, Tangential, Uniform>(c);
@@ -59,6 +64,26 @@ ForceKernel kernel_for(bool damping, bool tangential, bool uniform, SimdPath pat
     return tangential ? kernel_for<Law, false, true>(uniform, path) : kernel_for<Law, false, false>(uniform, path);
 }
 
+template <class Law, bool Damping, bool Tangential>
+TeamForceKernel team_kernel_for(bool uniform, SimdPath path) {
+#if SAWFLOW_SIMD_AVX512
+    if (path == SimdPath::avx512)
+        return uniform ? avx512::team_contact_forces<Law, Damping, Tangential, true>
+                       : avx512::team_contact_forces<Law, Damping, Tangential, false>;
+#endif
+    (void)path;
+    return uniform ? team_contact_forces<Law, Damping, Tangential, true> : team_contact_forces<Law, Damping, Tangential, false>;
+}
+
+template <class Law>
+TeamForceKernel team_kernel_for(bool damping, bool tangential, bool uniform, SimdPath path) {
+    if (damping)
+        return tangential ? team_kernel_for<Law, true, true>(uniform, path)
+                          : team_kernel_for<Law, true, false>(uniform, path);
+    return tangential ? team_kernel_for<Law, false, true>(uniform, path)
+                      : team_kernel_for<Law, false, false>(uniform, path);
+}
+
 bool cpu_has_avx512() {
 #if SAWFLOW_SIMD_AVX512
     // x86-64-v4's AVX-512 subsets (and the AVX2, FMA, BMI of v3 that every such CPU has).
@@ -84,14 +109,28 @@ SimdPath native_simd_path() {
 
 const char* simd_path_name(SimdPath path) { return path == SimdPath::avx512 ? "avx512" : "portable"; }
 
-ForceKernel select_force_kernel(core::ContactLawKind law, bool damping, bool tangential, bool uniform, SimdPath path) {
+namespace {
+void require_simd_path(SimdPath path) {
     if (!simd_path_available(path))
         throw std::invalid_argument(std::string("simd path '") + simd_path_name(path) +
                                     "' is not available: this build or CPU lacks it (available: portable" +
                                     (simd_path_available(SimdPath::avx512) ? ", avx512)" : ")"));
+}
+}  // namespace
+
+ForceKernel select_force_kernel(core::ContactLawKind law, bool damping, bool tangential, bool uniform, SimdPath path) {
+    require_simd_path(path);
     // The kernel builds its own evaluator from ForceContext::k (make_law), so k is not needed here.
     return core::visit_contact_law(law, 0.0, [&](const auto& evaluator) {
         return kernel_for<std::decay_t<decltype(evaluator)>>(damping, tangential, uniform, path);
+    });
+}
+
+TeamForceKernel select_team_force_kernel(core::ContactLawKind law, bool damping, bool tangential, bool uniform,
+                                         SimdPath path) {
+    require_simd_path(path);
+    return core::visit_contact_law(law, 0.0, [&](const auto& evaluator) {
+        return team_kernel_for<std::decay_t<decltype(evaluator)>>(damping, tangential, uniform, path);
     });
 }
 

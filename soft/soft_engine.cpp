@@ -478,7 +478,7 @@ void SoftEngineImpl::set_masses() {
     const bool uniform = !sigma.empty() && std::all_of(sigma.begin(), sigma.end(), [&](double d) { return d == sigma[0]; });
     uniform_diameter = uniform ? sigma[0] : 0.0;
     kernel = select_force_kernel(contact_law, damping, tangential, uniform, simd_path);
-    team_kernel = select_team_force_kernel(contact_law, damping, tangential, uniform);
+    team_kernel = select_team_force_kernel(contact_law, damping, tangential, uniform, simd_path);
     for (std::size_t i = 0; i < sigma.size(); ++i) {
         mass[i] = sigma[i] * sigma[i];          // 2D: mass scales with area, unit diameter = unit mass
         inertia[i] = mass[i] * sigma[i] * sigma[i] / 8.0;   // uniform disk, I = m R^2 / 2
@@ -1197,6 +1197,7 @@ void SoftEngine::set_simd_path(SimdPath path) {
     // select_force_kernel refuses a path this build or CPU lacks, before anything changes.
     const bool uniform = impl_->uniform_diameter != 0.0;
     impl_->kernel = select_force_kernel(impl_->contact_law, impl_->damping, impl_->tangential, uniform, path);
+    impl_->team_kernel = select_team_force_kernel(impl_->contact_law, impl_->damping, impl_->tangential, uniform, path);
     impl_->nlist.set_simd_path(path);
     impl_->simd_path = path;
 }

@@ -257,25 +257,4 @@ void ThreadedForces::assign_domains(int t, ThreadTeam& team, std::size_t n) {
     }
 }
 
-namespace {
-template <class Law, bool Damping, bool Tangential>
-TeamForceKernel team_kernel_for(bool uniform) {
-    return uniform ? team_contact_forces<Law, Damping, Tangential, true>
-                   : team_contact_forces<Law, Damping, Tangential, false>;
-}
-
-template <class Law>
-TeamForceKernel team_kernel_for(bool damping, bool tangential, bool uniform) {
-    if (damping)
-        return tangential ? team_kernel_for<Law, true, true>(uniform) : team_kernel_for<Law, true, false>(uniform);
-    return tangential ? team_kernel_for<Law, false, true>(uniform) : team_kernel_for<Law, false, false>(uniform);
-}
-}  // namespace
-
-TeamForceKernel select_team_force_kernel(core::ContactLawKind law, bool damping, bool tangential, bool uniform) {
-    return core::visit_contact_law(law, 0.0, [&](const auto& evaluator) {
-        return team_kernel_for<std::decay_t<decltype(evaluator)>>(damping, tangential, uniform);
-    });
-}
-
 }  // namespace sawflow::soft

@@ -226,4 +226,41 @@ TEST(SimdPath, TrajectoriesAreTheSameBitForBit) {
     }
 }
 
+// The thread team's loops (soft/team_loops.inc) on both paths: two threads on each, against one
+// thread on the AVX-512 path, from the same start (threads on these small scenes too).
+TEST(SimdPath, TeamTrajectoriesAreTheSameBitForBit) {
+    if (!simd_path_available(SimdPath::avx512)) GTEST_SKIP() << "no AVX-512 path in this build or on this CPU";
+    Scene saw;
+    saw.grains.layers = 4;
+    saw.base.teeth = 10;
+    saw.drive.frequency = 0.5;
+    Scene floor = saw;
+    floor.base.kind = "none";
+    Scene linear = saw;
+    linear.contact.repulsion = "linear";
+    for (const Scene* s : {&saw, &floor, &linear}) {
+        SoftEngine portable(*s, 2), vector(*s, 2), serial(*s, 1);
+        portable.set_simd_path(SimdPath::portable);
+        vector.set_simd_path(SimdPath::avx512);
+        serial.set_simd_path(SimdPath::avx512);
+        for (SoftEngine* e : {&portable, &vector}) e->set_grains_per_thread(1);
+        const auto ra = portable.advance_cycles(2), rb = vector.advance_cycles(2), rc = serial.advance_cycles(2);
+        ASSERT_EQ(ra.size(), rb.size());
+        ASSERT_EQ(ra.size(), rc.size());
+        for (const SoftEngine* e : {&vector, &serial}) {
+            EXPECT_TRUE(same_bits(portable.x(), e->x()));
+            EXPECT_TRUE(same_bits(portable.y(), e->y()));
+            EXPECT_TRUE(same_bits(portable.vx(), e->vx()));
+            EXPECT_TRUE(same_bits(portable.vy(), e->vy()));
+            EXPECT_TRUE(same_bits(portable.omega(), e->omega()));
+        }
+        for (std::size_t k = 0; k < ra.size(); ++k)
+            for (const auto* r : {&rb, &rc}) {
+                EXPECT_TRUE(same_bits(ra[k].energy.work_base, (*r)[k].energy.work_base));
+                EXPECT_TRUE(same_bits(ra[k].energy.work_walls, (*r)[k].energy.work_walls));
+                EXPECT_TRUE(same_bits(ra[k].energy.dissipated, (*r)[k].energy.dissipated));
+            }
+    }
+}
+
 }  // namespace
