@@ -47,6 +47,8 @@ BaseBins::BaseBins(const core::BaseGeometry& g, double width_, double contact_ra
     grid_top = top + 1.000001 * contact_range;
     cell_height = 0.25 * contact_range;
     n_rows = std::max(1, static_cast<int>(std::ceil((grid_top - grid_bottom) / cell_height)));
+    inv_cell_width = 1.0 / cell_width;
+    inv_cell_height = 1.0 / cell_height;
 
     // A cell's rectangle is widened by a hair so that a grain that rounding puts in the cell
     // from just outside it is still covered.

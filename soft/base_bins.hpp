@@ -33,6 +33,7 @@ struct BaseBins {
     // bin * cells_per_bin + sub-column.
     int cells_per_bin = 0, n_columns = 0, n_rows = 0;
     double cell_width = 0.0, cell_height = 0.0;
+    double inv_cell_width = 0.0, inv_cell_height = 0.0;   // 1 / cell_width, 1 / cell_height
     double grid_bottom = 0.0, grid_top = 0.0;   // y band covered by the rows
     std::vector<std::int32_t> cell_start;       // candidates of cell c: [cell_start[c], cell_start[c+1])
     std::vector<std::int32_t> cand_disk;        // candidate's disk (index into disk_x/y, for reports)
@@ -43,16 +44,19 @@ struct BaseBins {
     bool empty() const { return disk_x.empty(); }
 
     // The cell of a grain at (x, yrel) in the base frame, x in [0, width); -1 outside the band
-    // (no disk within the contact range there; also for a NaN coordinate).
+    // (no disk within the contact range there; also for a NaN coordinate).  By multiplications
+    // with the reciprocal sizes: divisions here were a chain of two on the way to each near
+    // grain's first candidate load.  Rounding can put a grain within an ulp of a cell edge in the
+    // neighbouring cell; the cells are widened by far more (base_bins.cpp), and two neighbouring
+    // cells list the disks of the coarse bins around them in one order, so the grain keeps the
+    // same disks in the same order either way.
     int cell_of(double x, double yrel) const {
         if (!(yrel >= grid_bottom && yrel < grid_top)) return -1;
-        int b = static_cast<int>(x / bin_width);
-        b = b < 0 ? 0 : (b >= n_bins ? n_bins - 1 : b);
-        int sub = static_cast<int>((x - b * bin_width) / cell_width);
-        sub = sub < 0 ? 0 : (sub >= cells_per_bin ? cells_per_bin - 1 : sub);
-        int row = static_cast<int>((yrel - grid_bottom) / cell_height);
+        int col = static_cast<int>(x * inv_cell_width);
+        col = col < 0 ? 0 : (col >= n_columns ? n_columns - 1 : col);
+        int row = static_cast<int>((yrel - grid_bottom) * inv_cell_height);
         row = row >= n_rows ? n_rows - 1 : row;
-        return b * cells_per_bin + sub + n_columns * row;
+        return col + n_columns * row;
     }
 };
 

@@ -39,11 +39,16 @@ struct OwnerWindow {
 // the comparison the same), the diameters and positions gathered, and the kept entries packed
 // to the front of the vectors (vcompress) and stored at the block's count, which advances by
 // their number: the kept contacts of the scalar loop, in its order, with its separations.
+//
+// With `entries` (the thread team's, soft/threaded_forces.hpp: 4 k + flags), positions k0 .. k1
+// index entries rather than the list: each lane's list entry is entries[q] >> 2, and its flags
+// (entries[q] & 3) are packed into cflag beside the kept contacts.
 template <bool Uniform, bool PeriodicY>
 [[gnu::always_inline]] inline std::int32_t filter_entries_avx512(const ForceContext& c, double range_factor,
                                                                  std::int32_t k0, std::int32_t k1,
                                                                  std::int32_t* ci, std::int32_t* cj, double* bdx,
-                                                                 double* bdy) {
+                                                                 double* bdy, const std::uint32_t* entries = nullptr,
+                                                                 std::int32_t* cflag = nullptr) {
     const double half_w = 0.5 * c.width, half_h = 0.5 * c.height;
     const __m512d width = _mm512_set1_pd(c.width), height = _mm512_set1_pd(c.height);
     const __m512d hw = _mm512_set1_pd(half_w), neg_hw = _mm512_set1_pd(-half_w);
@@ -53,10 +58,24 @@ template <bool Uniform, bool PeriodicY>
     std::int32_t m = 0;
     for (std::int32_t k = k0; k < k1; k += 8) {
         const __mmask8 lanes = k1 - k >= 8 ? __mmask8(0xff) : __mmask8((1u << (k1 - k)) - 1u);
-        const __m256i i = _mm256_maskz_loadu_epi32(lanes, c.owners + k);
-        const __m256i j = _mm256_maskz_loadu_epi32(lanes, c.partners + k);
+        __m256i i, j, flags = _mm256_setzero_si256();
+        std::int32_t first, last;
+        if (entries) {
+            const __m256i e = _mm256_maskz_loadu_epi32(lanes, entries + k);
+            const __m256i entry = _mm256_srli_epi32(e, 2);
+            flags = _mm256_and_si256(e, _mm256_set1_epi32(3));
+            i = _mm256_mmask_i32gather_epi32(_mm256_setzero_si256(), lanes, entry, c.owners, 4);
+            j = _mm256_mmask_i32gather_epi32(_mm256_setzero_si256(), lanes, entry, c.partners, 4);
+            first = c.owners[entries[k] >> 2];
+            last = c.owners[entries[std::min(k1, k + 8) - 1] >> 2];
+        } else {
+            i = _mm256_maskz_loadu_epi32(lanes, c.owners + k);
+            j = _mm256_maskz_loadu_epi32(lanes, c.partners + k);
+            first = c.owners[k];
+            last = c.owners[std::min(k1, k + 8) - 1];
+        }
         const __m512d zero = _mm512_setzero_pd();
-        const OwnerWindow own(i, c.owners[k], c.owners[std::min(k1, k + 8) - 1], c.n);
+        const OwnerWindow own(i, first, last, c.n);
         __m512d dx = _mm512_sub_pd(own.values(c.x, lanes, i), _mm512_mask_i32gather_pd(zero, lanes, j, c.x, 8));
         {
             const __mmask8 above = _mm512_cmp_pd_mask(dx, hw, _CMP_GT_OQ);
@@ -80,6 +99,7 @@ template <bool Uniform, bool PeriodicY>
         const __mmask8 kept = _mm512_mask_cmp_pd_mask(lanes, rr, _mm512_mul_pd(rc, rc), _CMP_LT_OQ);
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(ci + m), _mm256_maskz_compress_epi32(kept, i));
         _mm256_storeu_si256(reinterpret_cast<__m256i*>(cj + m), _mm256_maskz_compress_epi32(kept, j));
+        if (cflag) _mm256_storeu_si256(reinterpret_cast<__m256i*>(cflag + m), _mm256_maskz_compress_epi32(kept, flags));
         _mm512_storeu_pd(bdx + m, _mm512_maskz_compress_pd(kept, dx));
         _mm512_storeu_pd(bdy + m, _mm512_maskz_compress_pd(kept, dy));
         m += __builtin_popcount(kept);

@@ -10,11 +10,14 @@
 template <class Law, bool Damping, bool Tangential, bool Uniform, bool PeriodicY>
 void team_pair_pass(const Law& law, const ForceContext& c, ThreadedForces::Part& p) {
     constexpr std::int32_t kBlock = 128;
-    std::int32_t ci[kBlock], cj[kBlock], cflag[kBlock];
-    double bdx[kBlock], bdy[kBlock], bsij[kBlock];
+    // (The vector pass 1 stores whole vectors from the block's count on: kFilterSlack of room.)
+    std::int32_t ci[kBlock + kFilterSlack], cj[kBlock + kFilterSlack], cflag[kBlock + kFilterSlack];
+    double bdx[kBlock + kFilterSlack], bdy[kBlock + kFilterSlack], bsij[kBlock];
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+    double bsi[kBlock], bsj[kBlock], bdvx[kBlock], bdvy[kBlock], bwi[kBlock], bwj[kBlock];
+#endif
     PairForceBlock<kBlock> f;
     const double range_factor = law.range(1.0), min_factor = law.min_distance(1.0);
-    const std::int32_t *owners = c.owners, *partners = c.partners;
     const std::uint32_t* entries = p.entries.data();
     const auto total = static_cast<std::int64_t>(p.entries.size());
     double *__restrict fx = p.fx.data(), *__restrict fy = p.fy.data(), *__restrict fdx = p.fdx.data(),
@@ -39,6 +42,22 @@ void team_pair_pass(const Law& law, const ForceContext& c, ThreadedForces::Part&
     };
     for (std::int64_t q0 = 0; q0 < total; q0 += kBlock) {
         const std::int64_t q1 = std::min(total, q0 + kBlock);
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+        // Passes 1 and 2 as the serial kernel's vector ones (grain_contacts), through entries.
+        const std::int32_t m = filter_entries_avx512<Uniform, PeriodicY>(
+            c, range_factor, static_cast<std::int32_t>(q0), static_cast<std::int32_t>(q1), ci, cj, bdx, bdy, entries, cflag);
+        gather_contacts_avx512<Uniform, Tangential>(c, m, ci, cj, bsi, bsj, bdvx, bdvy, bwi, bwj);
+        for (std::int32_t q = 0; q < m; ++q) {
+            PairForce pf;
+            const double si = Uniform ? c.sigma_uniform : bsi[q], sj = Uniform ? c.sigma_uniform : bsj[q];
+            const double r = std::sqrt(bdx[q] * bdx[q] + bdy[q] * bdy[q]);
+            bsij[q] = 0.5 * (si + sj);
+            pair_force<Law, Damping, Tangential>(law, c, bdx[q], bdy[q], r, si, sj, bdvx[q], bdvy[q],
+                                                 Tangential ? bwi[q] : 0.0, Tangential ? bwj[q] : 0.0, pf);
+            f.store(q, r, pf);
+        }
+#else
+        const std::int32_t *owners = c.owners, *partners = c.partners;
         std::int32_t m = 0;
         for (std::int64_t q = q0; q < q1; ++q) {   // pass 1, as the serial kernel's
             const std::uint32_t e = entries[q];
@@ -64,6 +83,7 @@ void team_pair_pass(const Law& law, const ForceContext& c, ThreadedForces::Part&
                                                  Tangential ? c.w[j] : 0.0, pf);
             f.store(q, r, pf);
         }
+#endif
         for (std::int32_t q = 0; q < m; ++q) {   // pass 3: the serial order, own grains only
             const std::int32_t i = ci[q], j = cj[q];
             if (i != row) {
