@@ -186,23 +186,31 @@ TEST(SimdPath, NeighbourListsAreTheSame) {
     }
 }
 
-// Whole trajectories: a sawtooth scene (top wall), a floor without base (bottom and top walls),
-// a periodic box, each run on both paths from the same start.
-TEST(SimdPath, TrajectoriesAreTheSameBitForBit) {
-    if (!simd_path_available(SimdPath::avx512)) GTEST_SKIP() << "no AVX-512 path in this build or on this CPU";
+// A sawtooth layer, the same on a floor without base (bottom and top walls), and with the linear law.
+std::vector<Scene> walled_scenes() {
     Scene saw;
     saw.grains.layers = 4;
     saw.base.teeth = 10;
     saw.drive.frequency = 0.5;
     Scene floor = saw;
     floor.base.kind = "none";
-    Scene bulk = sawflow::test::bulk_box(12.0, 12.0, 10, 8);
-    bulk.grains.initial_speed = 1.0;
-    Scene frictionless = saw;
-    frictionless.contact.mu = 0.0;
     Scene linear = saw;
     linear.contact.repulsion = "linear";
-    for (const Scene* s : {&saw, &floor, &bulk, &frictionless, &linear}) {
+    return {saw, floor, linear};
+}
+
+// Whole trajectories: walled_scenes, a periodic box and a frictionless layer, each run on both
+// paths from the same start.
+TEST(SimdPath, TrajectoriesAreTheSameBitForBit) {
+    if (!simd_path_available(SimdPath::avx512)) GTEST_SKIP() << "no AVX-512 path in this build or on this CPU";
+    std::vector<Scene> scenes = walled_scenes();
+    Scene bulk = sawflow::test::bulk_box(12.0, 12.0, 10, 8);
+    bulk.grains.initial_speed = 1.0;
+    Scene frictionless = scenes[0];
+    frictionless.contact.mu = 0.0;
+    scenes.push_back(bulk);
+    scenes.push_back(frictionless);
+    for (const Scene* s = scenes.data(); s != scenes.data() + scenes.size(); ++s) {
         SoftEngine a(*s), b(*s);
         a.set_simd_path(SimdPath::portable);
         b.set_simd_path(SimdPath::avx512);
@@ -230,15 +238,8 @@ TEST(SimdPath, TrajectoriesAreTheSameBitForBit) {
 // thread on the AVX-512 path, from the same start (threads on these small scenes too).
 TEST(SimdPath, TeamTrajectoriesAreTheSameBitForBit) {
     if (!simd_path_available(SimdPath::avx512)) GTEST_SKIP() << "no AVX-512 path in this build or on this CPU";
-    Scene saw;
-    saw.grains.layers = 4;
-    saw.base.teeth = 10;
-    saw.drive.frequency = 0.5;
-    Scene floor = saw;
-    floor.base.kind = "none";
-    Scene linear = saw;
-    linear.contact.repulsion = "linear";
-    for (const Scene* s : {&saw, &floor, &linear}) {
+    const std::vector<Scene> scenes = walled_scenes();
+    for (const Scene* s = scenes.data(); s != scenes.data() + scenes.size(); ++s) {
         SoftEngine portable(*s, 2), vector(*s, 2), serial(*s, 1);
         portable.set_simd_path(SimdPath::portable);
         vector.set_simd_path(SimdPath::avx512);
