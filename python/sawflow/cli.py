@@ -18,6 +18,8 @@
                   [--checkpoint-seconds S] [--no-progress]
     sawflow figure fig1..fig6 -d DIR [--preset paper|quick] [-o FIG.png] [--scheduler ADDRESS]
                    [--no-progress]
+    sawflow figure all -d DIR [--preset paper|quick] [--scheduler ADDRESS] [--no-progress]
+                   (the six figures' points as one pool, each shared point once)
     sawflow report -d DIR [-o REPORT.md] [--validation PATH ...]
 
 ``--preset NAME`` sets the keys of a named protocol (sawflow.scene.PRESETS: ``paper`` is Levanon
@@ -457,8 +459,17 @@ def _cmd_sweep(args) -> int:
 # -- sawflow figure / sawflow report (the paper's figures: sawflow.figures, sawflow.report) --
 
 def _figure_parsers(sub) -> None:
-    g = sub.add_parser("figure", help="run (or reuse) a figure's sweep in DIR/NAME and draw it")
-    g.add_argument("name", metavar="NAME", help="fig1 ... fig6 (Levanon & Rapaport 2001)")
+    g = sub.add_parser(
+        "figure", help="run (or reuse) a figure's sweep in DIR/NAME and draw it",
+        description="Run (or reuse) a figure's sweep in DIR/NAME and draw it to DIR/NAME.png. "
+                    "A point finished in a sibling figure's directory under DIR (figures share "
+                    "points) is hard-linked or copied in, not run again, so the order of the "
+                    "commands does not matter. NAME 'all' runs every figure's points as one "
+                    "pool, each distinct point once and longest first, places each into every "
+                    "figure directory that needs it (each as 'sawflow figure NAME' would leave "
+                    "it) and draws all six.")
+    g.add_argument("name", metavar="NAME",
+                   help="fig1 ... fig6 (Levanon & Rapaport 2001), or all")
     g.add_argument("-d", "--directory", required=True, metavar="DIR",
                    help="figures directory: the sweep goes to DIR/NAME, the figure to DIR/NAME.png")
     g.add_argument("--preset", default="quick", metavar="PRESET",
@@ -484,13 +495,16 @@ def _figure_parsers(sub) -> None:
 def _cmd_figure(args) -> int:
     from sawflow import figures
 
-    if args.name not in figures.FIGURES:
-        raise _InputError(f"figure {args.name!r}: expected one of {', '.join(figures.FIGURES)}")
+    if args.name not in figures.FIGURES and args.name != "all":
+        raise _InputError(f"figure {args.name!r}: expected one of {', '.join(figures.FIGURES)} "
+                          "or all")
     if args.preset not in figures.PRESETS:
         raise _InputError(f"--preset {args.preset!r}: expected one of "
                           f"{', '.join(figures.PRESETS)}")
     if os.path.exists(args.directory) and not os.path.isdir(args.directory):
         raise _InputError(f"{args.directory} exists and is not a directory")
+    if args.name == "all":
+        return _figure_all(args)
     if args.output is not None:
         _check_parent(args.output)
     started = time.perf_counter()
@@ -506,6 +520,26 @@ def _cmd_figure(args) -> int:
     for e in failed:
         print(f"  failed point: {e}", file=sys.stderr)
     return RUN_FAILED if failed else 0
+
+
+def _figure_all(args) -> int:
+    from sawflow import figures
+
+    if args.output is not None:
+        raise _InputError(f"-o {args.output}: 'figure all' writes each figure to DIR/NAME.png; "
+                          "-o names the file of one figure")
+    done = figures.make_figures(None, args.directory, preset=args.preset, client=args.scheduler,
+                                progress=not args.no_progress)
+    for name, ds in done.datasets.items():
+        errors = [str(e) for e in ds["error"].values.ravel()]
+        failed = [e for e in errors if e]
+        wrote = (f"wrote {done.outputs[name]}" if name in done.outputs
+                 else f"not drawn: {done.draw_errors[name]}")
+        print(f"{name}: {len(errors)} points, {len(failed)} failed; {wrote}")
+        for e in failed:
+            print(f"  {name}: failed point: {e}", file=sys.stderr)
+    print(f"all ({args.preset} preset): {done.summary()}")
+    return RUN_FAILED if done.failed or done.draw_errors else 0
 
 
 def _cmd_report(args) -> int:

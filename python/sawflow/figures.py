@@ -1,10 +1,20 @@
 """The figures of Levanon & Rapaport, PRE 64, 011304 (2001), each from the sweep it needs.
 
     sawflow figure fig2 -d DIR [--preset paper|quick] [-o FIG.png]
+    sawflow figure all -d DIR [--preset paper|quick]        (the whole set, one pool of points)
 
 runs (or reuses: a finished point is never run again) the figure's sweep in ``DIR/<name>/`` and
-draws it (default ``DIR/<name>.png``). In Python: ``make_figure(name, directory, preset)``,
-``figure_sweep(name, preset)`` (the :class:`sawflow.Sweep`), ``draw(name, dataset, directory)``.
+draws it (default ``DIR/<name>.png``). Figures share points (fig4's f = 0.5 column holds fig2's
+h = 4 and fig3's h = 10 points, fig5 and fig6 share their f = 0.5 points with fig4, fig1 is a
+point of fig4 and fig5): a point finished in a sibling figure's directory under the same DIR is
+placed into this figure's (a hard link, else a copy; ``sawflow.sweeps.place_finished``) instead
+of being run again, so the order of the commands does not matter. ``figure all`` runs every
+figure's points as one pool on one Dask client, each distinct point once and longest first
+(one tail instead of six), places each finished point into every figure directory that needs
+it, and leaves each ``DIR/<name>/`` exactly as ``sawflow figure <name>`` would (which then
+reruns nothing). In Python: ``make_figure(name, directory, preset)``,
+``make_figures(names, directory, preset)`` (None: all six), ``figure_sweep(name, preset)``
+(the :class:`sawflow.Sweep`), ``draw(name, dataset, directory)``.
 
 fig1  snapshot of part of an s = 40 system (h = 8, f = 0.5) at the base's lowest point (the
       final frame of a run: cycles end at lowest points), one arrow per stratum
@@ -37,27 +47,32 @@ fig6      h = 12, the same                              (12 points)     the same
 ========  ==========================================================  ==========================
 
 Estimated cost (``estimated_cpu_seconds``: grains x steps x 50 ns, a soft-engine grain-step
-with the base's disks; a cycle holds 1/(f dt) steps, 400 at f = 0.5) in CPU seconds, wall time
-about half of it on two cores:
+with the base's disks; a cycle holds ceil(1/(f dt)) steps, 400 at f = 0.5) in CPU seconds, wall
+time about half of it on two cores; ``estimated_set_cpu_seconds`` counts a point shared by
+several figures once, as ``figure all`` runs it (the paper set's repeats are 7 % of its
+grain-steps: 433 figure points, 400 distinct; quick: 109 and 102, 4 %):
 
-========  =======  ======
-figure    paper    quick
-========  =======  ======
-fig1         14       3
-fig2        840      47
-fig3       2090     118
-fig4       2940      93
-fig5        180      18
-fig6        270      27
-all        6330     306   (paper: about 53 min on two cores; quick: about 2.6 min)
-========  =======  ======
+==============  =======  ======
+figure          paper    quick
+==============  =======  ======
+fig1               14       3
+fig2              840      47
+fig3             2090     118
+fig4             2940      93
+fig5              180      18
+fig6              270      27
+six commands     6330     306   (paper: about 53 min on two cores; quick: about 2.6 min)
+figure all       5870     295   (each distinct point once)
+==============  =======  ======
 
 Measured on this project's two-core machine (``sawflow figure figN -d DIR --preset quick``
 for N = 1 ... 6 one after the other, LocalCluster with two workers, the cores shared with a
 test run): 394 s of wall time in all (fig1 9, fig2 35, fig3 169, fig4 94, fig5 29, fig6 57 s).
 
 The ``tiny`` preset (10 grains a layer in a box 10 wide, 4 cycles, 2 blocks, 2 x 2 grids) is
-for tests only: it exercises every drawing path in seconds and measures nothing.
+for tests only: it exercises every drawing path in seconds and measures nothing. Its grids
+share points between figures as the paper's do (fig2 with fig4 at h = 4, f = 0.5; fig1 with
+fig5).
 """
 
 import os
@@ -70,9 +85,10 @@ import numpy as np
 from sawflow.plots import new_figure, plot_snapshot, save_figure
 from sawflow.scene import Scene
 
-__all__ = ["FIGURES", "PRESETS", "CONTOUR_INTERVAL", "FigureDef", "figure_sweep",
-           "figure_directory", "make_figure", "draw", "load_figure_sweep", "preset_of",
-           "estimated_cpu_seconds", "axis_label", "significant_sign"]
+__all__ = ["FIGURES", "PRESETS", "CONTOUR_INTERVAL", "FigureDef", "FigureSet", "figure_sweep",
+           "figure_directory", "make_figure", "make_figures", "draw", "load_figure_sweep",
+           "preset_of", "estimated_cpu_seconds", "estimated_set_cpu_seconds", "axis_label",
+           "significant_sign"]
 
 PRESETS = ("paper", "quick", "tiny")
 CONTOUR_INTERVAL = 0.013        # the paper's contour interval (Fig. 2 caption), in sigma/tau
@@ -142,7 +158,7 @@ _PAPER_F = _steps(None, 0.30, 0.70, 0.05)
 _PAPER_S = list(range(5, 61, 5))
 _QUICK_F = [0.3, 0.4, 0.5, 0.6, 0.7]
 _QUICK_S = [5, 10, 20, 30, 40, 60]
-_TINY_F = [0.4, 0.6]
+_TINY_F = [0.5, 0.6]    # f = 0.5: fig2 shares points with fig4, fig1 with fig5
 _TINY_S = [2, 5]        # in a box 10 wide: teeth 5 and 2 grains wide
 
 FIGURES: dict[str, FigureDef] = {
@@ -158,7 +174,7 @@ FIGURES: dict[str, FigureDef] = {
     "fig4": FigureDef("fig4", "map", "overall flow over h and s", {F: 0.5},
                       {"paper": {H: list(range(1, 17)), S: _PAPER_S},
                        "quick": {H: [1, 2, 4, 8, 12, 16], S: _QUICK_S},
-                       "tiny": {H: [1, 2], S: _TINY_S}}),
+                       "tiny": {H: [1, 4], S: _TINY_S}}),
     "fig5": FigureDef("fig5", "profiles", "stratified flow profiles", {H: 8},
                       {"paper": {F: [0.4, 0.5, 0.6], S: [10, 20, 30, 40]},
                        "quick": {F: [0.4, 0.6], S: [10, 25, 40]},
@@ -193,19 +209,39 @@ def figure_directory(directory: str | os.PathLike, name: str) -> str:
 def estimated_cpu_seconds(name: str, preset: str,
                           ns_per_grain_step: float = NS_PER_GRAIN_STEP) -> float:
     """Grains x steps x cost of a grain-step, summed over the figure's points (equilibration
-    included); a cycle at frequency f holds 1/(f dt) steps."""
-    import itertools
+    included; ``sawflow.sweeps.point_cost``: a cycle at frequency f holds ceil(1/(f dt))
+    steps). Points it shares with other figures count here too; ``estimated_set_cpu_seconds``
+    counts each once."""
+    return _cpu_seconds(figure_sweep(name, preset).expand(), ns_per_grain_step)
 
-    d = _definition(name)
-    base = d.scene(preset)
-    axes = d.axes(preset)
-    total = 0.0
-    for values in itertools.product(*axes.values()):
-        sc = base.replace(**dict(zip(axes, values)))
-        steps = 1.0 / (sc.drive.frequency * sc.soft.dt)
-        cycles = sc.measure.cycles + sc.measure.equilibration
-        total += sc.grains.columns * sc.grains.layers * steps * cycles
-    return total * ns_per_grain_step * 1e-9
+
+def estimated_set_cpu_seconds(names=None, preset: str = "quick",
+                              ns_per_grain_step: float = NS_PER_GRAIN_STEP) -> float:
+    """The same for figures ``names`` (None: all) run together: each distinct point once."""
+    distinct = {}
+    for name in _names(names):
+        distinct.update((pt.digest, pt) for pt in figure_sweep(name, preset).expand())
+    return _cpu_seconds(distinct.values(), ns_per_grain_step)
+
+
+def _cpu_seconds(points, ns_per_grain_step: float) -> float:
+    from sawflow.sweeps import point_cost
+
+    return sum(point_cost(pt.scene, "soft") for pt in points) * ns_per_grain_step * 1e-9
+
+
+def _names(names) -> list[str]:
+    if names is None:
+        return list(FIGURES)
+    if isinstance(names, str):
+        names = [names]
+    out = []
+    for name in names:
+        if _definition(name).name not in out:
+            out.append(name)
+    if not out:
+        raise ValueError("names: give at least one figure (or None for all of them)")
+    return out
 
 
 def load_figure_sweep(name: str, directory: str | os.PathLike):
@@ -229,20 +265,134 @@ def preset_of(name: str, ds) -> str:
     return "custom"
 
 
+def _siblings(directory: str, name: str) -> list[str]:
+    """The other figures' sweep directories under DIR that exist."""
+    return [figure_directory(directory, other) for other in FIGURES
+            if other != name and os.path.isdir(figure_directory(directory, other))]
+
+
 def make_figure(name: str, directory: str | os.PathLike, preset: str = "quick",
                 output: str | os.PathLike | None = None, client=None,
                 progress: bool = True) -> str:
     """Run (or reuse) figure ``name``'s sweep in ``DIR/<name>`` and draw it to ``output``
-    (default ``DIR/<name>.png``). Returns the path written."""
+    (default ``DIR/<name>.png``). A point finished in a sibling figure's directory under DIR
+    is placed here, not run again. Returns the path written."""
     import sawflow
 
     spec = figure_sweep(name, preset)
     directory = os.fspath(directory)
     where = figure_directory(directory, name)
-    ds = sawflow.sweep(spec, where, client=client, progress=progress)
+    ds = sawflow.sweep(spec, where, client=client, progress=progress,
+                       reuse_from=_siblings(directory, name))
     output = os.fspath(output) if output is not None else os.path.join(directory, f"{name}.png")
     save_figure(draw(name, ds, where), output)
     return output
+
+
+@dataclass
+class FigureSet:
+    """What :func:`make_figures` did. Counts of figure points (a point shared by two figures
+    counts twice) unless said otherwise."""
+    outputs: dict[str, str]         # figure -> the drawing written
+    datasets: dict[str, Any]        # figure -> its sweep's dataset
+    draw_errors: dict[str, str]     # figure -> why it could not be drawn (its points failed)
+    points: int = 0                 # figure points in all
+    distinct: int = 0               # distinct points (by digest) among them
+    ran: int = 0                    # distinct points run now
+    reused: int = 0                 # figure points placed from another figure's directory
+    present: int = 0                # figure points already finished in their own directory
+    failed: int = 0                 # figure points without a result (their error message)
+    wall_seconds: float = 0.0
+
+    def summary(self) -> str:
+        return (f"{len(self.datasets)} figures, {self.points} figure points = {self.distinct} "
+                f"distinct: {self.ran} run now, {self.reused} reused from another figure, "
+                f"{self.present} already there; {self.failed} failed; "
+                f"{self.wall_seconds:.1f} s wall time")
+
+
+def make_figures(names=None, directory: str | os.PathLike = ".", preset: str = "quick",
+                 client=None, progress: bool = True, checkpoint_seconds: float | None = None
+                 ) -> FigureSet:
+    """Figures ``names`` (None: all six) with every figure's points as ONE pool on one Dask
+    client (``client`` as for ``sawflow.sweep``): each distinct point (by digest) runs once,
+    longest first, in the first of its figures' directories, and is placed into every other
+    one as it finishes (``sawflow.sweeps.place_finished``; points finished earlier in any
+    figure directory under DIR are placed first). Then each figure's dataset is written as
+    ``sawflow.sweep`` writes it and each figure is drawn to ``DIR/<name>.png``: every
+    ``DIR/<name>/`` is exactly what ``make_figure(name, ...)`` leaves, so that one reruns
+    nothing afterwards. A failed point (an error file) counts as done for every figure sharing
+    it. A figure that cannot be drawn (fig1 of a failed run) is named in ``draw_errors``; the
+    others are drawn."""
+    import time
+
+    from sawflow import sweeps
+
+    started = time.perf_counter()
+    names = _names(names)
+    _check_preset(preset)
+    directory = os.path.abspath(os.fspath(directory))
+    if checkpoint_seconds is None:
+        checkpoint_seconds = sweeps.CHECKPOINT_SECONDS
+    result = FigureSet({}, {}, {})
+    plans = {}
+    for name in names:
+        spec = figure_sweep(name, preset)
+        where, points_dir = sweeps._prepare(spec, figure_directory(directory, name))
+        points = spec.expand()
+        plans[name] = (spec, where, points_dir, points)
+        result.points += len(points)
+        result.present += sum(pt.runnable and sweeps._finished(points_dir, pt.digest)
+                              for pt in points)
+    for name, (spec, where, points_dir, points) in plans.items():
+        result.reused += sweeps._reuse(points, points_dir, _siblings(directory, name))
+
+    # digest -> [(figure, points dir, point)] of the figures that still need it, in order
+    needs: dict[str, list] = {}
+    digests = set()
+    for name, (spec, where, points_dir, points) in plans.items():
+        for pt in points:
+            digests.add(pt.digest)
+            if pt.runnable and not sweeps._finished(points_dir, pt.digest):
+                needs.setdefault(pt.digest, []).append((name, points_dir, pt))
+    result.distinct = len(digests)
+    jobs = []
+    for digest, holders in needs.items():
+        home, home_dir, pt = holders[0]
+        also = [h[0] for h in holders[1:]]
+        label = f"{home} {pt.label()}" + (f" (also {', '.join(also)})" if also else "")
+        jobs.append(sweeps.PointJob(pt, "soft", home_dir, label))
+
+    def finished(job, status):
+        if status in ("ran", "failed"):
+            result.ran += 1
+        for _, points_dir, _ in needs[job.point.digest][1:]:
+            result.reused += sweeps.place_finished(job.points_dir, points_dir, job.point.digest)
+
+    lost: dict[str, str] = {}
+    fresh: dict[str, dict] = {}
+    bar = sweeps._bar(len(digests), len(digests) - len(jobs), progress)
+    try:
+        if jobs:
+            with sweeps._dask_client(client) as c:
+                sweeps.run_jobs(c, jobs, checkpoint_seconds, bar, progress, lost, fresh,
+                                finished)
+    finally:
+        bar.close()
+
+    for name, (spec, where, points_dir, points) in plans.items():
+        ds = sweeps._write_dataset(spec, points, where, points_dir, lost, fresh)
+        result.datasets[name] = ds
+        result.failed += int(np.count_nonzero(np.asarray(ds["error"].values).astype(str) != ""))
+        output = os.path.join(directory, f"{name}.png")
+        try:
+            save_figure(draw(name, ds, where), output)
+        except (RuntimeError, ValueError) as exc:
+            result.draw_errors[name] = f"{type(exc).__name__}: {exc}"
+            continue
+        result.outputs[name] = output
+    result.wall_seconds = time.perf_counter() - started
+    return result
 
 
 # -- what the drawings and the report share -----------------------------------------------

@@ -19,7 +19,9 @@ engine. As TOML::
 engine and :data:`POINT_FORMAT`; only the keys that differ from their defaults count, so a
 scene key added in a later version leaves finished points valid), through ``dask.distributed``: a ``LocalCluster`` of one
 single-threaded worker process per core unless a ``client`` (or a scheduler address) is
-given. Directory layout::
+given. Points are submitted longest first: each with a Dask priority from its estimated cost
+(:func:`point_cost`), so that the largest start first and a sweep's tail, where one worker
+idles while another finishes, is as short as the points allow. Directory layout::
 
     DIR/sweep.toml                the spec (written when the sweep starts)
     DIR/sweep.nc                  the dataset (netCDF4/HDF5 via h5netcdf), written at the end
@@ -34,7 +36,11 @@ a sweep at any moment (SIGKILL included) and running it again gives the dataset 
 uninterrupted sweep (``wall_seconds`` aside, which is time as measured). The dataset is built
 from the run files alone, whether a point ran now or before, so a point's numbers are those of
 a plain ``sawflow.run`` of its scene, bit for bit. Points of a changed sweep (a finer grid, one
-more axis value) that an earlier sweep in the same directory already ran are reused.
+more axis value) that an earlier sweep in the same directory already ran are reused, and so are
+points finished in the other sweep directories named by ``reuse_from`` (the paper's figures:
+their sibling sweeps): such a point's file (run file or error file) is placed into this
+sweep's ``points/`` by :func:`place_finished` (a hard link where possible, else a copy, under
+the point's lock and atomically), which leaves the directory exactly as running it here would.
 
 A point whose scene is out of range, or whose run fails (a blow-up, an inelastic collapse), is
 recorded with its message in the dataset's ``error`` variable (NaN values) and does not stop
@@ -62,8 +68,10 @@ from sawflow import io as _io
 from sawflow.result import ENERGY_CHANNEL_KEYS
 from sawflow.scene import Scene, _check_value, field_type
 
+_log = logging.getLogger("sawflow")
+
 __all__ = ["Sweep", "sweep", "load_sweep", "SweepPoint", "POINT_FORMAT", "DATASET_NAME",
-           "SPEC_NAME", "POINTS_DIR"]
+           "SPEC_NAME", "POINTS_DIR", "point_cost", "place_finished"]
 
 # Bumped when what a point's run file holds, how a point is run, the default of any scene key,
 # or the engines' trajectories change (the point must equal a plain run bit for bit): points of
@@ -460,17 +468,65 @@ def _dask_client(client: Any) -> Iterator[Any]:
         yield c
 
 
-def sweep(spec: Sweep | str | os.PathLike, directory: str | os.PathLike, client: Any = None,
-          progress: bool = True,
-          checkpoint_seconds: float = CHECKPOINT_SECONDS) -> "xarray.Dataset":  # noqa: F821
-    """Run (or finish) a sweep in ``directory`` and return its dataset (also written there as
-    ``sweep.nc``; :func:`load_sweep` reads it back). ``client``: a ``distributed.Client``, a
-    scheduler address, or None for a LocalCluster of one single-threaded worker per core.
-    ``progress``: a progress bar over points (stderr) and one summary line per finished point
-    (stdout). ``checkpoint_seconds``: each running point writes its checkpoint this often (wall
-    time; 0: after every cycle). The module docstring has the contract."""
-    if not isinstance(spec, Sweep):
-        spec = Sweep.from_toml(spec)
+def point_cost(scene: Scene, engine: str) -> float:
+    """A point's estimated cost, for the order of submission (largest first); only its order
+    among points of one engine matters. Soft engine: grains x steps per cycle x (cycles +
+    equilibration), the steps per cycle ceil(period / dt) with dt = soft.dt / sqrt(lambda) (the
+    engine rounds dt down to a whole number of steps per period; contact.stiffness_scale
+    divides it). Hard engine: grains x simulated time (cycles + equilibration periods), i.e.
+    the same event rate per grain and unit time assumed for every point: the rate itself is
+    known only after a run (it grows with f and with a fluidized layer). Grains: columns x
+    layers, the initial grid."""
+    grains = scene.grains.columns * scene.grains.layers
+    cycles = scene.measure.cycles + scene.measure.equilibration
+    period = 1.0 / scene.drive.frequency
+    if engine == "soft":
+        dt = scene.soft.dt / math.sqrt(scene.contact.stiffness_scale)
+        steps = math.ceil(period / dt * (1.0 - 1e-12))   # 400.00000000000006 is 400 steps
+        return float(grains * steps * cycles)
+    return float(grains * period * cycles)
+
+
+def _finished(points_dir: str, digest: str) -> bool:
+    p = _paths(points_dir, digest)
+    return os.path.exists(p["run"]) or os.path.exists(p["error"])
+
+
+def place_finished(source_points_dir: str, points_dir: str, digest: str) -> bool:
+    """Put the finished point ``digest`` of one sweep's ``points/`` directory (its run file or
+    its error file) into another's, as running it there would have left it: a hard link where
+    the file system allows one, else a copy, written under a temporary name and renamed (no
+    half-written file), under the point's lock in the destination (a process running the point
+    there keeps it; nothing is placed then) and with a stale checkpoint of it removed. Returns
+    whether a file was placed (False: the source has none, or the destination has one)."""
+    src = _paths(source_points_dir, digest)
+    kind = next((k for k in ("run", "error") if os.path.exists(src[k])), None)
+    if kind is None or _finished(points_dir, digest):
+        return False
+    dst = _paths(points_dir, digest)
+    try:
+        with _io.locked(dst["lock"], wait=False):
+            if _finished(points_dir, digest):
+                return False
+            _io.replace_atomically(dst[kind], lambda tmp: _link_or_copy(src[kind], tmp))
+            if os.path.exists(dst["part"]):
+                os.remove(dst["part"])   # what the finished run would have removed
+    except _io.FileLockedError:
+        return False
+    return True
+
+
+def _link_or_copy(source: str, target: str) -> None:
+    import shutil
+
+    try:
+        os.link(source, target)
+    except OSError:   # another file system, or one without hard links
+        shutil.copyfile(source, target)
+
+
+def _prepare(spec: Sweep, directory: str | os.PathLike) -> tuple[str, str]:
+    """The sweep's absolute directory and points directory, created, with its spec written."""
     directory = os.path.abspath(os.fspath(directory))
     if os.path.exists(directory) and not os.path.isdir(directory):
         raise ValueError(f"sweep directory {directory} exists and is not a directory")
@@ -478,65 +534,134 @@ def sweep(spec: Sweep | str | os.PathLike, directory: str | os.PathLike, client:
     os.makedirs(points_dir, exist_ok=True)
     _io.replace_atomically(os.path.join(directory, SPEC_NAME),
                            lambda tmp: _write_text(tmp, spec.to_toml()))
+    return directory, points_dir
 
+
+def _reuse(points: Sequence[SweepPoint], points_dir: str,
+           reuse_from: Sequence[str | os.PathLike]) -> int:
+    """Place the points finished in the sweep directories ``reuse_from`` that this one lacks;
+    returns how many were placed."""
+    sources = [os.path.join(os.path.abspath(os.fspath(d)), POINTS_DIR) for d in reuse_from]
+    sources = [d for d in sources if os.path.isdir(d) and not os.path.samefile(d, points_dir)]
+    placed = 0
+    for pt in points:
+        if not pt.runnable or _finished(points_dir, pt.digest):
+            continue
+        for source in sources:
+            if place_finished(source, points_dir, pt.digest):
+                placed += 1
+                break
+    return placed
+
+
+def _write_dataset(spec: Sweep, points: list[SweepPoint], directory: str, points_dir: str,
+                   lost: Mapping[str, str], fresh: Mapping[str, dict]) -> "xarray.Dataset":  # noqa: F821
+    ds = _assemble(spec, points, points_dir, lost, fresh)
+    path = os.path.join(directory, DATASET_NAME)
+    _io.replace_atomically(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
+    return ds
+
+
+def sweep(spec: Sweep | str | os.PathLike, directory: str | os.PathLike, client: Any = None,
+          progress: bool = True, checkpoint_seconds: float = CHECKPOINT_SECONDS,
+          reuse_from: Sequence[str | os.PathLike] = ()) -> "xarray.Dataset":  # noqa: F821
+    """Run (or finish) a sweep in ``directory`` and return its dataset (also written there as
+    ``sweep.nc``; :func:`load_sweep` reads it back). ``client``: a ``distributed.Client``, a
+    scheduler address, or None for a LocalCluster of one single-threaded worker per core.
+    ``progress``: a progress bar over points (stderr) and one summary line per finished point
+    (stdout). ``checkpoint_seconds``: each running point writes its checkpoint this often (wall
+    time; 0: after every cycle). ``reuse_from``: other sweep directories whose finished points
+    of the same digest are placed here instead of being run. The points run longest first
+    (:func:`point_cost`). The module docstring has the contract."""
+    if not isinstance(spec, Sweep):
+        spec = Sweep.from_toml(spec)
+    directory, points_dir = _prepare(spec, directory)
     points = spec.expand()
+    reused = _reuse(points, points_dir, reuse_from)
+    if reused:
+        _log.info("sweep %s: %d finished points placed from %s", directory, reused,
+                  ", ".join(map(os.fspath, reuse_from)))
     lost: dict[str, str] = {}   # digest -> message, for workers lost under a point
     fresh: dict[str, dict] = {}   # digest -> dataset values of the points run now
-    todo = [pt for pt in points if pt.runnable
-            and not any(os.path.exists(_paths(points_dir, pt.digest)[k]) for k in ("run", "error"))]
+    todo = [PointJob(pt, spec.engine, points_dir, pt.label()) for pt in points
+            if pt.runnable and not _finished(points_dir, pt.digest)]
     bar = _bar(len(points), len(points) - len(todo), progress)
     try:
         if todo:
             with _dask_client(client) as c:
-                _submit_all(c, spec.engine, todo, points_dir, checkpoint_seconds, bar, progress,
-                            lost, fresh)
+                run_jobs(c, todo, checkpoint_seconds, bar, progress, lost, fresh)
     finally:
         bar.close()
-    ds = _assemble(spec, points, points_dir, lost, fresh)
-    path = os.path.join(directory, DATASET_NAME)
-    _io.replace_atomically(path, lambda tmp: ds.to_netcdf(tmp, engine="h5netcdf"))
-    return ds   # identical to load_sweep(directory) (tested), without reading the file back
+    # identical to load_sweep(directory) (tested), without reading the file back
+    return _write_dataset(spec, points, directory, points_dir, lost, fresh)
 
 
-def _submit_all(client, engine: str, todo: list[SweepPoint], points_dir: str,
-                checkpoint_seconds: float, bar, progress: bool, lost: dict[str, str],
-                fresh: dict[str, dict]) -> None:
+@dataclass(frozen=True)
+class PointJob:
+    """One point to run: the point, its engine, the ``points/`` directory it runs in, and the
+    label of its summary line."""
+    point: SweepPoint
+    engine: str
+    points_dir: str
+    label: str
+
+    @property
+    def cost(self) -> float:
+        return point_cost(self.point.scene, self.engine)
+
+
+def run_jobs(client, jobs: Sequence[PointJob], checkpoint_seconds: float, bar, progress: bool,
+             lost: dict[str, str], fresh: dict[str, dict], finished=None) -> None:
+    """Run the jobs on ``client`` as one pool, longest first: submitted in the order of their
+    estimated cost with that cost as their Dask priority (the scheduler's queue then hands
+    the largest waiting point to the next free worker; submitting in that order too keeps the
+    first few, which the scheduler places before it queues, in order). Fills ``fresh``
+    (digest -> the dataset's values of a point run now) and ``lost`` (digest -> the message
+    of a worker lost under it); calls ``finished(job, status)`` as each point ends (status
+    "ran", "failed" or "done": found finished by another process; not called for a lost
+    one), before its summary line. On an interrupt the pool's futures are cancelled."""
     from distributed import as_completed
 
+    ordered = sorted(jobs, key=lambda job: job.cost, reverse=True)   # stable: ties in grid order
     by_key = {}
     futures = []
-    for pt in todo:
-        fut = client.submit(run_point, pt.scene.to_toml(), engine, points_dir, checkpoint_seconds,
-                            key=f"sawflow-point-{engine}-{pt.digest}", pure=False, retries=0)
-        by_key[fut.key] = pt
+    for job in ordered:
+        fut = client.submit(run_point, job.point.scene.to_toml(), job.engine, job.points_dir,
+                            checkpoint_seconds, key=f"sawflow-point-{job.engine}-{job.point.digest}",
+                            pure=False, retries=0, priority=int(job.cost))
+        by_key[fut.key] = job
         futures.append(fut)
     try:
         for fut in as_completed(futures):
-            pt = by_key[fut.key]
+            job = by_key[fut.key]
+            digest = job.point.digest
             try:
                 status, values = fut.result()
                 if values is not None:
-                    fresh[pt.digest] = values
+                    fresh[digest] = values
             except Exception as exc:  # a worker lost (KilledWorker), a pickling failure, ...
-                lost[pt.digest] = f"{type(exc).__name__}: {exc}"
+                lost[digest] = f"{type(exc).__name__}: {exc}"
+            else:
+                if finished is not None:
+                    finished(job, status)
             bar.update(1)
             if progress:
-                bar.write(_summary_line(pt, points_dir, lost, fresh), file=sys.stdout)
+                bar.write(_summary_line(job, lost, fresh), file=sys.stdout)
     except BaseException:
         client.cancel(futures)
         raise
 
 
-def _summary_line(pt: SweepPoint, points_dir: str, lost: Mapping[str, str],
-                  fresh: Mapping[str, dict]) -> str:
-    p = _paths(points_dir, pt.digest)
-    if pt.digest in lost:
-        return f"{pt.label()}: lost ({lost[pt.digest]})"
+def _summary_line(job: PointJob, lost: Mapping[str, str], fresh: Mapping[str, dict]) -> str:
+    digest = job.point.digest
+    p = _paths(job.points_dir, digest)
+    if digest in lost:
+        return f"{job.label}: lost ({lost[digest]})"
     if os.path.exists(p["error"]):
         with open(p["error"]) as fh:
-            return f"{pt.label()}: failed: {fh.read()}"
-    v = fresh.get(pt.digest) or _point_values(p["run"])
-    return (f"{pt.label()}: flow = {v['flow']:+.5f} ± {v['flow_err']:.5f} "
+            return f"{job.label}: failed: {fh.read()}"
+    v = fresh.get(digest) or _point_values(p["run"])
+    return (f"{job.label}: flow = {v['flow']:+.5f} ± {v['flow_err']:.5f} "
             f"({v['wall_seconds']:.1f} s)")
 
 
@@ -573,6 +698,10 @@ _VARIABLES = {
     "grains": ("1", "number of grains N"),
     "top_wall_hits": ("1", "reflections at the top wall over the measured cycles"),
     "work_base": ("eps", "work done by the base per grain and cycle (mean over measured cycles)"),
+    "work_walls": ("eps", "work done by the box's flat walls per grain and cycle (mean over "
+                          "measured cycles): the soft engine's reflections at the lid and at the "
+                          "floor of a box without a base, 0 in the hard engine (NaN for run "
+                          "files older than the walls' work)"),
     "dissipated": ("eps", "energy dissipated per grain and cycle (mean over measured cycles)"),
     "kinetic_lowest": ("eps", "kinetic energy per grain at the base's lowest point (mean over "
                               "measured cycles)"),
@@ -605,7 +734,9 @@ def _result_values(r) -> dict[str, Any]:
         "flow": r.flow, "flow_err": r.flow_err, "wall_seconds": r.wall_seconds,
         "blocks_used": float(r.blocks_used), "cycles": float(cycles), "grains": float(n),
         "top_wall_hits": float(np.sum(r.cycles["top_wall_hits"])),
-        "work_base": mean(r.energy["work_base"]), "dissipated": mean(r.energy["dissipated"]),
+        "work_base": mean(r.energy["work_base"]),
+        "work_walls": mean(r.energy["work_walls"]) if "work_walls" in r.energy else math.nan,
+        "dissipated": mean(r.energy["dissipated"]),
         "kinetic_lowest": mean(r.energy["kinetic"]),
         "fluidization": math.nan if r.fluidization is None else float(r.fluidization),
         **{k: mean(r.energy[k]) if k in r.energy else math.nan for k in ENERGY_CHANNEL_KEYS},
