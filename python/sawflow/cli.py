@@ -476,7 +476,7 @@ def _figure_parsers(sub) -> None:
                    help="paper (1000 cycles, 10 blocks, fine grids) or quick (coarse, a few "
                         "minutes for all six; default); tiny is for tests")
     g.add_argument("-o", "--output", default=None, metavar="FIG.png",
-                   help="figure file (png, pdf, svg; default DIR/NAME.png)")
+                   help="figure file (png, pdf, svg; default DIR/NAME.png); not with all")
     g.add_argument("--scheduler", metavar="ADDRESS", default=None,
                    help="a running Dask scheduler; default: a local cluster, one worker per core")
     g.add_argument("--no-progress", action="store_true",

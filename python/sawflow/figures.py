@@ -68,6 +68,12 @@ figure all       5870     295   (each distinct point once)
 Measured on this project's two-core machine (``sawflow figure figN -d DIR --preset quick``
 for N = 1 ... 6 one after the other, LocalCluster with two workers, the cores shared with a
 test run): 394 s of wall time in all (fig1 9, fig2 35, fig3 169, fig4 94, fig5 29, fig6 57 s).
+Quick preset again, 2026-12-17, the cores shared with builds and C++ tests (so each point's
+own time varied up to 3 times between runs): ``figure all`` 176-308 s (median of 4: 196 s),
+the six commands 169-234 s (median of 3: 207 s); the workers' time inside points was 95-97 %
+of their wall time for ``figure all`` and 84-87 % for the six commands (six tails and six
+cluster starts). The paper preset was not re-measured with ``figure all`` (estimate: about
+50 min on a quiet machine, from the 58 min of the six commands in the README).
 
 The ``tiny`` preset (10 grains a layer in a box 10 wide, 4 cycles, 2 blocks, 2 x 2 grids) is
 for tests only: it exercises every drawing path in seconds and measures nothing. Its grids
