@@ -377,7 +377,7 @@ def make_figures(names=None, directory: str | os.PathLike = ".", preset: str = "
 
     lost: dict[str, str] = {}
     fresh: dict[str, dict] = {}
-    bar = sweeps._bar(len(digests), len(digests) - len(jobs), progress)
+    bar = sweeps._bar(len(digests), len(digests) - len(jobs), progress, desc="figures")
     try:
         if jobs:
             with sweeps._dask_client(client) as c:

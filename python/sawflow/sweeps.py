@@ -676,12 +676,12 @@ class _NoBar:
         pass
 
 
-def _bar(total: int, done: int, enabled: bool):
+def _bar(total: int, done: int, enabled: bool, desc: str = "sweep"):
     if not enabled:
         return _NoBar()
     from tqdm import tqdm
 
-    return tqdm(total=total, initial=done, desc="sweep", unit="point", dynamic_ncols=True,
+    return tqdm(total=total, initial=done, desc=desc, unit="point", dynamic_ncols=True,
                 file=sys.stderr)
 
 
