@@ -20,7 +20,7 @@ import sawflow
 RECORD_VARIABLES = ("flow", "flow_err", "fluidization", "wall_seconds", "dissipated",
                     "kinetic_lowest", "work_base", "dissipated_normal_grain",
                     "dissipated_tangential_grain", "dissipated_normal_base",
-                    "dissipated_tangential_base")
+                    "dissipated_tangential_base", "work_walls")
 
 
 @contextmanager
