@@ -41,6 +41,16 @@ def run_file(tmp_path_factory, scene):
     return path, result
 
 
+@pytest.fixture(scope="module")
+def client():
+    """One explicitly started LocalCluster with two single-threaded workers for the module."""
+    from distributed import Client, LocalCluster
+
+    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
+                      silence_logs=40) as cluster, Client(cluster) as c:
+        yield c
+
+
 def cli(*args, cwd=None) -> subprocess.CompletedProcess:
     """``python -m sawflow ARGS`` in a subprocess."""
     env = dict(os.environ, PYTHONWARNINGS="error")

@@ -40,15 +40,6 @@ def shared_digests(preset="tiny"):
 
 
 @pytest.fixture(scope="module")
-def client():
-    from distributed import Client, LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=40) as cluster, Client(cluster) as c:
-        yield c
-
-
-@pytest.fixture(scope="module")
 def together(tmp_path_factory, client):
     """The tiny figure set made in one call: (directory, FigureSet)."""
     directory = tmp_path_factory.mktemp("together")

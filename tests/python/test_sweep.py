@@ -27,16 +27,6 @@ def same_dataset(a, b) -> bool:
 
 
 @pytest.fixture(scope="module")
-def client():
-    """One explicitly started LocalCluster with two single-threaded workers for the module."""
-    from distributed import Client, LocalCluster
-
-    with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0",
-                      silence_logs=40) as cluster, Client(cluster) as c:
-        yield c
-
-
-@pytest.fixture(scope="module")
 def finished(tmp_path_factory, client):
     """The tiny soft sweep, run once on the module's cluster: (spec, directory, dataset)."""
     spec = tiny_sweep()
