@@ -72,8 +72,11 @@ Quick preset again, 2026-12-17, the cores shared with builds and C++ tests (so e
 own time varied up to 3 times between runs): ``figure all`` 176-308 s (median of 4: 196 s),
 the six commands 169-234 s (median of 3: 207 s); the workers' time inside points was 95-97 %
 of their wall time for ``figure all`` and 84-87 % for the six commands (six tails and six
-cluster starts). The paper preset was not re-measured with ``figure all`` (estimate: about
-50 min on a quiet machine, from the 58 min of the six commands in the README).
+cluster starts). The paper preset with ``figure all`` (2026-12-17, nothing else running, on a
+day the host ran the benchmarks 40-50 % slower than the day before): 3040 s of wall time, 400
+points run and 33 placed from a sibling figure, the workers inside points 99.6 % of the time;
+the points averaged 51.6 ns per grain-step (their own times summed to 6057 s), which is about
+the 50 ns the estimate above assumes.
 
 The ``tiny`` preset (10 grains a layer in a box 10 wide, 4 cycles, 2 blocks, 2 x 2 grids) is
 for tests only: it exercises every drawing path in seconds and measures nothing. Its grids
