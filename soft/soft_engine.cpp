@@ -266,6 +266,9 @@ public:
     core::EnergyLedger ledger_now() const;
     void resize(std::size_t n);
     void set_masses();
+    // The serial and the team's force kernels for the diameters (uniform_diameter) and a path;
+    // a path this build or CPU lacks is refused before either changes.
+    void select_kernels(SimdPath path);
     void reset_runaway_limit();
     [[noreturn]] void fail(const std::string& what) const;
     // A driven base and nothing that dissipates (no normal damping, and no friction force:
@@ -477,14 +480,20 @@ void SoftEngineImpl::forces_of_given_state() {
 void SoftEngineImpl::set_masses() {
     const bool uniform = !sigma.empty() && std::all_of(sigma.begin(), sigma.end(), [&](double d) { return d == sigma[0]; });
     uniform_diameter = uniform ? sigma[0] : 0.0;
-    kernel = select_force_kernel(contact_law, damping, tangential, uniform, simd_path);
-    team_kernel = select_team_force_kernel(contact_law, damping, tangential, uniform, simd_path);
+    select_kernels(simd_path);
     for (std::size_t i = 0; i < sigma.size(); ++i) {
         mass[i] = sigma[i] * sigma[i];          // 2D: mass scales with area, unit diameter = unit mass
         inertia[i] = mass[i] * sigma[i] * sigma[i] / 8.0;   // uniform disk, I = m R^2 / 2
         inv_mass[i] = 1.0 / mass[i];
         inv_inertia[i] = 1.0 / inertia[i];
     }
+}
+
+void SoftEngineImpl::select_kernels(SimdPath path) {
+    const bool uniform = uniform_diameter != 0.0;
+    const ForceKernel serial = select_force_kernel(contact_law, damping, tangential, uniform, path);
+    team_kernel = select_team_force_kernel(contact_law, damping, tangential, uniform, path);
+    kernel = serial;
 }
 
 void SoftEngineImpl::reset_runaway_limit() {
@@ -1194,10 +1203,7 @@ std::int64_t SoftEngine::top_wall_hits() const { return impl_->top_hits_total; }
 std::int64_t SoftEngine::neighbour_rebuilds() const { return impl_->list_builds; }
 SimdPath SoftEngine::simd_path() const { return impl_->simd_path; }
 void SoftEngine::set_simd_path(SimdPath path) {
-    // select_force_kernel refuses a path this build or CPU lacks, before anything changes.
-    const bool uniform = impl_->uniform_diameter != 0.0;
-    impl_->kernel = select_force_kernel(impl_->contact_law, impl_->damping, impl_->tangential, uniform, path);
-    impl_->team_kernel = select_team_force_kernel(impl_->contact_law, impl_->damping, impl_->tangential, uniform, path);
+    impl_->select_kernels(path);   // refuses a path this build or CPU lacks, before anything changes
     impl_->nlist.set_simd_path(path);
     impl_->simd_path = path;
 }
