@@ -16,6 +16,7 @@
 //                              T threads back to back (10^7 grain-steps each, after one warm-up
 //                              cycle), so the ratio sees the same load; medians over the repeats,
 //                              and the cores other processes kept busy meanwhile
+//   bench_soft --threads T --factors F1,F2,...   those box widths (times the paper's) only
 //   bench_soft --threads T --quiet L   the same, each pair started once other processes use
 //                              fewer than L cores (waits up to 20 s)
 //   bench_soft --physics       what each optional piece of physics costs on the paper's scenes:
@@ -60,6 +61,7 @@ struct Timing {
 
 double g_skin = Scene{}.soft.skin;   // the scene default unless --skin
 sawflow::soft::SimdPath g_simd = sawflow::soft::native_simd_path();   // unless --simd
+std::vector<double> g_factors{3.0, 10.0, 30.0, 100.0, 300.0};          // --threads box widths, unless --factors
 
 double process_cpu_seconds() {   // all threads of the process
     timespec ts{};
@@ -252,7 +254,7 @@ void threads_table(int threads, int repeats, double quiet) {
                 threads);
     std::printf("%8s %8s %8s %12s %12s %10s %20s %16s %10s\n", "factor", "N", "steps", "1 thread", "threads",
                 "speedup", "spread", "others", "cpu ratio");
-    for (double f : {3.0, 10.0, 30.0, 100.0, 300.0}) {
+    for (double f : g_factors) {
         const Scene s = paper_scene(4, 10, f);
         SoftEngine e(s, threads);
         e.set_simd_path(g_simd);
@@ -318,6 +320,19 @@ int main(int argc, char** argv) {
             }
         }
         else if (!std::strcmp(argv[i], "--quiet") && i + 1 < argc) quiet = std::stod(argv[++i]);
+        else if (!std::strcmp(argv[i], "--factors") && i + 1 < argc) {
+            g_factors.clear();
+            for (const char* p = argv[++i]; *p;) {
+                char* end = nullptr;
+                const double f = std::strtod(p, &end);
+                if (end == p || !(f >= 1.0 / 90.0)) {
+                    std::fprintf(stderr, "bench_soft: --factors wants widths (times the paper's 90) >= 1/90, separated by commas\n");
+                    return 2;
+                }
+                g_factors.push_back(f);
+                p = *end == ',' ? end + 1 : end;
+            }
+        }
         else if (!std::strcmp(argv[i], "--cycles") && i + 1 < argc) cycles = std::stoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) repeats = std::stoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--skin") && i + 1 < argc) g_skin = std::stod(argv[++i]);

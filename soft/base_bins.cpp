@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 
 namespace sawflow::soft {
 
@@ -50,14 +51,31 @@ BaseBins::BaseBins(const core::BaseGeometry& g, double width_, double contact_ra
     inv_cell_width = 1.0 / cell_width;
     inv_cell_height = 1.0 / cell_height;
 
+    // The scan array: the last bin's copy, every bin, the first bin's copy.
+    const std::int32_t last_bin_size = start[n_bins] - start[n_bins - 1];
+    scan_disk.clear();
+    for (std::int32_t d = start[n_bins - 1]; d < start[n_bins]; ++d) scan_disk.push_back(d);
+    for (std::int32_t d = 0; d < start[n_bins]; ++d) scan_disk.push_back(d);
+    for (std::int32_t d = 0; d < start[1]; ++d) scan_disk.push_back(d);
+    scan_x.resize(scan_disk.size());
+    scan_y.resize(scan_disk.size());
+    for (std::size_t k = 0; k < scan_disk.size(); ++k) {
+        scan_x[k] = disk_x[scan_disk[k]];
+        scan_y[k] = disk_y[scan_disk[k]];
+    }
+    // Where bin bb's disks sit in the scan array when reached from bin b by the offset o: the
+    // copies serve the wrap (bin 0's left neighbour, the last bin's right one).
+    auto scan_position = [&](int b, int o, int bb) -> std::int32_t {
+        if (b + o < 0) return 0;
+        if (b + o >= n_bins) return last_bin_size + start[n_bins];
+        return last_bin_size + start[bb];
+    };
+
     // A cell's rectangle is widened by a hair so that a grain that rounding puts in the cell
     // from just outside it is still covered.
     const double eps = 1e-9 * std::max(width, grid_top - grid_bottom);
     const double range2 = contact_range * contact_range;
-    cell_start.assign(static_cast<std::size_t>(n_columns) * n_rows + 1, 0);
-    cand_disk.clear();
-    cand_x.clear();
-    cand_y.clear();
+    cell_range.assign(static_cast<std::size_t>(n_columns) * n_rows, Range{0, 0});
     for (int row = 0; row < n_rows; ++row) {
         const double ylo = grid_bottom + row * cell_height - eps;
         const double yhi = (row + 1 == n_rows ? grid_top : grid_bottom + (row + 1) * cell_height) + eps;
@@ -65,24 +83,31 @@ BaseBins::BaseBins(const core::BaseGeometry& g, double width_, double contact_ra
             const int b = col / cells_per_bin, sub = col % cells_per_bin;
             const double xlo = b * bin_width + sub * cell_width - eps;
             const double xhi = (sub + 1 == cells_per_bin ? (b + 1) * bin_width : b * bin_width + (sub + 1) * cell_width) + eps;
-            // The coarse bins this cell's grains scan, in scan order, each once.
+            // The coarse bins this cell's grains scan, in scan order, each once; the first and the
+            // last scan positions of the disks within reach of the cell.
             int bins[3], nb = 0;
+            std::int32_t first = -1, last = -1, previous_end = -1;
             for (int o = -1; o <= 1; ++o) {
                 const int bb = (b + o + n_bins) % n_bins;
-                if (std::find(bins, bins + nb, bb) == bins + nb) bins[nb++] = bb;
-            }
-            for (int q = 0; q < nb; ++q)
-                for (std::int32_t d = start[bins[q]]; d < start[bins[q] + 1]; ++d) {
+                if (std::find(bins, bins + nb, bb) != bins + nb) continue;
+                bins[nb++] = bb;
+                const std::int32_t at = scan_position(b, o, bb);
+                // The bins follow one another in the scan array (what makes one range enough).
+                if (previous_end >= 0 && at != previous_end)
+                    throw std::logic_error("BaseBins: a cell's coarse bins are not consecutive in the scan array");
+                previous_end = at + (start[bb + 1] - start[bb]);
+                for (std::int32_t d = start[bb]; d < start[bb + 1]; ++d) {
                     // Nearest periodic image of the disk to the cell.
                     double gx = gap(disk_x[d], xlo, xhi);
                     gx = std::min({gx, gap(disk_x[d] - width, xlo, xhi), gap(disk_x[d] + width, xlo, xhi)});
                     const double gy = gap(disk_y[d], ylo, yhi);
                     if (gx * gx + gy * gy >= range2) continue;
-                    cand_disk.push_back(d);
-                    cand_x.push_back(disk_x[d]);
-                    cand_y.push_back(disk_y[d]);
+                    const std::int32_t k = at + (d - start[bb]);
+                    if (first < 0) first = k;
+                    last = k;
                 }
-            cell_start[col + n_columns * row + 1] = static_cast<std::int32_t>(cand_disk.size());
+            }
+            if (first >= 0) cell_range[col + n_columns * row] = Range{first, last + 1};
         }
     }
 }

@@ -6,11 +6,16 @@
 //
 // For the pair search a finer grid of cells covers the band [lowest disk - range, highest disk
 // + range) in y and the whole width in x; each coarse bin is split into cells_per_bin columns.
-// A cell lists, in the order above, only the disks within the contact range of some point of
-// the cell (a disk of a steep tooth face is then scanned only by grains beside it, not by every
-// grain above the whole bin).  A grain scans its cell's list and keeps the disks within its own
-// contact range, which are exactly those a scan of its three coarse bins finds; grains outside
-// the band touch no disk.
+// A cell's grains scan one range of the scan array: the disks of all bins in storage order with
+// a copy of the last bin before them and of the first after them, so that the three bins a
+// grain scans (periodic wrap included) are always consecutive there.  The range runs from the
+// first to the last disk within the contact range of some point of the cell (a disk of a steep
+// tooth face is then scanned only by grains beside it, not by every grain above the whole bin);
+// the few disks inside the range but out of the cell's reach are out of its grains' reach too,
+// so a grain that keeps the disks within its own contact range keeps exactly those a scan of its
+// three coarse bins finds, in that order, with the same coordinates.  A range per cell (8 bytes)
+// instead of a copied list of candidates (each disk listed in some 67 cells, 16 bytes each) keeps
+// a base 100 paper widths wide in 5 MB instead of 95 MB.  Grains outside the band touch no disk.
 #pragma once
 
 #include <cstdint>
@@ -35,9 +40,14 @@ struct BaseBins {
     double cell_width = 0.0, cell_height = 0.0;
     double inv_cell_width = 0.0, inv_cell_height = 0.0;   // 1 / cell_width, 1 / cell_height
     double grid_bottom = 0.0, grid_top = 0.0;   // y band covered by the rows
-    std::vector<std::int32_t> cell_start;       // candidates of cell c: [cell_start[c], cell_start[c+1])
-    std::vector<std::int32_t> cand_disk;        // candidate's disk (index into disk_x/y, for reports)
-    std::vector<double> cand_x, cand_y;         // and its centre (copied: the scan reads them in order)
+    // The scan array (see above): scan_x/y[k] are the centre of disk scan_disk[k] (an index into
+    // disk_x/y, for reports); cell c scans [cell_range[c].begin, cell_range[c].end).
+    struct Range {
+        std::int32_t begin, end;
+    };
+    std::vector<Range> cell_range;
+    std::vector<double> scan_x, scan_y;
+    std::vector<std::int32_t> scan_disk;
 
     BaseBins() = default;
     BaseBins(const core::BaseGeometry& g, double width, double contact_range);

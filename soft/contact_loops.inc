@@ -289,7 +289,7 @@ void grain_contacts(const Law& law, ForceContext& c, double& u_sum, double& wors
 }
 
 // Grain-base contacts, blocked like the grain pairs: pass 1 (base_contacts) writes every
-// candidate disk of the grain's base cell (soft/base_bins.hpp) to the block and keeps those
+// candidate disk of the grain's base cell (its range of the scan array, soft/base_bins.hpp) to the block and keeps those
 // within range without a branch; only the grain, the candidate and the separation are stored (a
 // grain's diameter, velocity and spin are gathered into the block at its flush, for the kept
 // contacts only: the stores bound pass 1); pass 2 evaluates the kept contacts independently
@@ -344,7 +344,7 @@ struct BaseBlock {
             if (f.r[q] < worst * sij) {
                 worst = f.r[q] / sij;
                 c.overlap_i = i;
-                c.overlap_j = -1 - static_cast<std::int64_t>(c.base->cand_disk[cand[q]]);
+                c.overlap_j = -1 - static_cast<std::int64_t>(c.base->scan_disk[cand[q]]);
             }
             u += f.energy[q];
             c.fx[i] += f.fx[q];
@@ -378,8 +378,8 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
     const BaseBins& b = *c.base;
     const double sb = c.base_sigma, width = c.width, half_w = 0.5 * c.width;
     const double range_factor = law.range(1.0);
-    const std::int32_t* cell_start = b.cell_start.data();
-    const double *cand_x = b.cand_x.data(), *cand_y = b.cand_y.data();
+    const BaseBins::Range* cell_range = b.cell_range.data();
+    const double *cand_x = b.scan_x.data(), *cand_y = b.scan_y.data();
     // Only about one grain in eight is within the band of the base's reach, in no order the
     // branch predictor could learn: those are picked out first without a branch, a chunk at a
     // time, and only they take the cell lookup and the candidate scan.
@@ -414,7 +414,8 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
             // when a vector might not fit; where the blocks end does not change the sums, which
             // pass 3 makes in order across blocks.
             {
-                const std::int32_t k_begin = cell_start[cell], count = cell_start[cell + 1] - k_begin;
+                const BaseBins::Range range = cell_range[cell];
+                const std::int32_t k_begin = range.begin, count = range.end - k_begin;
                 const __m512d vxi = _mm512_set1_pd(xi), vyrel = _mm512_set1_pd(yrel), vrc2 = _mm512_set1_pd(rc2);
                 const __m512d vwidth = _mm512_set1_pd(width), hw = _mm512_set1_pd(half_w),
                               neg_hw = _mm512_set1_pd(-half_w);
@@ -448,7 +449,7 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
             // The block's count in a register, written back only for a flush: kept in blk.m, its
             // store and reload made a dependency through memory from each candidate to the next.
             std::int32_t m = blk.m;
-            for (std::int32_t k = cell_start[cell], k_end = cell_start[cell + 1]; k < k_end; ++k) {
+            for (std::int32_t k = cell_range[cell].begin, k_end = cell_range[cell].end; k < k_end; ++k) {
                 double dx = xi - cand_x[k];
                 if (dx > half_w) dx -= width;
                 else if (dx < -half_w) dx += width;

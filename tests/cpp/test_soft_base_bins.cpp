@@ -1,5 +1,5 @@
 // The base cells (soft/base_bins.hpp) against brute force: for random grains near a sawtooth and
-// a flat base, the disks of a grain's cell list that lie within its contact range are exactly
+// a flat base, the disks of a grain's cell range that lie within its contact range are exactly
 // the disks within that range found by a scan of every base disk, each once, in the order of
 // the coarse bins (left neighbour, own bin, right neighbour) that the force sums follow.
 #include <gsl/gsl_rng.h>
@@ -81,10 +81,10 @@ TEST_P(BaseBinsVsBruteForce, CellListsFindExactlyTheContactsInScanOrder) {
         std::vector<int> got;
         const int cell = b.cell_of(x, yrel);
         if (cell >= 0)
-            for (int k = b.cell_start[cell]; k < b.cell_start[cell + 1]; ++k) {
-                ASSERT_EQ(b.cand_x[k], b.disk_x[b.cand_disk[k]]);
-                ASSERT_EQ(b.cand_y[k], b.disk_y[b.cand_disk[k]]);
-                if (within(x - b.cand_x[k], yrel - b.cand_y[k])) got.push_back(b.cand_disk[k]);
+            for (int k = b.cell_range[cell].begin; k < b.cell_range[cell].end; ++k) {
+                ASSERT_EQ(b.scan_x[k], b.disk_x[b.scan_disk[k]]);
+                ASSERT_EQ(b.scan_y[k], b.disk_y[b.scan_disk[k]]);
+                if (within(x - b.scan_x[k], yrel - b.scan_y[k])) got.push_back(b.scan_disk[k]);
             }
 
         ASSERT_EQ(got, scan) << "x = " << x << ", y = " << yrel << " (trial " << trial << ")";
@@ -104,6 +104,8 @@ INSTANTIATE_TEST_SUITE_P(Bases, BaseBinsVsBruteForce,
                          ::testing::Values(Case{"sawtooth", 20, 90.0},   // the paper's base
                                            Case{"sawtooth", 10, 90.0},
                                            Case{"sawtooth", 3, 7.0},     // 3 coarse bins only
+                                           Case{"sawtooth", 2, 2.5},     // 2: a neighbour on both sides
+                                           Case{"sawtooth", 1, 1.5},     // 1: its own neighbour
                                            Case{"flat", 1, 90.0}),
                          [](const ::testing::TestParamInfo<Case>& info) {
                              return info.param.kind + std::to_string(info.param.teeth) + "_w" +
