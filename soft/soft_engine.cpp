@@ -614,7 +614,7 @@ void SoftEngineImpl::team_build(int t, GrainSlice sl) {
               x_built.begin() + static_cast<std::ptrdiff_t>(sl.begin));
     std::copy(y.begin() + static_cast<std::ptrdiff_t>(sl.begin), y.begin() + static_cast<std::ptrdiff_t>(sl.end),
               y_built.begin() + static_cast<std::ptrdiff_t>(sl.begin));
-    threaded.build(t, *team_, x.data(), y.data(), x.size());
+    threaded.build(t, *team_, x.data(), y.data(), x.size(), simd_path);
     if (t == 0) {   // read by the threads only at their next step's decision, after a barrier
         ++list_builds;
         rebuild_pending = false;

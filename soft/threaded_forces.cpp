@@ -7,7 +7,96 @@
 
 #include "soft/thread_team.hpp"
 
+#if SAWFLOW_SIMD_AVX512
+#include <immintrin.h>
+#endif
+
 namespace sawflow::soft {
+
+namespace {
+// One row's search (build, below): the candidates of the cell runs [runs[2 r], runs[2 r + 1]),
+// in order, each written at the count, the count advanced for those within the range and above
+// the row's own index (no unpredictable branch).  out needs 4 entries of room past the
+// candidates (the AVX-512 copy stores whole vectors).
+template <bool PeriodicY>
+std::size_t scan_row(const std::int32_t* runs, int nruns, const std::int32_t* cs, const std::int32_t* cg,
+                     const double* cx, const double* cy, double xi, double yi, std::int32_t self, double width,
+                     double height, double rr_max, std::int32_t* out, std::size_t m) {
+    const double half_w = 0.5 * width, half_h = 0.5 * height;
+    for (int r = 0; r < nruns; r += 2)
+        for (std::int32_t k = cs[runs[r]]; k < cs[runs[r + 1]]; ++k) {
+            double dx = xi - cx[k];
+            if (dx > half_w) dx -= width;
+            else if (dx < -half_w) dx += width;
+            double dy = yi - cy[k];
+            if constexpr (PeriodicY) {
+                if (dy > half_h) dy -= height;
+                else if (dy < -half_h) dy += height;
+            }
+            const std::int32_t j = cg[k];
+            out[m] = j;
+            m += (dx * dx + dy * dy < rr_max) & (j > self);
+        }
+    return m;
+}
+
+#if SAWFLOW_SIMD_AVX512
+SAWFLOW_BEGIN_AVX512
+// scan_row on the AVX-512 path, as NeighbourList's search (collect_pairs_avx512): four
+// candidates per vector (the runs are short), the scalar arithmetic lane by lane, the kept
+// partners packed (vcompress) and stored at the count.  The same row in the same order.
+template <bool PeriodicY>
+std::size_t scan_row_avx512(const std::int32_t* runs, int nruns, const std::int32_t* cs, const std::int32_t* cg,
+                            const double* cx, const double* cy, double xi_, double yi_, std::int32_t self_,
+                            double width, double height, double rr_max, std::int32_t* out, std::size_t m) {
+    const __m256d vwidth = _mm256_set1_pd(width), vheight = _mm256_set1_pd(height);
+    const __m256d hw = _mm256_set1_pd(0.5 * width), neg_hw = _mm256_set1_pd(-(0.5 * width));
+    const __m256d hh = _mm256_set1_pd(0.5 * height), neg_hh = _mm256_set1_pd(-(0.5 * height));
+    const __m256d vrr_max = _mm256_set1_pd(rr_max);
+    const __m256d xi = _mm256_set1_pd(xi_), yi = _mm256_set1_pd(yi_);
+    const __m128i self = _mm_set1_epi32(self_);
+    for (int r = 0; r < nruns; r += 2) {
+        const std::int32_t k1 = cs[runs[r + 1]];
+        for (std::int32_t k = cs[runs[r]]; k < k1; k += 4) {
+            const __mmask8 lanes = k1 - k >= 4 ? __mmask8(0xf) : __mmask8((1u << (k1 - k)) - 1u);
+            __m256d dx = _mm256_sub_pd(xi, _mm256_maskz_loadu_pd(lanes, cx + k));
+            {
+                const __mmask8 above = _mm256_cmp_pd_mask(dx, hw, _CMP_GT_OQ);
+                const __mmask8 below = _mm256_cmp_pd_mask(dx, neg_hw, _CMP_LT_OQ);
+                dx = _mm256_mask_sub_pd(dx, above, dx, vwidth);
+                dx = _mm256_mask_add_pd(dx, below, dx, vwidth);
+            }
+            __m256d dy = _mm256_sub_pd(yi, _mm256_maskz_loadu_pd(lanes, cy + k));
+            if constexpr (PeriodicY) {
+                const __mmask8 above = _mm256_cmp_pd_mask(dy, hh, _CMP_GT_OQ);
+                const __mmask8 below = _mm256_cmp_pd_mask(dy, neg_hh, _CMP_LT_OQ);
+                dy = _mm256_mask_sub_pd(dy, above, dy, vheight);
+                dy = _mm256_mask_add_pd(dy, below, dy, vheight);
+            }
+            const __m128i j = _mm_maskz_loadu_epi32(lanes, cg + k);
+            const __m256d rr = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
+            const __mmask8 keep = _mm256_mask_cmp_pd_mask(lanes, rr, vrr_max, _CMP_LT_OQ) & _mm_cmpgt_epi32_mask(j, self);
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(out + m), _mm_maskz_compress_epi32(keep, j));
+            m += static_cast<std::size_t>(__builtin_popcount(keep));
+        }
+    }
+    return m;
+}
+SAWFLOW_END_AVX512
+#endif
+
+using ScanRow = std::size_t (*)(const std::int32_t*, int, const std::int32_t*, const std::int32_t*, const double*,
+                                const double*, double, double, std::int32_t, double, double, double, std::int32_t*,
+                                std::size_t);
+
+ScanRow select_scan_row(bool periodic_y, SimdPath path) {
+#if SAWFLOW_SIMD_AVX512
+    if (path == SimdPath::avx512) return periodic_y ? scan_row_avx512<true> : scan_row_avx512<false>;
+#endif
+    (void)path;
+    return periodic_y ? scan_row<true> : scan_row<false>;
+}
+}  // namespace
 
 void ThreadedForces::configure(int team_size, std::size_t n, double width_, double height_, bool periodic_y_,
                                double list_range) {
@@ -30,7 +119,7 @@ void ThreadedForces::configure(int team_size, std::size_t n, double width_, doub
     start.assign(n + 1, 0);
 }
 
-void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n) {
+void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n, SimdPath path) {
     const int T = threads;
     Part& p = parts[static_cast<std::size_t>(t)];
     const GrainSlice sl = grain_slice(n, t, T);
@@ -103,7 +192,8 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
     // NeighbourList::collect_pairs (its minimum image; r^2 is the same for (i, j) and (j, i)).
     const std::int32_t *cs = cell_start_.data(), *cg = cell_grains_.data();
     const double *cx_ = cell_x_.data(), *cy_ = cell_y_.data();
-    const double rr_max = range * range, half_w = 0.5 * width, half_h = 0.5 * height;
+    const double rr_max = range * range;
+    const ScanRow scan = select_scan_row(periodic_y, path);
     p.rows.clear();
     p.row_len.resize(sl.end - sl.begin);
     std::int32_t runs[12];
@@ -137,28 +227,13 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
                 runs[nruns++] = row0 + cx + 2;
             }
         }
-        const double xi = x[i], yi = y[i];
-        const auto self = static_cast<std::int32_t>(i);
         const std::size_t row_begin = p.rows.size();
         std::size_t bound = row_begin;
         for (int r = 0; r < nruns; r += 2) bound += static_cast<std::size_t>(cs[runs[r + 1]] - cs[runs[r]]);
-        p.rows.resize(bound);
+        p.rows.resize(bound + 4);   // (the vector search's room)
         std::int32_t* out = p.rows.data();
-        std::size_t m = row_begin;
-        for (int r = 0; r < nruns; r += 2)
-            for (std::int32_t k = cs[runs[r]]; k < cs[runs[r + 1]]; ++k) {
-                double dx = xi - cx_[k];
-                if (dx > half_w) dx -= width;
-                else if (dx < -half_w) dx += width;
-                double dy = yi - cy_[k];
-                if (periodic_y) {
-                    if (dy > half_h) dy -= height;
-                    else if (dy < -half_h) dy += height;
-                }
-                const std::int32_t j = cg[k];
-                out[m] = j;
-                m += (dx * dx + dy * dy < rr_max) & (j > self);
-            }
+        const std::size_t m = scan(runs, nruns, cs, cg, cx_, cy_, x[i], y[i], static_cast<std::int32_t>(i), width,
+                                   height, rr_max, out, row_begin);
         // Insertion sort: a row holds a few partners.
         for (std::size_t a = row_begin + 1; a < m; ++a) {
             const std::int32_t v = out[a];

@@ -92,8 +92,8 @@ struct ThreadedForces {
 
     void configure(int team_size, std::size_t n, double width, double height, bool periodic_y, double list_range);
     // The list for positions x, y (every thread of the team calls it; barriers inside), then the
-    // domains and visit lists.
-    void build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n);
+    // domains and visit lists; the rows searched by that copy of the loop (the same list).
+    void build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n, SimdPath path);
     bool any_overlap() const {
         for (const Part& p : parts)
             if (p.overlap) return true;

@@ -143,7 +143,8 @@ TEST(SoftThreads, SetThreadsMidRunKeepsTheTrajectory) {
 }
 
 // The team's list against NeighbourList on random states: dense and dilute, walled and periodic
-// in y, wide boxes and grids too narrow for the half stencil (ncx < 3), 1 to 4 threads.
+// in y, wide boxes and grids too narrow for the half stencil (ncx < 3), 1 to 4 threads, the row
+// search of each simd path this CPU has.
 TEST(SoftThreads, TeamListIsNeighbourListEntryForEntry) {
     std::mt19937_64 rng(7);
     struct Box {
@@ -161,33 +162,35 @@ TEST(SoftThreads, TeamListIsNeighbourListEntryForEntry) {
         }
         sawflow::soft::NeighbourList serial(b.width, b.height, b.periodic_y, b.range);
         serial.build(x, y);
-        for (int T = 1; T <= 4; ++T) {
-            sawflow::soft::ThreadTeam team(T);
-            sawflow::soft::ThreadedForces tf;
-            tf.configure(T, b.n, b.width, b.height, b.periodic_y, b.range);
-            team.run([&](int t) { tf.build(t, team, x.data(), y.data(), b.n); });
-            const std::vector<std::int32_t> partners(tf.partners.begin(), tf.partners.begin() + tf.start[b.n]);
-            EXPECT_EQ(tf.start, serial.start()) << "box " << b.width << " x " << b.height << ", " << T << " threads";
-            EXPECT_EQ(partners, serial.partners()) << "box " << b.width << " x " << b.height << ", " << T << " threads";
-            const std::vector<std::int32_t> owners(tf.owners.begin(), tf.owners.begin() + tf.start[b.n]);
-            EXPECT_EQ(owners, serial.owners());
-            // Every grain owned by one thread; every entry evaluated by its row's owner, and by
-            // its partner's owner too when they differ (a pair across a strip boundary).
-            std::vector<int> evaluations(partners.size(), 0);
-            for (int t = 0; t < T; ++t)
-                for (std::uint32_t e : tf.parts[static_cast<std::size_t>(t)].entries) {
-                    const std::size_t k = e >> 2;
-                    const bool own_row = (e & 2u) != 0, own_partner = (e & 1u) != 0;
-                    EXPECT_EQ(own_row, tf.owner[static_cast<std::size_t>(tf.owners[k])] == t);
-                    EXPECT_EQ(own_partner, tf.owner[static_cast<std::size_t>(tf.partners[k])] == t);
-                    ++evaluations[k];
-                }
-            for (std::size_t k = 0; k < partners.size(); ++k)
-                EXPECT_EQ(evaluations[k], tf.owner[static_cast<std::size_t>(owners[k])] ==
-                                                  tf.owner[static_cast<std::size_t>(partners[k])]
-                                              ? 1
-                                              : 2);
-        }
+        for (int T = 1; T <= 4; ++T)
+            for (const sawflow::soft::SimdPath path : {sawflow::soft::SimdPath::portable, sawflow::soft::SimdPath::avx512}) {
+                if (!sawflow::soft::simd_path_available(path)) continue;
+                sawflow::soft::ThreadTeam team(T);
+                sawflow::soft::ThreadedForces tf;
+                tf.configure(T, b.n, b.width, b.height, b.periodic_y, b.range);
+                team.run([&](int t) { tf.build(t, team, x.data(), y.data(), b.n, path); });
+                const std::vector<std::int32_t> partners(tf.partners.begin(), tf.partners.begin() + tf.start[b.n]);
+                EXPECT_EQ(tf.start, serial.start()) << "box " << b.width << " x " << b.height << ", " << T << " threads";
+                EXPECT_EQ(partners, serial.partners()) << "box " << b.width << " x " << b.height << ", " << T << " threads";
+                const std::vector<std::int32_t> owners(tf.owners.begin(), tf.owners.begin() + tf.start[b.n]);
+                EXPECT_EQ(owners, serial.owners());
+                // Every grain owned by one thread; every entry evaluated by its row's owner, and by
+                // its partner's owner too when they differ (a pair across a strip boundary).
+                std::vector<int> evaluations(partners.size(), 0);
+                for (int t = 0; t < T; ++t)
+                    for (std::uint32_t e : tf.parts[static_cast<std::size_t>(t)].entries) {
+                        const std::size_t k = e >> 2;
+                        const bool own_row = (e & 2u) != 0, own_partner = (e & 1u) != 0;
+                        EXPECT_EQ(own_row, tf.owner[static_cast<std::size_t>(tf.owners[k])] == t);
+                        EXPECT_EQ(own_partner, tf.owner[static_cast<std::size_t>(tf.partners[k])] == t);
+                        ++evaluations[k];
+                    }
+                for (std::size_t k = 0; k < partners.size(); ++k)
+                    EXPECT_EQ(evaluations[k], tf.owner[static_cast<std::size_t>(owners[k])] ==
+                                                      tf.owner[static_cast<std::size_t>(partners[k])]
+                                                  ? 1
+                                                  : 2);
+            }
     }
 }
 
