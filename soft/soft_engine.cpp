@@ -642,49 +642,6 @@ void SoftEngineImpl::gather_forces(GrainSlice sl) {
     }
 }
 
-// gather_forces, the kick and the ledger's per-block sums of kick_and_ledger_blocks in one pass
-// over the slice (the same arithmetic, value for value; the dissipative parts are read from the
-// threads' arrays, never stored in the engine's).
-void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl, bool reflected) {
-    const double half = 0.5 * dt;
-    const std::int32_t* owner = threaded.owner.data();
-    ThreadedForces::Part* parts = threaded.parts.data();
-    double *__restrict vx_ = vx.data(), *__restrict vy_ = vy.data(), *__restrict w_ = w.data();
-    double *__restrict fx_ = fx.data(), *__restrict fy_ = fy.data(), *__restrict fdy_ = fdy.data(),
-                       *__restrict t_ = torque.data();
-    const double *__restrict im = inv_mass.data(), *__restrict ii = inv_inertia.data();
-    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
-        const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
-        double power_dissipative = 0.0, p_gt = 0.0;
-        for (std::size_t i = b0; i < b1; ++i) {
-            ThreadedForces::Part& p = parts[owner[i]];
-            const double fxi = p.fx[i], fyi = p.fy[i], fdxi = p.fdx[i], fdyi = p.fdy[i];
-            p.fx[i] = p.fy[i] = p.fdx[i] = p.fdy[i] = 0.0;
-            fx_[i] = fxi;
-            fy_[i] = fyi;
-            fdy_[i] = fdyi;   // for the walls' work (wall_ledger_blocks, the next drift)
-            const double vxi = vx_[i] + half * fxi * im[i], vyi = vy_[i] + half * (fyi * im[i] - g);
-            vx_[i] = vxi;
-            vy_[i] = vyi;
-            power_dissipative += fdxi * vxi + fdyi * vyi;
-            if (tangential) {
-                const double ti = p.torque[i], gx = p.fgtx[i], gy = p.fgty[i];
-                p.torque[i] = p.fgtx[i] = p.fgty[i] = 0.0;
-                t_[i] = ti;
-                const double wi = w_[i] + half * ti * ii[i];
-                w_[i] = wi;
-                const double pw = ti * wi;
-                power_dissipative += pw;
-                p_gt += gx * vxi + gy * vyi + pw;
-            }
-        }
-        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].dissipative = power_dissipative;
-        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].grain_tangential = p_gt;
-    }
-    base_ledger_blocks(sl);
-    wall_ledger_blocks(sl, reflected);
-}
-
 // Thread t's base records, for the ledger's blocks (every thread reads them after the next meeting).
 void SoftEngineImpl::publish_records(int t) {
     const ThreadedForces::Part& p = threaded.parts[static_cast<std::size_t>(t)];
@@ -769,6 +726,78 @@ void kick_avx512(const KickArrays& a, std::size_t i0, std::size_t i1, double hal
 SAWFLOW_END_AVX512
 #endif
 
+// The team's forces of grains [i0, i1) into the engine's arrays, each from its owner's part, and
+// the owner's entries zeroed for the next evaluation (a part is +0 wherever its thread does not
+// own the grain): part by part, elementwise under the ownership mask, so that it vectorises with
+// masked loads and stores and touches no other part's lines.  The same values as a gather by
+// owner (ThreadedForces::Part, soft/threaded_forces.hpp).
+struct TeamForceArrays {
+    double *__restrict fx, *__restrict fy, *__restrict fdx, *__restrict fdy, *__restrict torque, *__restrict fgtx,
+        *__restrict fgty;
+};
+
+[[gnu::always_inline]] inline void team_gather_body(const TeamForceArrays& a, ThreadedForces::Part* parts, int threads,
+                                                    const std::int32_t* __restrict owner, std::size_t i0, std::size_t i1,
+                                                    bool tangential) {
+    double *__restrict fx = a.fx, *__restrict fy = a.fy, *__restrict fdx = a.fdx, *__restrict fdy = a.fdy;
+    for (int u = 0; u < threads; ++u) {
+        ThreadedForces::Part& p = parts[u];
+        double *__restrict pfx = p.fx.data(), *__restrict pfy = p.fy.data(), *__restrict pfdx = p.fdx.data(),
+                           *__restrict pfdy = p.fdy.data();
+#pragma omp simd
+        for (std::size_t i = i0; i < i1; ++i)
+            if (owner[i] == u) {
+                fx[i] = pfx[i];
+                fy[i] = pfy[i];
+                fdx[i] = pfdx[i];
+                fdy[i] = pfdy[i];
+                pfx[i] = 0.0;
+                pfy[i] = 0.0;
+                pfdx[i] = 0.0;
+                pfdy[i] = 0.0;
+            }
+        if (tangential) {
+            double *__restrict t = a.torque, *__restrict gx = a.fgtx, *__restrict gy = a.fgty;
+            double *__restrict pt = p.torque.data(), *__restrict pgx = p.fgtx.data(), *__restrict pgy = p.fgty.data();
+#pragma omp simd
+            for (std::size_t i = i0; i < i1; ++i)
+                if (owner[i] == u) {
+                    t[i] = pt[i];
+                    gx[i] = pgx[i];
+                    gy[i] = pgy[i];
+                    pt[i] = 0.0;
+                    pgx[i] = 0.0;
+                    pgy[i] = 0.0;
+                }
+        }
+    }
+}
+
+void team_gather(const TeamForceArrays& a, ThreadedForces::Part* parts, int threads, const std::int32_t* owner,
+                 std::size_t i0, std::size_t i1, bool tangential) {
+    team_gather_body(a, parts, threads, owner, i0, i1, tangential);
+}
+
+#if SAWFLOW_SIMD_AVX512
+SAWFLOW_BEGIN_AVX512
+void team_gather_avx512(const TeamForceArrays& a, ThreadedForces::Part* parts, int threads, const std::int32_t* owner,
+                        std::size_t i0, std::size_t i1, bool tangential) {
+    team_gather_body(a, parts, threads, owner, i0, i1, tangential);
+}
+SAWFLOW_END_AVX512
+#endif
+
+using TeamGatherFunction = void (*)(const TeamForceArrays&, ThreadedForces::Part*, int, const std::int32_t*, std::size_t,
+                                    std::size_t, bool);
+
+TeamGatherFunction select_team_gather(SimdPath path) {
+#if SAWFLOW_SIMD_AVX512
+    if (path == SimdPath::avx512) return team_gather_avx512;
+#endif
+    (void)path;
+    return team_gather;
+}
+
 using KickFunction = void (*)(const KickArrays&, std::size_t, std::size_t, double, double, bool);
 
 KickFunction select_kick(SimdPath path) {
@@ -780,6 +809,16 @@ KickFunction select_kick(SimdPath path) {
 }
 
 }  // namespace
+
+// The team's forces of the slice gathered from their owners' parts (team_gather, vectorised),
+// then the serial kick and ledger blocks on the slice: the same arithmetic, value for value.
+void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl, bool reflected) {
+    const TeamForceArrays arrays{fx.data(), fy.data(), fdx.data(), fdy.data(), torque.data(), fgtx.data(), fgty.data()};
+    select_team_gather(simd_path)(arrays, threaded.parts.data(), threaded.threads, threaded.owner.data(), sl.begin,
+                                  sl.end, tangential);
+    kick_and_ledger_blocks(true, sl, reflected);
+}
+
 
 // Second half kick v_n = v_{n-1/2} + dt/2 a_n (skipped at construction and after set_state,
 // where v_n is given), then the ledger's W_n and D_n with the synchronised velocity v_n (see the
