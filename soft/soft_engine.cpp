@@ -622,26 +622,6 @@ void SoftEngineImpl::team_build(int t, GrainSlice sl) {
     }
 }
 
-// The engine's force arrays of grains [sl.begin, sl.end) from their owners' parts.
-void SoftEngineImpl::gather_forces(GrainSlice sl) {
-    const std::int32_t* owner = threaded.owner.data();
-    ThreadedForces::Part* parts = threaded.parts.data();
-    for (std::size_t g = sl.begin; g < sl.end; ++g) {
-        ThreadedForces::Part& p = parts[owner[g]];
-        fx[g] = p.fx[g];
-        fy[g] = p.fy[g];
-        fdx[g] = p.fdx[g];
-        fdy[g] = p.fdy[g];
-        p.fx[g] = p.fy[g] = p.fdx[g] = p.fdy[g] = 0.0;   // the next evaluation's accumulators
-        if (tangential) {
-            torque[g] = p.torque[g];
-            fgtx[g] = p.fgtx[g];
-            fgty[g] = p.fgty[g];
-            p.torque[g] = p.fgtx[g] = p.fgty[g] = 0.0;
-        }
-    }
-}
-
 // Thread t's base records, for the ledger's blocks (every thread reads them after the next meeting).
 void SoftEngineImpl::publish_records(int t) {
     const ThreadedForces::Part& p = threaded.parts[static_cast<std::size_t>(t)];
@@ -810,12 +790,17 @@ KickFunction select_kick(SimdPath path) {
 
 }  // namespace
 
-// The team's forces of the slice gathered from their owners' parts (team_gather, vectorised),
-// then the serial kick and ledger blocks on the slice: the same arithmetic, value for value.
-void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl, bool reflected) {
+// The engine's force arrays of grains [sl.begin, sl.end) from their owners' parts (team_gather).
+void SoftEngineImpl::gather_forces(GrainSlice sl) {
     const TeamForceArrays arrays{fx.data(), fy.data(), fdx.data(), fdy.data(), torque.data(), fgtx.data(), fgty.data()};
     select_team_gather(simd_path)(arrays, threaded.parts.data(), threaded.threads, threaded.owner.data(), sl.begin,
                                   sl.end, tangential);
+}
+
+// The team's forces of the slice gathered from their owners' parts, then the serial kick and
+// ledger blocks on the slice: the same arithmetic, value for value.
+void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl, bool reflected) {
+    gather_forces(sl);
     kick_and_ledger_blocks(true, sl, reflected);
 }
 
