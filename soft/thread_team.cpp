@@ -1,5 +1,6 @@
 #include "soft/thread_team.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <climits>
 
@@ -15,10 +16,17 @@ namespace sawflow::soft {
 
 namespace {
 
-// How long a waiting thread spins before it sleeps: longer than the usual imbalance between
-// two threads' shares of a step on an idle machine (microseconds), short enough that a
-// descheduled partner on a busy one costs little.
-constexpr std::int64_t kSpinNs = 30000;
+// How long a waiting thread spins before it sleeps, at most and at least.  A sleep costs the
+// futex wake-up and the scheduler's latency on both sides, so the spin should outlast the usual
+// imbalance between two threads' shares of a step (a wide layer's step takes 0.1-1 ms, and a
+// virtual machine's neighbours stall a thread for tens of microseconds): 30 us slept at most
+// meetings of a 10^4-grain layer here, and 2 threads ran 1.2-1.45x faster than one at N = 10800
+// and 36000, against 1.3-1.8x with 250 us (bench_soft --threads 2, other processes stopped; 1 ms
+// gained nothing more).  But a spin is wasted where the partner cannot run (more threads than
+// free cores): there 250 us doubled the CPU time of the team tests.  So the budget adapts (as
+// adaptive mutexes do): halved after a wait that ended in sleep, grown by a quarter after one
+// that the spin served.
+constexpr std::int64_t kSpinMaxNs = 250000, kSpinMinNs = 10000;
 
 inline void cpu_relax() {
 #if defined(__x86_64__) || defined(__i386__)
@@ -45,14 +53,20 @@ void SpinBarrier::wait() {
         if (sleepers_.load(std::memory_order_seq_cst) > 0) futex_wake_all(&generation_);
         return;
     }
+    const std::int64_t budget = spin_budget_ns_.load(std::memory_order_relaxed);
     const auto t0 = std::chrono::steady_clock::now();
     for (int k = 1;; ++k) {
-        if (generation_.load(std::memory_order_acquire) != gen) return;
+        if (generation_.load(std::memory_order_acquire) != gen) {
+            if (budget < kSpinMaxNs)
+                spin_budget_ns_.store(std::min(kSpinMaxNs, budget + budget / 4), std::memory_order_relaxed);
+            return;
+        }
         cpu_relax();
-        if ((k & 63) == 0 && std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0)
-                                     .count() > kSpinNs)
+        if ((k & 63) == 0 &&
+            std::chrono::duration_cast<std::chrono::nanoseconds>(std::chrono::steady_clock::now() - t0).count() > budget)
             break;
     }
+    spin_budget_ns_.store(std::max(kSpinMinNs, budget / 2), std::memory_order_relaxed);
     // Sleep.  The waker bumps the generation before it reads sleepers_, and this thread counts
     // itself before it reads the generation (both sequentially consistent), so either the waker
     // sees the sleeper or the sleeper sees the new generation (and futex_wait returns at once).

@@ -5,9 +5,10 @@
 // OMP_WAIT_POLICY=PASSIVE (which a shared machine needs: spinning threads made a busy machine
 // 20-50 times slower) every region start and barrier is a futex wake-up of a sleeping thread, so
 // a step paid several scheduler round trips.  Here the workers stay inside one job for a whole
-// advance (many steps), and a waiting thread spins for a few microseconds first -- the usual
-// wait at a barrier, where the other thread is busy on its share of the same step -- and only
-// then sleeps on a futex, so an idle or descheduled partner costs no spinning core.
+// advance (many steps), and a waiting thread spins first -- up to a quarter of a millisecond,
+// less where recent spins were in vain -- since the usual wait at a barrier is for the other
+// thread busy on its share of the same step, and only then sleeps on a futex, so an idle or
+// descheduled partner costs no spinning core.
 #pragma once
 
 #include <atomic>
@@ -19,8 +20,9 @@
 
 namespace sawflow::soft {
 
-// Sense-counting barrier for a fixed number of threads: spin (with a pause) for about
-// spin_ns, then sleep on a futex until the last thread arrives.
+// Sense-counting barrier for a fixed number of threads: spin (with a pause) for up to a budget
+// that adapts to how the latest waits ended (thread_team.cpp), then sleep on a futex until the
+// last thread arrives.
 class SpinBarrier {
 public:
     explicit SpinBarrier(int count) : count_(count) {}
@@ -31,6 +33,7 @@ private:
     std::atomic<std::uint32_t> arrived_{0};
     std::atomic<std::uint32_t> generation_{0};
     std::atomic<int> sleepers_{0};
+    std::atomic<std::int64_t> spin_budget_ns_{250000};   // (a heuristic: races between threads are harmless)
 };
 
 class ThreadTeam {
