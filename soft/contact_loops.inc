@@ -379,6 +379,7 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
     const double sb = c.base_sigma, width = c.width, half_w = 0.5 * c.width;
     const double range_factor = law.range(1.0);
     const BaseBins::Range* cell_range = b.cell_range.data();
+    const bool wide = b.cell_range.size() > (std::size_t{1} << 17);
     const double *cand_x = b.scan_x.data(), *cand_y = b.scan_y.data();
     // Only about one grain in eight is within the band of the base's reach, in no order the
     // branch predictor could learn: those are picked out first without a branch, a chunk at a
@@ -400,7 +401,26 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
                 near[nn] = i;
                 nn += (c.y[i] >= lo) & (c.y[i] < hi);
             }
+        // Wide bases (10^5 cells and more, 30 paper widths) are out of the caches: each near
+        // grain's cell range and the disks it names are fetched a few grains ahead (two stages,
+        // the second reading the range the first brought in); about 10 % at 300 paper widths,
+        // 2 % slower at one, so only there.  Prefetches change no value.
+        auto cell_of_near = [&](std::int32_t q) {
+            const std::int32_t i = near[q];
+            return b.cell_of(c.x[i], c.y[i] - c.base_y);
+        };
         for (std::int32_t q = 0; q < nn; ++q) {   // pass 1
+            if (wide && q + 16 < nn) {
+                const int ahead = cell_of_near(q + 16);
+                if (ahead >= 0) __builtin_prefetch(cell_range + ahead);
+            }
+            if (wide && q + 8 < nn) {
+                const int ahead = cell_of_near(q + 8);
+                if (ahead >= 0) {
+                    __builtin_prefetch(cand_x + cell_range[ahead].begin);
+                    __builtin_prefetch(cand_y + cell_range[ahead].begin);
+                }
+            }
             const std::int32_t i = near[q];
             const double xi = c.x[i], yrel = c.y[i] - c.base_y;
             const int cell = b.cell_of(xi, yrel);
