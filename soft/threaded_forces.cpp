@@ -177,6 +177,7 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
             }
         }
         cell_start_[static_cast<std::size_t>(ncell)] = run;
+        assign_columns(n);
     }
     team.barrier();
     for (std::size_t i = sl.begin; i < sl.end; ++i) {
@@ -184,6 +185,13 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
         cell_grains_[static_cast<std::size_t>(slot)] = static_cast<std::int32_t>(i);
         cell_x_[static_cast<std::size_t>(slot)] = x[i];
         cell_y_[static_cast<std::size_t>(slot)] = y[i];
+    }
+    // The slice's owners (the strips are known once the cells are).
+    for (auto& v : p.own_by) v.clear();
+    for (std::size_t i = sl.begin; i < sl.end; ++i) {
+        const std::int32_t o = column_owner_[static_cast<std::size_t>(grain_cell_[i] % ncx_)];
+        owner[i] = o;
+        p.own_by[static_cast<std::size_t>(o)].push_back(static_cast<std::int32_t>(i));
     }
     team.barrier();
 
@@ -194,7 +202,7 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
     const double *cx_ = cell_x_.data(), *cy_ = cell_y_.data();
     const double rr_max = range * range;
     const ScanRow scan = select_scan_row(periodic_y, path);
-    p.rows.clear();
+    std::size_t used = 0;   // entries of p.rows filled (its size is a capacity)
     p.row_len.resize(sl.end - sl.begin);
     std::int32_t runs[12];
     for (std::size_t i = sl.begin; i < sl.end; ++i) {
@@ -227,10 +235,10 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
                 runs[nruns++] = row0 + cx + 2;
             }
         }
-        const std::size_t row_begin = p.rows.size();
-        std::size_t bound = row_begin;
+        const std::size_t row_begin = used;
+        std::size_t bound = row_begin + 4;   // (the vector search's room)
         for (int r = 0; r < nruns; r += 2) bound += static_cast<std::size_t>(cs[runs[r + 1]] - cs[runs[r]]);
-        p.rows.resize(bound + 4);   // (the vector search's room)
+        if (p.rows.size() < bound) p.rows.resize(std::max(bound, 2 * p.rows.size()));   // rarely: the size is kept
         std::int32_t* out = p.rows.data();
         const std::size_t m = scan(runs, nruns, cs, cg, cx_, cy_, x[i], y[i], static_cast<std::int32_t>(i), width,
                                    height, rr_max, out, row_begin);
@@ -241,64 +249,62 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
             for (; b > row_begin && out[b - 1] > v; --b) out[b] = out[b - 1];
             out[b] = v;
         }
-        p.rows.resize(m);
+        used = m;
         p.row_len[i - sl.begin] = static_cast<std::int32_t>(m - row_begin);
     }
+    p.row_count = used;
     team.barrier();
-    if (t == 0) {
-        std::int64_t total = 0;
-        for (const Part& q : parts) total += static_cast<std::int64_t>(q.rows.size());
-        total_ = total;
-        if (partners.size() < static_cast<std::size_t>(total)) partners.resize(static_cast<std::size_t>(total));
+    // The list's size; the arrays grow (one thread, the others waiting) only when it outgrows
+    // them, which every thread sees alike.
+    std::int64_t total = 0;
+    for (const Part& q : parts) total += static_cast<std::int64_t>(q.row_count);
+    if (partners.size() < static_cast<std::size_t>(total) || owners.size() < static_cast<std::size_t>(total)) {
+        team.barrier();   // every thread has read the sizes
+        if (t == 0) {
+            partners.resize(static_cast<std::size_t>(total));
+            owners.resize(static_cast<std::size_t>(total));
+        }
+        team.barrier();
     }
-    team.barrier();
     {
         std::int32_t k = 0;
-        for (int u = 0; u < t; ++u) k += static_cast<std::int32_t>(parts[static_cast<std::size_t>(u)].rows.size());
-        std::copy(p.rows.begin(), p.rows.end(), partners.begin() + k);
+        for (int u = 0; u < t; ++u) k += static_cast<std::int32_t>(parts[static_cast<std::size_t>(u)].row_count);
+        std::copy(p.rows.begin(), p.rows.begin() + static_cast<std::ptrdiff_t>(p.row_count), partners.begin() + k);
         for (std::size_t i = sl.begin; i < sl.end; ++i) {
             start[i] = k;
-            k += p.row_len[i - sl.begin];
+            const std::int32_t end = k + p.row_len[i - sl.begin];
+            std::fill(owners.begin() + k, owners.begin() + end, static_cast<std::int32_t>(i));
+            k = end;
         }
-        if (t == T - 1) start[n] = static_cast<std::int32_t>(total_);
+        if (t == T - 1) start[n] = static_cast<std::int32_t>(total);
     }
     team.barrier();
-    if (t == 0 && owners.size() < static_cast<std::size_t>(total_)) owners.resize(static_cast<std::size_t>(total_));
-    team.barrier();
-    for (std::size_t i = sl.begin; i < sl.end; ++i)
-        std::fill(owners.begin() + start[i], owners.begin() + start[i + 1], static_cast<std::int32_t>(i));
-    assign_domains(t, team, n);
+    assign_domains(t, team);
 }
 
-void ThreadedForces::assign_domains(int t, ThreadTeam& team, std::size_t n) {
+// The strips: each column of cells to the thread whose share of the grains (in x order) holds
+// the column's middle grain, so that the strips hold equal counts to a column.
+void ThreadedForces::assign_columns(std::size_t n) {
     const int T = threads;
-    Part& p = parts[static_cast<std::size_t>(t)];
-    const GrainSlice sl = grain_slice(n, t, T);
-    if (t == 0) {
-        // Strips of whole columns, each column to the thread whose share of the grains (in x
-        // order) holds the column's middle grain: equal counts to a column.
-        column_owner_.assign(static_cast<std::size_t>(ncx_), 0);
-        std::int64_t before = 0;
-        for (int cx = 0; cx < ncx_; ++cx) {
-            std::int64_t count = 0;
-            for (int cy = 0; cy < ncy_; ++cy) {
-                const int c = cx + ncx_ * cy;
-                count += cell_start_[static_cast<std::size_t>(c) + 1] - cell_start_[static_cast<std::size_t>(c)];
-            }
-            const std::int64_t middle = before + count / 2;
-            column_owner_[static_cast<std::size_t>(cx)] =
-                n ? static_cast<std::int32_t>(std::min<std::int64_t>(T - 1, middle * T / static_cast<std::int64_t>(n))) : 0;
-            before += count;
+    column_owner_.assign(static_cast<std::size_t>(ncx_), 0);
+    std::int64_t before = 0;
+    for (int cx = 0; cx < ncx_; ++cx) {
+        std::int64_t count = 0;
+        for (int cy = 0; cy < ncy_; ++cy) {
+            const int c = cx + ncx_ * cy;
+            count += cell_start_[static_cast<std::size_t>(c) + 1] - cell_start_[static_cast<std::size_t>(c)];
         }
+        const std::int64_t middle = before + count / 2;
+        column_owner_[static_cast<std::size_t>(cx)] =
+            n ? static_cast<std::int32_t>(std::min<std::int64_t>(T - 1, middle * T / static_cast<std::int64_t>(n))) : 0;
+        before += count;
     }
-    team.barrier();
-    for (auto& v : p.own_by) v.clear();
-    for (std::size_t i = sl.begin; i < sl.end; ++i) {
-        const std::int32_t o = column_owner_[static_cast<std::size_t>(grain_cell_[i] % ncx_)];
-        owner[i] = o;
-        p.own_by[static_cast<std::size_t>(o)].push_back(static_cast<std::int32_t>(i));
-    }
-    team.barrier();
+}
+
+// Thread t's own grains (ascending), the rows of its own that list other threads' grains
+// (halo_for), then its visit list and entries (owner and own_by are set, the list complete).
+void ThreadedForces::assign_domains(int t, ThreadTeam& team) {
+    Part& p = parts[static_cast<std::size_t>(t)];
     p.own.clear();
     for (const Part& q : parts) {
         const auto& v = q.own_by[static_cast<std::size_t>(t)];

@@ -74,8 +74,10 @@ struct ThreadedForces {
         std::vector<std::int32_t> own, visit;
         std::vector<std::uint32_t> entries;
         std::vector<std::vector<std::int32_t>> own_by, halo_for;
-        // List build: this thread's cell counts (then fill offsets), its slice's rows.
+        // List build: this thread's cell counts (then fill offsets), its slice's rows (the first
+        // row_count entries of rows; its size is a capacity) and their lengths.
         std::vector<std::int32_t> cell_count, rows, row_len;
+        std::size_t row_count = 0;
         double ylo = 0.0, yhi = 0.0;
     };
 
@@ -101,12 +103,12 @@ struct ThreadedForces {
     }
 
 private:
-    void assign_domains(int t, ThreadTeam& team, std::size_t n);
+    void assign_columns(std::size_t n);
+    void assign_domains(int t, ThreadTeam& team);
     int ncx_ = 1, ncy_ = 1;
     double cwx_ = 1.0, cwy_ = 1.0, ymin_ = 0.0;
     std::vector<std::int32_t> grain_cell_, cell_start_, cell_grains_, column_owner_;
     std::vector<double> cell_x_, cell_y_;
-    std::int64_t total_ = 0;
 };
 
 // Thread t's share of the contact forces (called by every thread of the team between two of
