@@ -252,6 +252,7 @@ public:
     void team_build(int t, GrainSlice sl);
     void gather_forces(GrainSlice sl);
     void team_kick_and_ledger(GrainSlice sl, bool reflected);
+    GrainSlice kick_slice(int t, int threads) const;
     void base_ledger_blocks(GrainSlice sl);
     void publish_records(int t);
     bool team_within_skin(int t, GrainSlice sl);
@@ -620,6 +621,42 @@ void SoftEngineImpl::team_build(int t, GrainSlice sl) {
         rebuild_pending = false;
         list_team = threaded.threads;
     }
+}
+
+// Thread t's share of the kick and the ledger (and of the next drift): whole ledger blocks,
+// split so that the threads' grains plus half their base-contact records (base_ledger_blocks'
+// work per record is about half the kick's and the drift's per grain) are about equal.  The records
+// belong to the grains near the base, which a split by index alone may give one thread all of
+// (a layer numbered row by row from the bottom: at N = 10800 thread 0's kick took 1.5 times
+// thread 1's).  Every thread computes the same split from the published record lists; which
+// thread sums a block does not change its sums.
+GrainSlice SoftEngineImpl::kick_slice(int t, int threads) const {
+    const std::size_t n = x.size(), nb = ledger_blocks.size();
+    auto cost_below = [&](std::size_t b) {   // grains and records of blocks [0, b)
+        const std::size_t g = std::min(n, b * static_cast<std::size_t>(kLedgerBlock));
+        std::size_t c = 2 * g;   // (in half grains)
+        for (const RecordList& l : record_lists)
+            c += static_cast<std::size_t>(
+                std::lower_bound(l.records, l.records + l.count, static_cast<std::int32_t>(g),
+                                 [](const BaseContactDissipation& r, std::int32_t grain) { return r.grain < grain; }) -
+                l.records);
+        return c;
+    };
+    const std::size_t total = cost_below(nb);
+    auto first_block = [&](int u) {   // the first block whose costs below reach u / threads of the total
+        if (u <= 0) return std::size_t{0};
+        if (u >= threads) return nb;
+        const std::size_t goal = total * static_cast<std::size_t>(u) / static_cast<std::size_t>(threads);
+        std::size_t lo = 0, hi = nb;
+        while (lo < hi) {
+            const std::size_t mid = (lo + hi) / 2;
+            if (cost_below(mid) < goal) lo = mid + 1;
+            else hi = mid;
+        }
+        return lo;
+    };
+    const auto block = static_cast<std::size_t>(kLedgerBlock);
+    return {std::min(n, first_block(t) * block), std::min(n, first_block(t + 1) * block)};
 }
 
 // Thread t's base records, for the ledger's blocks (every thread reads them after the next meeting).
@@ -1097,13 +1134,17 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
     bool too_fast = false, overlap = false, last_ledger_open = false;
     team_->run([&](int t) {
         const GrainSlice sl = grain_slice(n, t, T);
+        // The grains this thread kicks and then drifts: a step's kick slice (kick_slice, balanced
+        // with the base records) is also the next step's drift slice, since the drift reads what
+        // the kick wrote with no meeting between them.
+        GrainSlice moved = sl;
         TeamFlags& mine = team_flags[static_cast<std::size_t>(t)];
         bool ledger_open = false;   // thread 0: a step's ledger blocks not yet added up
         bool near = walls_near;     // every thread decides alike, from the same flags
         for (std::int64_t s = first; s < target;) {
             const bool booked = near && !periodic_y;
-            mine.drift = (booked ? drift_booking : drift_lean)(offset(arrays, sl.begin), sl.end - sl.begin, dt, g, width,
-                                                                height, limit2, skin2);
+            mine.drift = (booked ? drift_booking : drift_lean)(offset(arrays, moved.begin), moved.end - moved.begin, dt,
+                                                                g, width, height, limit2, skin2);
             team_->barrier();
             bool fast = false, past = false;
             std::int64_t hits = 0, lows = 0;
@@ -1139,7 +1180,8 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
                 if (t == 0) overlap = true;
                 break;
             }
-            team_kick_and_ledger(sl, booked && hits + lows > 0);
+            moved = kick_slice(t, T);
+            team_kick_and_ledger(moved, booked && hits + lows > 0);
             ledger_open = true;
             if (s % steps_per_cycle == 0) {
                 team_->barrier();
