@@ -8,6 +8,9 @@ same API (DESIGN.md, convention 5): advance them with ``advance_cycles(n)`` / ``
 continue bit for bit from ``checkpoint()`` with ``restore()``.
 """
 
+import math
+import os
+import time
 from typing import Any
 
 import numpy as np
@@ -41,32 +44,71 @@ def ledger_dict(ledger) -> dict[str, float]:
     }
 
 
-# The soft engine's thread count when none is given: 1, or None for every core this process may
-# run on (the engine's default_threads(); it puts at most one thread on each grains_per_thread =
-# 5000 grains, so the paper's layers stay serial). Issue 10 asks a single run to default to every
-# core; it stays 1 because on this shared two-core machine two threads measured slower than one
-# (0.76-0.87x for N = 10^4 - 10^5: the session gets about half a core whatever its thread count,
-# README "Threads"), though the CPU time the threads spend says about 1.7x on two free cores. A
+# The soft engine's thread count when none is given (issue 10: a single run uses the machine):
+# None is every core this process may run on that other processes leave idle (idle_cores), for a
+# layer the engine would split (at least two of its grains_per_thread = 5000 grains per thread;
+# the paper's layers stay serial); an int fixes the count. Idle cores only, because a team that
+# shares its cores loses: two threads ran 1.3-1.8x faster than one for N = 10^4 - 10^5 on the two
+# free cores of the project's machine, and 0.64-1.2x with one of them busy (README "Threads"). A
 # sweep passes threads=1 either way: one single-threaded process per core.
-DEFAULT_THREADS: int | None = 1
+DEFAULT_THREADS: int | None = None
+
+
+def other_processes_busy(window: float = 0.1) -> float | None:
+    """How many cores other processes kept busy over ``window`` seconds: the machine's busy time
+    (/proc/stat) less this process's own CPU time, over the wall time; None where /proc/stat
+    cannot be read."""
+    def busy_seconds() -> float | None:
+        try:
+            with open("/proc/stat") as fh:
+                fields = fh.readline().split()
+        except OSError:
+            return None
+        if len(fields) < 5 or fields[0] != "cpu":
+            return None
+        ticks = [int(v) for v in fields[1:9]]
+        idle = ticks[3] + ticks[4]   # idle and iowait
+        return (sum(ticks) - idle) / os.sysconf("SC_CLK_TCK")
+
+    b0, c0, t0 = busy_seconds(), time.process_time(), time.perf_counter()
+    if b0 is None:
+        return None
+    time.sleep(window)
+    b1, c1, t1 = busy_seconds(), time.process_time(), time.perf_counter()
+    if b1 is None:
+        return None
+    return max(0.0, (b1 - b0 - (c1 - c0)) / max(t1 - t0, 1e-9))
+
+
+def cores_left_idle(cores: int, others_busy: float | None) -> int:
+    """Of ``cores``, those ``others_busy`` cores of other processes' work leave, to the nearest
+    whole core and at least 1 (all of them when the load is unknown)."""
+    if others_busy is None:
+        return cores
+    return max(1, min(cores, int(math.floor(cores - others_busy + 0.5))))
+
+
+def idle_cores(cores: int, window: float = 0.1) -> int:
+    """The cores of ``cores`` that other processes leave idle, measured over ``window`` seconds."""
+    return cores_left_idle(cores, other_processes_busy(window))
 
 
 def check_threads(threads, allowed_max: int, engine: str = "hard") -> int:
-    """threads as an int in [1, allowed_max] (None: DEFAULT_THREADS, where None is every core up
-    to allowed_max), or a ValueError naming it."""
+    """threads as an int in [1, allowed_max] (None: DEFAULT_THREADS, where None is every idle core
+    up to allowed_max), or a ValueError naming it."""
     if threads is None:
         if DEFAULT_THREADS is not None or allowed_max == 1:
             return min(DEFAULT_THREADS or 1, allowed_max)
         from sawflow import _core
 
-        return min(_core.SoftEngine.default_threads(), allowed_max)
+        return min(idle_cores(_core.SoftEngine.default_threads()), allowed_max)
     if isinstance(threads, bool) or not isinstance(threads, (int, np.integer)) or \
             not 1 <= threads <= allowed_max:
         if allowed_max == 1:
             raise ValueError(f"threads = {threads!r}: the {engine} engine runs on one thread; "
                              "the allowed value is 1 (or None)")
         raise ValueError(f"threads = {threads!r}: expected an integer from 1 to {allowed_max} "
-                         f"(or None: the default, {DEFAULT_THREADS or 'every core'})")
+                         f"(or None: the default, {DEFAULT_THREADS or 'every idle core'})")
     return int(threads)
 
 
@@ -196,7 +238,13 @@ class SoftEngine(_Engine):
     _core_class = "SoftEngine"
 
     def _make(self, core, scene, threads):
-        # Every core by default; any count gives the same trajectory bit for bit.
+        # Any count gives the same trajectory bit for bit.  The default (DEFAULT_THREADS = None):
+        # the idle cores, looked at only for a layer the engine would split.
+        if threads is None and DEFAULT_THREADS is None:
+            e = core.SoftEngine(scene, 1)
+            if e.size >= 2 * e.grains_per_thread:
+                e.threads = check_threads(None, core.SoftEngine.max_threads, "soft")
+            return e
         return core.SoftEngine(scene, check_threads(threads, core.SoftEngine.max_threads, "soft"))
 
     @property

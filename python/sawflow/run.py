@@ -274,10 +274,10 @@ def run(scene: Scene | str | os.PathLike | None, engine: str | None = None,
       threshold, stale_events, collision_virial).
 
     ``engine``: "soft" (the default) or "hard". ``threads``: how many threads the soft engine
-    uses (None: engine.DEFAULT_THREADS, one -- on the shared two-core machine two measured
-    slower than one; README "Threads"), at most one per 5000 grains; the trajectory is the same
-    bit for bit for any count; the hard engine runs on one (threads must be 1 or None). A sweep
-    runs each point on one.
+    uses (None: engine.DEFAULT_THREADS, every core that other processes leave idle -- a team
+    sharing its cores with other work loses; README "Threads"), at most one per 5000 grains; the
+    trajectory is the same bit for bit for any count; the hard engine runs on one (threads must be
+    1 or None). A sweep runs each point on one.
     ``output``: write the run file there (sawflow.io). ``checkpoint_every = n`` writes
     ``output + ".part"`` every n measured cycles; ``resume=True`` continues from that file
     and ends with the same bits as an uninterrupted run. A resumed run takes its scene, engine,

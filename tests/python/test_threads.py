@@ -39,19 +39,40 @@ def test_any_thread_count_gives_the_serial_trajectory(changes):
             assert a.tobytes() == b.tobytes()
 
 
-def test_default_and_every_core_and_the_count_can_change(monkeypatch):
+def test_default_is_the_idle_cores_for_a_layer_the_engine_splits(monkeypatch):
     from sawflow import _core, engine
 
+    assert DEFAULT_THREADS is None
+    # A paper-sized layer steps serially and the load is not even looked at.
+    def no_probe(cores, window=0.1):
+        raise AssertionError("idle_cores probed for a layer that stays serial")
+    monkeypatch.setattr(engine, "idle_cores", no_probe)
     e = SoftEngine(_scene())
-    assert e.threads == DEFAULT_THREADS == 1
+    assert e.threads == 1 and e._engine.grains_per_thread == 5000
     e.threads = 2
     assert e.threads == 2
-    # The switch to every core (DEFAULT_THREADS = None); the hard engine keeps its one thread.
-    monkeypatch.setattr(engine, "DEFAULT_THREADS", None)
-    every = SoftEngine(_scene())
-    assert every.threads == _core.SoftEngine.default_threads() >= 1
-    assert every._engine.grains_per_thread == 5000   # so this 360-grain layer still steps serially
-    HardEngine(_scene())
+    HardEngine(_scene())   # the hard engine keeps its one thread
+    # A layer of 11 520 grains (two threads' worth, 32 paper widths): as many threads as cores are idle.
+    wide = _scene(**{"box.width": 2880.0, "grains.columns": 2880, "base.teeth": 320})
+    cores = _core.SoftEngine.default_threads()
+    for idle in (1, 2):
+        monkeypatch.setattr(engine, "idle_cores", lambda c, window=0.1, idle=idle: min(c, idle))
+        w = SoftEngine(wide)
+        assert w.size == 11520 and w.threads == min(cores, idle)
+    # An explicit count is taken as given; DEFAULT_THREADS = 1 restores the serial default.
+    assert SoftEngine(wide, threads=1).threads == 1
+    monkeypatch.setattr(engine, "DEFAULT_THREADS", 1)
+    assert SoftEngine(wide).threads == 1
+
+
+def test_idle_cores_counts_whole_cores_left_by_others():
+    from sawflow.engine import cores_left_idle, idle_cores, other_processes_busy
+
+    assert [cores_left_idle(2, b) for b in (0.0, 0.4, 0.6, 1.0, 1.9, 5.0)] == [2, 2, 1, 1, 1, 1]
+    assert cores_left_idle(16, 3.2) == 13 and cores_left_idle(4, None) == 4
+    busy = other_processes_busy(0.05)
+    assert busy is None or busy >= 0.0
+    assert 1 <= idle_cores(3, 0.05) <= 3
 
 
 def test_a_sweep_point_runs_on_one_thread(tmp_path, monkeypatch):
