@@ -252,8 +252,9 @@ void threads_table(int threads, int repeats, double quiet) {
     std::printf("(others: cores that other processes, niced ones aside, kept busy during the pairs, median [max]; "
                 "cpu ratio: CPU time of all threads on %d threads over that on 1, spinning at the meetings included)\n",
                 threads);
-    std::printf("%8s %8s %8s %12s %12s %10s %20s %16s %10s\n", "factor", "N", "steps", "1 thread", "threads",
-                "speedup", "spread", "others", "cpu ratio");
+    std::printf("(best: the fastest repeat of 1 thread over the fastest of %d, since noise only adds time)\n", threads);
+    std::printf("%8s %8s %8s %12s %12s %10s %20s %16s %10s %8s\n", "factor", "N", "steps", "1 thread", "threads",
+                "speedup", "spread", "others", "cpu ratio", "best");
     for (double f : g_factors) {
         const Scene s = paper_scene(4, 10, f);
         SoftEngine e(s, threads);
@@ -286,9 +287,10 @@ void threads_table(int threads, int repeats, double quiet) {
             ratio.push_back(one.back() / many.back());
         }
         std::sort(ratio.begin(), ratio.end());
-        std::printf("%8.0f %8zu %8lld %12.1f %12.1f %10.2f   [%6.2f, %6.2f] %8.2f [%5.2f] %10.2f\n", f, e.size(),
+        std::printf("%8.0f %8zu %8lld %12.1f %12.1f %10.2f   [%6.2f, %6.2f] %8.2f [%5.2f] %10.2f %8.2f\n", f, e.size(),
                     static_cast<long long>(steps), median(one), median(many), median(ratio), ratio.front(),
-                    ratio.back(), median(others), *std::max_element(others.begin(), others.end()), cpu_many / cpu_one);
+                    ratio.back(), median(others), *std::max_element(others.begin(), others.end()), cpu_many / cpu_one,
+                    *std::min_element(one.begin(), one.end()) / *std::min_element(many.begin(), many.end()));
         std::fflush(stdout);
     }
 }
