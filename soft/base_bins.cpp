@@ -36,9 +36,9 @@ BaseBins::BaseBins(const core::BaseGeometry& g, double width_, double contact_ra
     top = *std::max_element(disk_y.begin(), disk_y.end());
     const double bottom = *std::min_element(disk_y.begin(), disk_y.end());
 
-    // Cells about a quarter of the contact range on a side: small enough that a cell's list
-    // holds few disks beyond those a grain in it touches, large enough that the lists stay
-    // short in memory (a few thousand cells over the paper's base).
+    // Cells about a quarter of the contact range on a side: small enough that a cell's range
+    // holds few disks beyond those a grain in it touches (a few thousand cells over the paper's
+    // base, 8 bytes each).
     cells_per_bin = std::max(1, static_cast<int>(std::round(4.0 * bin_width / contact_range)));
     cell_width = bin_width / cells_per_bin;
     n_columns = n_bins * cells_per_bin;

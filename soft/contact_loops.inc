@@ -380,7 +380,7 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
     const double range_factor = law.range(1.0);
     const BaseBins::Range* cell_range = b.cell_range.data();
     const bool wide = b.cell_range.size() > (std::size_t{1} << 17);
-    const double *cand_x = b.scan_x.data(), *cand_y = b.scan_y.data();
+    const double *scan_x = b.scan_x.data(), *scan_y = b.scan_y.data();
     // Only about one grain in eight is within the band of the base's reach, in no order the
     // branch predictor could learn: those are picked out first without a branch, a chunk at a
     // time, and only they take the cell lookup and the candidate scan.
@@ -417,8 +417,8 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
             if (wide && q + 8 < nn) {
                 const int ahead = cell_of_near(q + 8);
                 if (ahead >= 0) {
-                    __builtin_prefetch(cand_x + cell_range[ahead].begin);
-                    __builtin_prefetch(cand_y + cell_range[ahead].begin);
+                    __builtin_prefetch(scan_x + cell_range[ahead].begin);
+                    __builtin_prefetch(scan_y + cell_range[ahead].begin);
                 }
             }
             const std::int32_t i = near[q];
@@ -446,12 +446,12 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
                     const __mmask8 lanes =
                         left >= 8 ? __mmask8(0xff) : (left <= 0 ? __mmask8(0) : __mmask8((1u << left) - 1u));
                     const std::int32_t k = k_begin + off;
-                    __m512d dx = _mm512_sub_pd(vxi, _mm512_maskz_loadu_pd(lanes, cand_x + k));
+                    __m512d dx = _mm512_sub_pd(vxi, _mm512_maskz_loadu_pd(lanes, scan_x + k));
                     const __mmask8 above = _mm512_cmp_pd_mask(dx, hw, _CMP_GT_OQ);
                     const __mmask8 below = _mm512_cmp_pd_mask(dx, neg_hw, _CMP_LT_OQ);
                     dx = _mm512_mask_sub_pd(dx, above, dx, vwidth);
                     dx = _mm512_mask_add_pd(dx, below, dx, vwidth);
-                    const __m512d dy = _mm512_sub_pd(vyrel, _mm512_maskz_loadu_pd(lanes, cand_y + k));
+                    const __m512d dy = _mm512_sub_pd(vyrel, _mm512_maskz_loadu_pd(lanes, scan_y + k));
                     const __m512d rr = _mm512_add_pd(_mm512_mul_pd(dx, dx), _mm512_mul_pd(dy, dy));
                     const __mmask8 kept = _mm512_mask_cmp_pd_mask(lanes, rr, vrc2, _CMP_LT_OQ);
                     if (blk.m > blk.kSize - 8) blk.flush(law, c, u, worst, base_fy, base_fdy, base_fty);
@@ -470,10 +470,10 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
             // store and reload made a dependency through memory from each candidate to the next.
             std::int32_t m = blk.m;
             for (std::int32_t k = cell_range[cell].begin, k_end = cell_range[cell].end; k < k_end; ++k) {
-                double dx = xi - cand_x[k];
+                double dx = xi - scan_x[k];
                 if (dx > half_w) dx -= width;
                 else if (dx < -half_w) dx += width;
-                const double dy = yrel - cand_y[k];
+                const double dy = yrel - scan_y[k];
                 const double rr = dx * dx + dy * dy;
                 blk.grain[m] = i;
                 blk.cand[m] = k;
