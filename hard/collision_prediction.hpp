@@ -235,7 +235,9 @@ struct CellExit {
 };
 // Defined inline below (the engine computes one per prediction), without branches: the signs of
 // vx and vy are coin tosses in a gas, and mispredicting them cost more than computing every
-// candidate and choosing with selects (detail::select).
+// candidate and choosing with selects (detail::select).  Its two square roots and four divisions
+// in two-lane SSE2 operations (the same results bit for bit) measured no faster on
+// bench_hard --gas (pairwise 1.002 and 1.006 over 10 and 8 alternating rounds: noise).
 namespace detail {
 // Earliest s >= 0 with y0 + vy s - g s^2 / 2 = y_target moving down (y0 >= y_target, g >= 0):
 // the positive root of (g/2) s^2 - vy s - c = 0, c = y0 - y_target >= 0, whose roots have

@@ -13,6 +13,18 @@
 // slot, so the loads of a climb do not wait for one another.  For 10^4 slots: 80 kB of times
 // and 32 kB of nodes, 11 levels (a tree over the slots took 256 kB and 14 levels).  The order
 // is the tournament tree's: the earliest time, the lowest slot on ties.
+//
+// Why not an O(1) calendar queue (R. Brown, Commun. ACM 31, 1220 (1988); the bounded-delay
+// queue of G. Paul, J. Comput. Phys. 221, 615 (2007), DynamO's): one was measured, with the
+// same order (this file's tests passed): buckets of width 2 (or 1, 1/2) times the measured time
+// between events, a ring of B >= N buckets as circular doubly linked lists through sentinels
+// (sets free of branches), an overflow list moved in once per turn, the earliest found again by
+// a scan of its bucket (2.4 slots on average).  bench_hard --gas --cpu was 12-15 % slower in
+// every alternating round (e.g. 253, 265, 246 against 291, 285, 285 ns/event): a set touches
+// about five random lines (its old neighbours, the new bucket's head and first slot), the scan
+// is a chain of dependent loads with a data-dependent exit, and the tree's upper levels stay in
+// L1.  A bucket queue could only win with buckets of fixed capacity holding their slots' keys
+// in one line (no chain), which needs a spill path for full buckets.
 #pragma once
 
 #include <cstdint>
