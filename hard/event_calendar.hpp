@@ -23,8 +23,10 @@
 // every alternating round (e.g. 253, 265, 246 against 291, 285, 285 ns/event): a set touches
 // about five random lines (its old neighbours, the new bucket's head and first slot), the scan
 // is a chain of dependent loads with a data-dependent exit, and the tree's upper levels stay in
-// L1.  A bucket queue could only win with buckets of fixed capacity holding their slots' keys
-// in one line (no chain), which needs a spill path for full buckets.
+// L1.  Nor with buckets of one cache line each (five (key, slot) pairs and the counts, a list
+// for full buckets, a far list moved in once per turn; no chains): 12-18 % slower over ring sizes
+// N/16 to N and widths 1/2 to 2 spacings, the inserts' random bucket lines and the removals'
+// position lookups costing more than the tree's climb.
 #pragma once
 
 #include <cstdint>
