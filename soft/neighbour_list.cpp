@@ -1,5 +1,7 @@
 #include "soft/neighbour_list.hpp"
 
+#include "soft/pair_search.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <stdexcept>
@@ -14,20 +16,16 @@ namespace sawflow::soft {
 #if SAWFLOW_SIMD_AVX512
 namespace {
 SAWFLOW_BEGIN_AVX512
-// collect_pairs' search (below) on the AVX-512 path: each run of candidates four at a time (runs
-// are short, 5-10 candidates: eight lanes were slower on thin layers), the
-// scalar visit's arithmetic lane by lane (the wrap a select of the same sum, the same square and
-// comparison), the kept partners packed to the front (vcompress) and stored at the count.  The
-// same pairs in the same order as the scalar loop.
+#include "soft/pair_search_avx512.inc"
+
+// collect_pairs' search (below) on the AVX-512 path, search_candidates4 over each run: the same
+// pairs in the same order as the scalar loop.
 template <bool PeriodicY, bool Half>
 std::int32_t collect_pairs_avx512(std::size_t n, const std::int32_t* cs, const std::int32_t* cg, const std::int32_t* ss,
                                   const std::int32_t* st, const double* cx, const double* cy,
                                   const std::int32_t* grain_cell, const std::int32_t* grain_slot, double width,
                                   double height, double rr_max, std::int32_t* out, std::int32_t* start) {
-    const __m256d vwidth = _mm256_set1_pd(width), vheight = _mm256_set1_pd(height);
-    const __m256d hw = _mm256_set1_pd(0.5 * width), neg_hw = _mm256_set1_pd(-(0.5 * width));
-    const __m256d hh = _mm256_set1_pd(0.5 * height), neg_hh = _mm256_set1_pd(-(0.5 * height));
-    const __m256d vrr_max = _mm256_set1_pd(rr_max);
+    const SearchLanes lanes(width, height, rr_max);
     std::int32_t m = 0;
     for (std::size_t i = 0; i < n; ++i) {
         start[i] = m;
@@ -36,29 +34,7 @@ std::int32_t collect_pairs_avx512(std::size_t n, const std::int32_t* cs, const s
         const __m256d xi = _mm256_set1_pd(cx[slot]), yi = _mm256_set1_pd(cy[slot]);
         const __m128i self = _mm_set1_epi32(static_cast<std::int32_t>(i));
         auto visit = [&](std::int32_t k0, std::int32_t k1) {
-            for (std::int32_t k = k0; k < k1; k += 4) {
-                const __mmask8 lanes = k1 - k >= 4 ? __mmask8(0xf) : __mmask8((1u << (k1 - k)) - 1u);
-                __m256d dx = _mm256_sub_pd(xi, _mm256_maskz_loadu_pd(lanes, cx + k));
-                {
-                    const __mmask8 above = _mm256_cmp_pd_mask(dx, hw, _CMP_GT_OQ);
-                    const __mmask8 below = _mm256_cmp_pd_mask(dx, neg_hw, _CMP_LT_OQ);
-                    dx = _mm256_mask_sub_pd(dx, above, dx, vwidth);
-                    dx = _mm256_mask_add_pd(dx, below, dx, vwidth);
-                }
-                __m256d dy = _mm256_sub_pd(yi, _mm256_maskz_loadu_pd(lanes, cy + k));
-                if constexpr (PeriodicY) {
-                    const __mmask8 above = _mm256_cmp_pd_mask(dy, hh, _CMP_GT_OQ);
-                    const __mmask8 below = _mm256_cmp_pd_mask(dy, neg_hh, _CMP_LT_OQ);
-                    dy = _mm256_mask_sub_pd(dy, above, dy, vheight);
-                    dy = _mm256_mask_add_pd(dy, below, dy, vheight);
-                }
-                const __m128i j = _mm_maskz_loadu_epi32(lanes, cg + k);
-                const __m256d rr = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-                __mmask8 keep = _mm256_mask_cmp_pd_mask(lanes, rr, vrr_max, _CMP_LT_OQ);
-                if constexpr (!Half) keep &= _mm_cmpgt_epi32_mask(j, self);
-                _mm_storeu_si128(reinterpret_cast<__m128i*>(out + m), _mm_maskz_compress_epi32(keep, j));
-                m += __builtin_popcount(keep);
-            }
+            m = search_candidates4<PeriodicY, !Half>(lanes, k0, k1, cx, cy, cg, xi, yi, self, out, m);
         };
         int s = ss[c];
         if constexpr (Half) {
@@ -237,7 +213,7 @@ void NeighbourList::collect_pairs(std::size_t n) {
         return;
     }
 #endif
-    const double width = width_, height = height_, half_w = 0.5 * width_, half_h = 0.5 * height_;
+    const double width = width_, height = height_;
     std::int32_t m = 0;
     for (std::size_t i = 0; i < n; ++i) {
         start[i] = m;
@@ -246,21 +222,7 @@ void NeighbourList::collect_pairs(std::size_t n) {
         const double xi = cx[slot], yi = cy[slot];
         const std::int32_t self = static_cast<std::int32_t>(i);
         auto visit = [&](std::int32_t k0, std::int32_t k1) {
-            for (std::int32_t k = k0; k < k1; ++k) {
-                double dx = xi - cx[k];
-                if (dx > half_w) dx -= width;
-                else if (dx < -half_w) dx += width;
-                double dy = yi - cy[k];
-                if constexpr (PeriodicY) {
-                    if (dy > half_h) dy -= height;
-                    else if (dy < -half_h) dy += height;
-                }
-                const std::int32_t j = cg[k];
-                out[m] = j;
-                bool keep = dx * dx + dy * dy < rr_max;
-                if constexpr (!Half) keep = keep & (j > self);
-                m += keep;
-            }
+            m = search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, xi, yi, self, width, height, rr_max, out, m);
         };
         int s = ss[c];
         if constexpr (Half) {

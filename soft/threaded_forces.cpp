@@ -5,6 +5,7 @@
 #include <limits>
 #include <type_traits>
 
+#include "soft/pair_search.hpp"
 #include "soft/thread_team.hpp"
 
 #if SAWFLOW_SIMD_AVX512
@@ -14,73 +15,38 @@
 namespace sawflow::soft {
 
 namespace {
-// One row's search (build, below): the candidates of the cell runs [runs[2 r], runs[2 r + 1]),
-// in order, each written at the count, the count advanced for those within the range and above
-// the row's own index (no unpredictable branch).  out needs 4 entries of room past the
-// candidates (the AVX-512 copy stores whole vectors).
+// One row's search (build, below): search_candidates over the cell runs [runs[2 r],
+// runs[2 r + 1]) in order, keeping partners above the row's own index.  out needs 4 entries of
+// room past the candidates (the AVX-512 copy stores whole vectors).
 template <bool PeriodicY>
 std::size_t scan_row(const std::int32_t* runs, int nruns, const std::int32_t* cs, const std::int32_t* cg,
                      const double* cx, const double* cy, double xi, double yi, std::int32_t self, double width,
                      double height, double rr_max, std::int32_t* out, std::size_t m) {
-    const double half_w = 0.5 * width, half_h = 0.5 * height;
+    auto count = static_cast<std::int32_t>(m);
     for (int r = 0; r < nruns; r += 2)
-        for (std::int32_t k = cs[runs[r]]; k < cs[runs[r + 1]]; ++k) {
-            double dx = xi - cx[k];
-            if (dx > half_w) dx -= width;
-            else if (dx < -half_w) dx += width;
-            double dy = yi - cy[k];
-            if constexpr (PeriodicY) {
-                if (dy > half_h) dy -= height;
-                else if (dy < -half_h) dy += height;
-            }
-            const std::int32_t j = cg[k];
-            out[m] = j;
-            m += (dx * dx + dy * dy < rr_max) & (j > self);
-        }
-    return m;
+        count = search_candidates<PeriodicY, true>(cs[runs[r]], cs[runs[r + 1]], cx, cy, cg, xi, yi, self, width, height,
+                                                   rr_max, out, count);
+    return static_cast<std::size_t>(count);
 }
 
 #if SAWFLOW_SIMD_AVX512
 SAWFLOW_BEGIN_AVX512
-// scan_row on the AVX-512 path, as NeighbourList's search (collect_pairs_avx512): four
-// candidates per vector (the runs are short), the scalar arithmetic lane by lane, the kept
-// partners packed (vcompress) and stored at the count.  The same row in the same order.
+#include "soft/pair_search_avx512.inc"
+
+// scan_row on the AVX-512 path: search_candidates4 (NeighbourList's vector search) over each run,
+// above the row's own index.  The same row in the same order.
 template <bool PeriodicY>
 std::size_t scan_row_avx512(const std::int32_t* runs, int nruns, const std::int32_t* cs, const std::int32_t* cg,
-                            const double* cx, const double* cy, double xi_, double yi_, std::int32_t self_,
+                            const double* cx, const double* cy, double xi, double yi, std::int32_t self,
                             double width, double height, double rr_max, std::int32_t* out, std::size_t m) {
-    const __m256d vwidth = _mm256_set1_pd(width), vheight = _mm256_set1_pd(height);
-    const __m256d hw = _mm256_set1_pd(0.5 * width), neg_hw = _mm256_set1_pd(-(0.5 * width));
-    const __m256d hh = _mm256_set1_pd(0.5 * height), neg_hh = _mm256_set1_pd(-(0.5 * height));
-    const __m256d vrr_max = _mm256_set1_pd(rr_max);
-    const __m256d xi = _mm256_set1_pd(xi_), yi = _mm256_set1_pd(yi_);
-    const __m128i self = _mm_set1_epi32(self_);
-    for (int r = 0; r < nruns; r += 2) {
-        const std::int32_t k1 = cs[runs[r + 1]];
-        for (std::int32_t k = cs[runs[r]]; k < k1; k += 4) {
-            const __mmask8 lanes = k1 - k >= 4 ? __mmask8(0xf) : __mmask8((1u << (k1 - k)) - 1u);
-            __m256d dx = _mm256_sub_pd(xi, _mm256_maskz_loadu_pd(lanes, cx + k));
-            {
-                const __mmask8 above = _mm256_cmp_pd_mask(dx, hw, _CMP_GT_OQ);
-                const __mmask8 below = _mm256_cmp_pd_mask(dx, neg_hw, _CMP_LT_OQ);
-                dx = _mm256_mask_sub_pd(dx, above, dx, vwidth);
-                dx = _mm256_mask_add_pd(dx, below, dx, vwidth);
-            }
-            __m256d dy = _mm256_sub_pd(yi, _mm256_maskz_loadu_pd(lanes, cy + k));
-            if constexpr (PeriodicY) {
-                const __mmask8 above = _mm256_cmp_pd_mask(dy, hh, _CMP_GT_OQ);
-                const __mmask8 below = _mm256_cmp_pd_mask(dy, neg_hh, _CMP_LT_OQ);
-                dy = _mm256_mask_sub_pd(dy, above, dy, vheight);
-                dy = _mm256_mask_add_pd(dy, below, dy, vheight);
-            }
-            const __m128i j = _mm_maskz_loadu_epi32(lanes, cg + k);
-            const __m256d rr = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
-            const __mmask8 keep = _mm256_mask_cmp_pd_mask(lanes, rr, vrr_max, _CMP_LT_OQ) & _mm_cmpgt_epi32_mask(j, self);
-            _mm_storeu_si128(reinterpret_cast<__m128i*>(out + m), _mm_maskz_compress_epi32(keep, j));
-            m += static_cast<std::size_t>(__builtin_popcount(keep));
-        }
-    }
-    return m;
+    const SearchLanes lanes(width, height, rr_max);
+    const __m256d vxi = _mm256_set1_pd(xi), vyi = _mm256_set1_pd(yi);
+    const __m128i vself = _mm_set1_epi32(self);
+    auto count = static_cast<std::int32_t>(m);
+    for (int r = 0; r < nruns; r += 2)
+        count = search_candidates4<PeriodicY, true>(lanes, cs[runs[r]], cs[runs[r + 1]], cx, cy, cg, vxi, vyi, vself,
+                                                    out, count);
+    return static_cast<std::size_t>(count);
 }
 SAWFLOW_END_AVX512
 #endif

@@ -1,0 +1,37 @@
+// The neighbour lists' candidate scan, shared by NeighbourList's search (neighbour_list.cpp) and
+// the thread team's row search (threaded_forces.cpp); its AVX-512 copy is
+// soft/pair_search_avx512.inc.
+#pragma once
+
+#include <cstdint>
+
+namespace sawflow::soft {
+
+// Candidates k0 .. k1 - 1 (cell order: positions cx, cy, grains cg) against the grain self at
+// (xi, yi): every candidate is written at the count m, which advances for those within the range
+// (r^2 < rr_max, to the nearest periodic image) -- and above self where AboveOnly -- without an
+// unpredictable branch; returns the advanced count.
+template <bool PeriodicY, bool AboveOnly>
+inline std::int32_t search_candidates(std::int32_t k0, std::int32_t k1, const double* cx, const double* cy,
+                                      const std::int32_t* cg, double xi, double yi, std::int32_t self, double width,
+                                      double height, double rr_max, std::int32_t* out, std::int32_t m) {
+    const double half_w = 0.5 * width, half_h = 0.5 * height;
+    for (std::int32_t k = k0; k < k1; ++k) {
+        double dx = xi - cx[k];
+        if (dx > half_w) dx -= width;
+        else if (dx < -half_w) dx += width;
+        double dy = yi - cy[k];
+        if constexpr (PeriodicY) {
+            if (dy > half_h) dy -= height;
+            else if (dy < -half_h) dy += height;
+        }
+        const std::int32_t j = cg[k];
+        out[m] = j;
+        bool keep = dx * dx + dy * dy < rr_max;
+        if constexpr (AboveOnly) keep = keep & (j > self);
+        m += keep;
+    }
+    return m;
+}
+
+}  // namespace sawflow::soft
