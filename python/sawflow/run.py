@@ -632,7 +632,9 @@ def _setup_summary(plan: _Plan) -> str:
     base = f"s = {s.base.teeth}" if s.base.kind == "sawtooth" else f"base {s.base.kind}"
     if plan.engine_name == "soft":
         steps = int(round(eng.period / eng.dt))
-        step = f", dt = {eng.dt:.6g} ({steps} steps per cycle)"
+        team = max(1, min(eng.threads, eng.size // eng._engine.grains_per_thread))
+        step = (f", dt = {eng.dt:.6g} ({steps} steps per cycle), "
+                f"{team} thread{'s' if team > 1 else ''}")
     else:
         step = ""
     models, skips = physics_summary(s, plan.engine_name)

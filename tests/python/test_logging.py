@@ -77,7 +77,7 @@ def test_setup_summary_says_what_is_modelled_the_step_and_an_estimate(caplog):
     text = summary.getMessage()
     assert "soft engine, N = 180 grains" in text
     # dt is adjusted down to whole steps per period: 2 / 0.0049 -> 409 steps, dt = 2/409.
-    assert f"dt = {2 / 409:.6g} (409 steps per cycle)" in text
+    assert f"dt = {2 / 409:.6g} (409 steps per cycle), 1 thread;" in text   # 180 grains: serial
     assert "models normal damping (gamma_n = 5), a sawtooth base, disks driven at A = 1" in text
     assert "gravity 5" in text
     assert ("skips tangential forces and rotation (gamma_s or mu = 0), "

@@ -129,3 +129,21 @@ def test_run_and_cli_take_threads(tmp_path):
                  "--no-progress"]) == 0
     assert main(["run", str(path), "-o", str(tmp_path / "h.h5"), "--engine", "hard",
                  "--threads", "2", "--no-progress"]) != 0
+
+
+def test_the_setup_summary_says_how_many_threads_step(caplog):
+    # The team a step really uses: the count asked for, at most one per 5000 grains.
+    import logging
+
+    caplog.set_level(logging.DEBUG, logger="sawflow")
+    wide = _scene(**{"box.width": 2880.0, "grains.columns": 2880, "base.teeth": 320,
+                     "measure.cycles": 2, "measure.blocks": 2})
+    for threads, expected in ((2, "2 threads;"), (1, "1 thread;")):
+        caplog.clear()
+        sawflow.run(wide, threads=threads, progress=True)
+        (summary,) = [r.getMessage() for r in caplog.records if r.getMessage().startswith("run: ")]
+        assert "(400 steps per cycle), " + expected in summary, summary
+    caplog.clear()
+    sawflow.run(_scene(**{"measure.cycles": 2, "measure.blocks": 2}), threads=2, progress=True)
+    (summary,) = [r.getMessage() for r in caplog.records if r.getMessage().startswith("run: ")]
+    assert "1 thread;" in summary   # 360 grains: one 5000-grain share
