@@ -627,9 +627,10 @@ void SoftEngineImpl::team_build(int t, GrainSlice sl) {
 // split so that the threads' grains plus half their base-contact records (base_ledger_blocks'
 // work per record is about half the kick's and the drift's per grain) are about equal.  The records
 // belong to the grains near the base, which a split by index alone may give one thread all of
-// (a layer numbered row by row from the bottom: at N = 10800 thread 0's kick took 1.5 times
-// thread 1's).  Every thread computes the same split from the published record lists; which
-// thread sums a block does not change its sums.
+// (a layer numbered row by row from the bottom: at N = 36000 thread 1 then waited 0.16 s of a
+// 1.2 s run for thread 0 before the forces, 0.04 s with this split).  Every thread computes the
+// same split from the published record lists; which thread sums a block does not change its
+// sums.
 GrainSlice SoftEngineImpl::kick_slice(int t, int threads) const {
     const std::size_t n = x.size(), nb = ledger_blocks.size();
     auto cost_below = [&](std::size_t b) {   // grains and records of blocks [0, b)
