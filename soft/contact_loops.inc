@@ -401,29 +401,22 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
                 near[nn] = i;
                 nn += (c.y[i] >= lo) & (c.y[i] < hi);
             }
-        // Wide bases (10^5 cells and more, 30 paper widths) are out of the caches: each near
-        // grain's cell range and the disks it names are fetched a few grains ahead (two stages,
-        // the second reading the range the first brought in); about 10 % at 300 paper widths,
-        // 2 % slower at one, so only there.  Prefetches change no value.
-        auto cell_of_near = [&](std::int32_t q) {
-            const std::int32_t i = near[q];
-            return b.cell_of(c.x[i], c.y[i] - c.base_y);
-        };
+        // The near grains' cells, each computed once: the prefetches below read them ahead.
+        int cells[kChunk];
+        for (std::int32_t q = 0; q < nn; ++q) cells[q] = b.cell_of(c.x[near[q]], c.y[near[q]] - c.base_y);
         for (std::int32_t q = 0; q < nn; ++q) {   // pass 1
-            if (wide && q + 16 < nn) {
-                const int ahead = cell_of_near(q + 16);
-                if (ahead >= 0) __builtin_prefetch(cell_range + ahead);
-            }
-            if (wide && q + 8 < nn) {
-                const int ahead = cell_of_near(q + 8);
-                if (ahead >= 0) {
-                    __builtin_prefetch(scan_x + cell_range[ahead].begin);
-                    __builtin_prefetch(scan_y + cell_range[ahead].begin);
-                }
+            // Wide bases (10^5 cells and more, 30 paper widths) are out of the caches: each near
+            // grain's cell range and the disks it names are fetched a few grains ahead (two
+            // stages, the second reading the range the first brought in); about 10 % at 300
+            // paper widths, 2 % slower at one, so only there.  Prefetches change no value.
+            if (wide && q + 16 < nn && cells[q + 16] >= 0) __builtin_prefetch(cell_range + cells[q + 16]);
+            if (wide && q + 8 < nn && cells[q + 8] >= 0) {
+                __builtin_prefetch(scan_x + cell_range[cells[q + 8]].begin);
+                __builtin_prefetch(scan_y + cell_range[cells[q + 8]].begin);
             }
             const std::int32_t i = near[q];
             const double xi = c.x[i], yrel = c.y[i] - c.base_y;
-            const int cell = b.cell_of(xi, yrel);
+            const int cell = cells[q];
             if (cell < 0) continue;   // a grain at the band's edge that rounding put just outside
             const double rc = range_factor * 0.5 * (diameter_of<Uniform>(c, i) + sb);
             const double rc2 = rc * rc;

@@ -348,6 +348,13 @@ public:
         const BaseContactDissipation* records;
         const BaseContactTerms* terms;
         std::size_t count;
+        // How many of the records (in grain order) belong to grains below `grain`.
+        std::size_t before(std::size_t grain) const {
+            return static_cast<std::size_t>(
+                std::lower_bound(records, records + count, static_cast<std::int32_t>(grain),
+                                 [](const BaseContactDissipation& r, std::int32_t g) { return r.grain < g; }) -
+                records);
+        }
     };
     std::vector<RecordList> record_lists;
     std::vector<BaseContactTerms> base_terms;
@@ -636,11 +643,7 @@ GrainSlice SoftEngineImpl::kick_slice(int t, int threads) const {
     auto cost_below = [&](std::size_t b) {   // grains and records of blocks [0, b)
         const std::size_t g = std::min(n, b * static_cast<std::size_t>(kLedgerBlock));
         std::size_t c = 2 * g;   // (in half grains)
-        for (const RecordList& l : record_lists)
-            c += static_cast<std::size_t>(
-                std::lower_bound(l.records, l.records + l.count, static_cast<std::int32_t>(g),
-                                 [](const BaseContactDissipation& r, std::int32_t grain) { return r.grain < grain; }) -
-                l.records);
+        for (const RecordList& l : record_lists) c += l.before(g);
         return c;
     };
     const std::size_t total = cost_below(nb);
@@ -910,13 +913,7 @@ void SoftEngineImpl::base_ledger_blocks(GrainSlice sl) {
         more.resize(record_lists.size());
         cur = more.data();
     }
-    for (std::size_t u = 0; u < record_lists.size(); ++u) {
-        const RecordList& l = record_lists[u];
-        cur[u] = static_cast<std::size_t>(
-            std::lower_bound(l.records, l.records + l.count, static_cast<std::int32_t>(sl.begin),
-                             [](const BaseContactDissipation& r, std::int32_t g) { return r.grain < g; }) -
-            l.records);
-    }
+    for (std::size_t u = 0; u < record_lists.size(); ++u) cur[u] = record_lists[u].before(sl.begin);
     for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
         const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
         LedgerSums& sums = ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)];

@@ -16,7 +16,7 @@ namespace sawflow::soft {
 
 namespace {
 
-// How long a waiting thread spins before it sleeps, at most and at least.  A sleep costs the
+// How long a waiting thread spins before it sleeps, at most and at least (250 and 10 us).  A sleep costs the
 // futex wake-up and the scheduler's latency on both sides, so the spin should outlast the usual
 // imbalance between two threads' shares of a step (a wide layer's step takes 0.1-1 ms, and a
 // virtual machine's neighbours stall a thread for tens of microseconds): 30 us slept at most
@@ -25,8 +25,7 @@ namespace {
 // gained nothing more).  But a spin is wasted where the partner cannot run (more threads than
 // free cores): there 250 us doubled the CPU time of the team tests.  So the budget adapts (as
 // adaptive mutexes do): halved after a wait that ended in sleep, grown by a quarter after one
-// that the spin served.
-constexpr std::int64_t kSpinMaxNs = 250000, kSpinMinNs = 10000;
+// that the spin served (SpinBarrier::kSpinMaxNs, kSpinMinNs).
 
 inline void cpu_relax() {
 #if defined(__x86_64__) || defined(__i386__)

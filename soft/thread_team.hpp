@@ -33,7 +33,10 @@ private:
     std::atomic<std::uint32_t> arrived_{0};
     std::atomic<std::uint32_t> generation_{0};
     std::atomic<int> sleepers_{0};
-    std::atomic<std::int64_t> spin_budget_ns_{250000};   // (a heuristic: races between threads are harmless)
+    // The spin's budget and its bounds (thread_team.cpp says why); a heuristic, so races between
+    // the threads that update it are harmless.
+    static constexpr std::int64_t kSpinMaxNs = 250000, kSpinMinNs = 10000;
+    std::atomic<std::int64_t> spin_budget_ns_{kSpinMaxNs};
 };
 
 class ThreadTeam {
