@@ -76,6 +76,9 @@ void export_soft_engine(py::module_& m) {
             "threads: how many threads a step uses (any count gives the same trajectory bit for bit)")
         .def_property("threads", &SoftEngine::threads, &SoftEngine::set_threads,
                       "Threads a step uses, 1 to max_threads (the trajectory does not depend on it).")
+        .def_property_readonly("threads_used", &SoftEngine::threads_used,
+                               "The threads a step of this layer uses: threads, at most one per "
+                               "grains_per_thread grains.")
         .def_property("grains_per_thread", &SoftEngine::grains_per_thread, &SoftEngine::set_grains_per_thread,
                       "A step uses at most one thread per this many grains (default 5000; small layers "
                       "run serially).")

@@ -1272,6 +1272,7 @@ void SoftEngine::set_simd_path(SimdPath path) {
     impl_->simd_path = path;
 }
 int SoftEngine::threads() const { return impl_->threads; }
+int SoftEngine::threads_used() const { return impl_->team(); }
 void SoftEngine::set_threads(int threads) { impl_->threads = checked_threads(threads); }
 std::int64_t SoftEngine::grains_per_thread() const { return impl_->grains_per_thread; }
 void SoftEngine::set_grains_per_thread(std::int64_t n) {

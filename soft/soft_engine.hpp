@@ -111,6 +111,8 @@ public:
     // barriers would cost more than they save; tests lower it to run small scenes threaded).
     int threads() const;
     void set_threads(int threads);
+    // The threads a step of this layer uses: threads(), at most one per grains_per_thread().
+    int threads_used() const;
     std::int64_t grains_per_thread() const;
     void set_grains_per_thread(std::int64_t n);
     static int default_threads();

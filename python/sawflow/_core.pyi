@@ -452,6 +452,11 @@ class SoftEngine:
     def threads(self, arg1: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
     @property
+    def threads_used(self) -> int:
+        """
+        The threads a step of this layer uses: threads, at most one per grains_per_thread grains.
+        """
+    @property
     def time(self) -> float:
         ...
     @property

@@ -632,7 +632,7 @@ def _setup_summary(plan: _Plan) -> str:
     base = f"s = {s.base.teeth}" if s.base.kind == "sawtooth" else f"base {s.base.kind}"
     if plan.engine_name == "soft":
         steps = int(round(eng.period / eng.dt))
-        team = max(1, min(eng.threads, eng.size // eng._engine.grains_per_thread))
+        team = eng._engine.threads_used
         step = (f", dt = {eng.dt:.6g} ({steps} steps per cycle), "
                 f"{team} thread{'s' if team > 1 else ''}")
     else:
