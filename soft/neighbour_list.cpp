@@ -18,19 +18,19 @@ namespace {
 SAWFLOW_BEGIN_AVX512
 #include "soft/pair_search_avx512.inc"
 
-// collect_pairs' search (below) on the AVX-512 path, search_candidates4 over each run: the same
-// pairs in the same order as the scalar loop.
+// search_rows (below) on the AVX-512 path, search_candidates4 over each run: the same pairs in
+// the same order as the scalar loop.
 template <bool PeriodicY, bool Half>
-std::int32_t collect_pairs_avx512(std::size_t n, const std::int32_t* cs, const std::int32_t* cg, const std::int32_t* ss,
-                                  const std::int32_t* st, const double* cx, const double* cy,
-                                  const std::int32_t* grain_cell, const std::int32_t* grain_slot, double width,
-                                  double height, double rr_max, std::int32_t* out, std::int32_t* start) {
-    const SearchLanes lanes(width, height, rr_max);
+std::int32_t search_rows_avx512(const PairSearchGrid& g, std::size_t i0, std::size_t i1, std::int32_t* out,
+                                std::int32_t* start) {
+    const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
+    const double *cx = g.cell_x, *cy = g.cell_y;
+    const SearchLanes lanes(g.width, g.height, g.rr_max);
     std::int32_t m = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-        start[i] = m;
-        const int c = grain_cell[i];
-        const std::int32_t slot = grain_slot[i];
+    for (std::size_t i = i0; i < i1; ++i) {
+        start[i - i0] = m;
+        const int c = g.grain_cell[i];
+        const std::int32_t slot = g.grain_slot[i];
         const __m256d xi = _mm256_set1_pd(cx[slot]), yi = _mm256_set1_pd(cy[slot]);
         const __m128i self = _mm_set1_epi32(static_cast<std::int32_t>(i));
         auto visit = [&](std::int32_t k0, std::int32_t k1) {
@@ -44,12 +44,114 @@ std::int32_t collect_pairs_avx512(std::size_t n, const std::int32_t* cs, const s
         }
         for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
     }
-    start[n] = m;
+    start[i1 - i0] = m;
     return m;
 }
 SAWFLOW_END_AVX512
 }  // namespace
 #endif
+
+namespace {
+// The pair search proper.  Partners of grain i come in the order: later grains of its own cell
+// (Half only), then the stencil cells in order, each in index order.  Every candidate is written
+// and the end pointer advances only for those within range (no unpredictable branch).
+template <bool PeriodicY, bool Half>
+std::int32_t search_rows(const PairSearchGrid& g, std::size_t i0, std::size_t i1, std::int32_t* out,
+                         std::int32_t* start) {
+    const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
+    const double *cx = g.cell_x, *cy = g.cell_y;
+    std::int32_t m = 0;
+    for (std::size_t i = i0; i < i1; ++i) {
+        start[i - i0] = m;
+        const int c = g.grain_cell[i];
+        const std::int32_t slot = g.grain_slot[i];
+        const double xi = cx[slot], yi = cy[slot];
+        const std::int32_t self = static_cast<std::int32_t>(i);
+        auto visit = [&](std::int32_t k0, std::int32_t k1) {
+            m = search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, xi, yi, self, g.width, g.height, g.rr_max, out, m);
+        };
+        int s = ss[c];
+        if constexpr (Half) {
+            // The later grains of its own cell, and the first run with them when it starts at
+            // the next cell (the (+1, 0) neighbour away from the seam).
+            std::int32_t end = cs[c + 1];
+            if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
+            visit(slot + 1, end);
+        }
+        for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
+    }
+    start[i1 - i0] = m;
+    return m;
+}
+}  // namespace
+
+// The stencil is stored as runs of consecutive cell indices [first, end): the grains of
+// consecutive cells are consecutive in cell order, so a run is scanned as one range (the three
+// cells of the row above, say, away from the periodic seam).  That keeps the visiting order and
+// makes the inner loops a few times longer, which saves most of their mispredicted exits.
+void build_stencil_runs(int ncx, int ncy, bool periodic_y, bool half, std::vector<std::int32_t>& stencil_start,
+                        std::vector<std::int32_t>& stencil) {
+    static const int kForward[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
+    const int ncell = ncx * ncy;
+    stencil_start.assign(static_cast<std::size_t>(ncell) + 1, 0);
+    stencil.clear();
+    std::vector<int> cells;
+    for (int c = 0; c < ncell; ++c) {
+        const int cx = c % ncx, cy = c / ncx;
+        cells.clear();
+        auto add = [&](int ox, int oy) {
+            int ny = cy + oy;
+            if (periodic_y) ny = (ny + ncy) % ncy;
+            else if (ny < 0 || ny >= ncy) return;
+            const int cell = (cx + ox + ncx) % ncx + ncx * ny;
+            if (std::find(cells.begin(), cells.end(), cell) == cells.end()) cells.push_back(cell);
+        };
+        if (half) {
+            for (const auto& o : kForward) add(o[0], o[1]);
+        } else {
+            for (int oy = -1; oy <= 1; ++oy)
+                for (int ox = -1; ox <= 1; ++ox) add(ox, oy);
+        }
+        for (int cell : cells) {
+            if (stencil.size() > static_cast<std::size_t>(2 * stencil_start[static_cast<std::size_t>(c)]) &&
+                stencil.back() == cell)
+                ++stencil.back();   // continues the run
+            else {
+                stencil.push_back(cell);
+                stencil.push_back(cell + 1);
+            }
+        }
+        stencil_start[static_cast<std::size_t>(c) + 1] = static_cast<std::int32_t>(stencil.size() / 2);
+    }
+}
+
+std::size_t search_bound(const PairSearchGrid& g, std::size_t i0, std::size_t i1) {
+    const std::int32_t *cs = g.cell_start, *ss = g.stencil_start, *st = g.stencil;
+    std::size_t bound = 0;
+    for (std::size_t i = i0; i < i1; ++i) {
+        const int c = g.grain_cell[i];
+        std::size_t cand = g.half ? static_cast<std::size_t>(cs[c + 1] - cs[c]) : 0;
+        for (int s = ss[c]; s < ss[c + 1]; ++s) cand += static_cast<std::size_t>(cs[st[2 * s + 1]] - cs[st[2 * s]]);
+        bound += cand;
+    }
+    return bound;
+}
+
+std::int32_t search_pairs(const PairSearchGrid& g, std::size_t i0, std::size_t i1, SimdPath path, std::int32_t* out,
+                          std::int32_t* start) {
+#if SAWFLOW_SIMD_AVX512
+    if (path == SimdPath::avx512) {
+        if (g.periodic_y) return g.half ? search_rows_avx512<true, true>(g, i0, i1, out, start)
+                                        : search_rows_avx512<true, false>(g, i0, i1, out, start);
+        return g.half ? search_rows_avx512<false, true>(g, i0, i1, out, start)
+                      : search_rows_avx512<false, false>(g, i0, i1, out, start);
+    }
+#endif
+    (void)path;
+    if (g.periodic_y) return g.half ? search_rows<true, true>(g, i0, i1, out, start)
+                                    : search_rows<true, false>(g, i0, i1, out, start);
+    return g.half ? search_rows<false, true>(g, i0, i1, out, start) : search_rows<false, false>(g, i0, i1, out, start);
+}
 
 NeighbourList::NeighbourList(double width, double height, bool periodic_y, double list_range)
     : width_(width), height_(height), range_(list_range), periodic_y_(periodic_y) {
@@ -123,119 +225,32 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
 
     // Half stencil: a grain meets the later grains of its own cell and every grain of the four
     // "forward" cells (+1,0), (-1,+1), (0,+1), (+1,+1), so each pair of cells is visited once.
-    // That needs at least 3 cells along every periodic direction; smaller grids fold stencil
-    // entries onto each other and use the full 3x3 stencil of distinct cells, keeping j > i.
-    const bool half = ncx >= 3 && (!periodic_y_ || ncy >= 3);
-    if (ncx != stencil_ncx_ || ncy != stencil_ncy_) build_stencil(ncx, ncy, half);
-
-    if (periodic_y_) {
-        if (half) collect_pairs<true, true>(n);
-        else collect_pairs<true, false>(n);
-    } else {
-        if (half) collect_pairs<false, true>(n);
-        else collect_pairs<false, false>(n);
+    // Smaller grids fold stencil entries onto each other and use the full 3x3 stencil of distinct
+    // cells, keeping j > i.
+    const bool half = half_stencil_fits(ncx, ncy, periodic_y_);
+    if (ncx != stencil_ncx_ || ncy != stencil_ncy_) {
+        build_stencil_runs(ncx, ncy, periodic_y_, half, stencil_start_, stencil_);
+        stencil_ncx_ = ncx;
+        stencil_ncy_ = ncy;
     }
-}
-
-// The stencil depends only on the grid, which changes rarely (the layer's height in cells).
-// It is stored as runs of consecutive cell indices [first, end): the grains of consecutive cells
-// are consecutive in cell order, so a run is scanned as one range (the three cells of the row
-// above, say, away from the periodic seam).  That keeps the visiting order and makes the inner
-// loops a few times longer, which saves most of their mispredicted exits.
-void NeighbourList::build_stencil(int ncx, int ncy, bool half) {
-    static const int kForward[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
-    const int ncell = ncx * ncy;
-    stencil_start_.assign(ncell + 1, 0);
-    stencil_.clear();
-    std::vector<int> cells;
-    for (int c = 0; c < ncell; ++c) {
-        const int cx = c % ncx, cy = c / ncx;
-        cells.clear();
-        auto add = [&](int ox, int oy) {
-            int ny = cy + oy;
-            if (periodic_y_) ny = (ny + ncy) % ncy;
-            else if (ny < 0 || ny >= ncy) return;
-            const int cell = (cx + ox + ncx) % ncx + ncx * ny;
-            if (std::find(cells.begin(), cells.end(), cell) == cells.end()) cells.push_back(cell);
-        };
-        if (half) {
-            for (const auto& o : kForward) add(o[0], o[1]);
-        } else {
-            for (int oy = -1; oy <= 1; ++oy)
-                for (int ox = -1; ox <= 1; ++ox) add(ox, oy);
-        }
-        for (int cell : cells) {
-            if (stencil_.size() > static_cast<std::size_t>(2 * stencil_start_[c]) && stencil_.back() == cell)
-                ++stencil_.back();   // continues the run
-            else {
-                stencil_.push_back(cell);
-                stencil_.push_back(cell + 1);
-            }
-        }
-        stencil_start_[c + 1] = static_cast<std::int32_t>(stencil_.size() / 2);
-    }
-    stencil_ncx_ = ncx;
-    stencil_ncy_ = ncy;
-}
-
-// The pair search proper.  Partners of grain i come in the order: later grains of its own cell
-// (Half only), then the stencil cells in order, each in index order.  Every candidate is written
-// and the end pointer advances only for those within range (no unpredictable branch); the buffer
-// is sized beforehand to the number of candidates.
-template <bool PeriodicY, bool Half>
-void NeighbourList::collect_pairs(std::size_t n) {
-    const std::int32_t* cs = cell_start_.data();
-    const std::int32_t* cg = cell_grains_.data();
-    const std::int32_t* ss = stencil_start_.data();
-    const std::int32_t* st = stencil_.data();
-    const double* cx = cell_x_.data();
-    const double* cy = cell_y_.data();
-    const int ncell = static_cast<int>(cell_start_.size()) - 1;
-
-    std::size_t bound = 0;
-    for (int c = 0; c < ncell; ++c) {
-        std::size_t cand = Half ? static_cast<std::size_t>(cs[c + 1] - cs[c]) : 0;
-        for (int s = ss[c]; s < ss[c + 1]; ++s) cand += static_cast<std::size_t>(cs[st[2 * s + 1]] - cs[st[2 * s]]);
-        bound += cand * static_cast<std::size_t>(cs[c + 1] - cs[c]);
-    }
-    partners_.resize(bound + 8);   // the AVX-512 search stores whole vectors at the count
+    PairSearchGrid g;
+    g.cell_start = cell_start_.data();
+    g.cell_grains = cell_grains_.data();
+    g.stencil_start = stencil_start_.data();
+    g.stencil = stencil_.data();
+    g.grain_cell = grain_cell_.data();
+    g.grain_slot = grain_slot_.data();
+    g.cell_x = cell_x_.data();
+    g.cell_y = cell_y_.data();
+    g.width = width_;
+    g.height = height_;
+    g.rr_max = range_ * range_;
+    g.periodic_y = periodic_y_;
+    g.half = half;
+    partners_.resize(search_bound(g, 0, n) + 8);   // the AVX-512 search stores whole vectors at the count
     start_.resize(n + 1);
-    std::int32_t* out = partners_.data();
-    std::int32_t* start = start_.data();
-
-    const double rr_max = range_ * range_;
-#if SAWFLOW_SIMD_AVX512
-    if (simd_path_ == SimdPath::avx512) {
-        const std::int32_t found =
-            collect_pairs_avx512<PeriodicY, Half>(n, cs, cg, ss, st, cx, cy, grain_cell_.data(), grain_slot_.data(),
-                                                  width_, height_, rr_max, out, start);
-        canonical_order(n, static_cast<std::size_t>(found));
-        return;
-    }
-#endif
-    const double width = width_, height = height_;
-    std::int32_t m = 0;
-    for (std::size_t i = 0; i < n; ++i) {
-        start[i] = m;
-        const int c = grain_cell_[i];
-        const std::int32_t slot = grain_slot_[i];
-        const double xi = cx[slot], yi = cy[slot];
-        const std::int32_t self = static_cast<std::int32_t>(i);
-        auto visit = [&](std::int32_t k0, std::int32_t k1) {
-            m = search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, xi, yi, self, width, height, rr_max, out, m);
-        };
-        int s = ss[c];
-        if constexpr (Half) {
-            // The later grains of its own cell, and the first run with them when it starts at
-            // the next cell (the (+1, 0) neighbour away from the seam).
-            std::int32_t end = cs[c + 1];
-            if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
-            visit(slot + 1, end);
-        }
-        for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
-    }
-    start[n] = m;
-    canonical_order(n, static_cast<std::size_t>(m));
+    const std::int32_t found = search_pairs(g, 0, n, simd_path_, partners_.data(), start_.data());
+    canonical_order(n, static_cast<std::size_t>(found));
 }
 
 // The pairs found above are rows of the grain whose cell came first in the search, in the

@@ -16,6 +16,41 @@
 
 namespace sawflow::soft {
 
+// The cell grid of a list build and its pair search, shared by NeighbourList and the thread
+// team's build (soft/threaded_forces.cpp), so that both find the same pairs in the same way.
+// Grains are binned into cells (cell_start, cell_grains: cell order; cell_x, cell_y their
+// positions there; grain_cell, grain_slot each grain's cell and place in cell order).  The
+// stencil of cell c is the runs stencil[2 s], stencil[2 s + 1] (cells [first, end)) for s in
+// [stencil_start[c], stencil_start[c + 1]): with `half`, the four "forward" neighbours, so that
+// each pair of cells is visited once (own cell: its later grains); otherwise the 3 x 3 cells
+// around c, each once, keeping partners above the grain.
+struct PairSearchGrid {
+    const std::int32_t *cell_start = nullptr, *cell_grains = nullptr, *stencil_start = nullptr, *stencil = nullptr;
+    const std::int32_t *grain_cell = nullptr, *grain_slot = nullptr;
+    const double *cell_x = nullptr, *cell_y = nullptr;
+    double width = 0.0, height = 0.0, rr_max = 0.0;
+    bool periodic_y = false, half = true;
+};
+
+// Whether the half stencil applies: at least 3 cells along every periodic direction (smaller
+// grids would fold its entries onto each other).
+inline bool half_stencil_fits(int ncx, int ncy, bool periodic_y) { return ncx >= 3 && (!periodic_y || ncy >= 3); }
+
+// The stencil runs of an ncx x ncy grid (see PairSearchGrid): it depends on nothing else.
+void build_stencil_runs(int ncx, int ncy, bool periodic_y, bool half, std::vector<std::int32_t>& stencil_start,
+                        std::vector<std::int32_t>& stencil);
+
+// An upper bound on the partners search_pairs can write for grains [i0, i1) (its candidates).
+std::size_t search_bound(const PairSearchGrid& g, std::size_t i0, std::size_t i1);
+
+// The pair search of grains [i0, i1): grain i's partners within the range (r^2 < rr_max, to the
+// nearest periodic image) are written from out[start[i - i0]] on, in the order of its stencil
+// (later grains of its own cell first with `half`), each cell in index order; start[i1 - i0] is
+// the total, which is returned.  out needs search_bound + 8 entries.  The pairs are those of
+// either orientation (i, j) that the stencil finds from i's cell.
+std::int32_t search_pairs(const PairSearchGrid& g, std::size_t i0, std::size_t i1, SimdPath path, std::int32_t* out,
+                          std::int32_t* start);
+
 class NeighbourList {
 public:
     NeighbourList(double width, double height, bool periodic_y, double list_range);
@@ -37,9 +72,6 @@ public:
     void set_simd_path(SimdPath path);
 
 private:
-    void build_stencil(int ncx, int ncy, bool half);
-    template <bool PeriodicY, bool Half>
-    void collect_pairs(std::size_t n);
     void canonical_order(std::size_t n, std::size_t m);
 
     double width_, height_, range_;
@@ -47,9 +79,7 @@ private:
     std::vector<std::int32_t> start_, partners_, owners_;
     std::vector<std::int32_t> lo_, hi_, by_hi_lo_, by_hi_hi_, count_lo_, count_hi_;   // canonical_order's scratch
     std::vector<std::int32_t> cell_start_, cell_grains_, grain_cell_, grain_slot_;
-    // Stencil of cell c: runs stencil_[2 s], stencil_[2 s + 1] (cells [first, end)) for s in
-    // [stencil_start_[c], stencil_start_[c + 1]).
-    std::vector<std::int32_t> stencil_start_, stencil_;
+    std::vector<std::int32_t> stencil_start_, stencil_;   // PairSearchGrid's
     std::vector<double> cell_x_, cell_y_;   // positions in cell order (contiguous in the pair search)
     int stencil_ncx_ = -1, stencil_ncy_ = -1;   // grid the stencil was built for (it depends on nothing else)
     std::int64_t builds_ = 0;

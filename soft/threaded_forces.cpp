@@ -5,64 +5,11 @@
 #include <limits>
 #include <type_traits>
 
-#include "soft/pair_search.hpp"
+#include "soft/neighbour_list.hpp"
 #include "soft/thread_team.hpp"
 
-#if SAWFLOW_SIMD_AVX512
-#include <immintrin.h>
-#endif
 
 namespace sawflow::soft {
-
-namespace {
-// One row's search (build, below): search_candidates over the cell runs [runs[2 r],
-// runs[2 r + 1]) in order, keeping partners above the row's own index.  out needs 4 entries of
-// room past the candidates (the AVX-512 copy stores whole vectors).
-template <bool PeriodicY>
-std::size_t scan_row(const std::int32_t* runs, int nruns, const std::int32_t* cs, const std::int32_t* cg,
-                     const double* cx, const double* cy, double xi, double yi, std::int32_t self, double width,
-                     double height, double rr_max, std::int32_t* out, std::size_t m) {
-    auto count = static_cast<std::int32_t>(m);
-    for (int r = 0; r < nruns; r += 2)
-        count = search_candidates<PeriodicY, true>(cs[runs[r]], cs[runs[r + 1]], cx, cy, cg, xi, yi, self, width, height,
-                                                   rr_max, out, count);
-    return static_cast<std::size_t>(count);
-}
-
-#if SAWFLOW_SIMD_AVX512
-SAWFLOW_BEGIN_AVX512
-#include "soft/pair_search_avx512.inc"
-
-// scan_row on the AVX-512 path: search_candidates4 (NeighbourList's vector search) over each run,
-// above the row's own index.  The same row in the same order.
-template <bool PeriodicY>
-std::size_t scan_row_avx512(const std::int32_t* runs, int nruns, const std::int32_t* cs, const std::int32_t* cg,
-                            const double* cx, const double* cy, double xi, double yi, std::int32_t self,
-                            double width, double height, double rr_max, std::int32_t* out, std::size_t m) {
-    const SearchLanes lanes(width, height, rr_max);
-    const __m256d vxi = _mm256_set1_pd(xi), vyi = _mm256_set1_pd(yi);
-    const __m128i vself = _mm_set1_epi32(self);
-    auto count = static_cast<std::int32_t>(m);
-    for (int r = 0; r < nruns; r += 2)
-        count = search_candidates4<PeriodicY, true>(lanes, cs[runs[r]], cs[runs[r + 1]], cx, cy, cg, vxi, vyi, vself,
-                                                    out, count);
-    return static_cast<std::size_t>(count);
-}
-SAWFLOW_END_AVX512
-#endif
-
-using ScanRow = std::size_t (*)(const std::int32_t*, int, const std::int32_t*, const std::int32_t*, const double*,
-                                const double*, double, double, std::int32_t, double, double, double, std::int32_t*,
-                                std::size_t);
-
-ScanRow select_scan_row(bool periodic_y, SimdPath path) {
-#if SAWFLOW_SIMD_AVX512
-    if (path == SimdPath::avx512) return periodic_y ? scan_row_avx512<true> : scan_row_avx512<false>;
-#endif
-    (void)path;
-    return periodic_y ? scan_row<true> : scan_row<false>;
-}
-}  // namespace
 
 void ThreadedForces::configure(int team_size, std::size_t n, double width_, double height_, bool periodic_y_,
                                double list_range) {
@@ -77,8 +24,15 @@ void ThreadedForces::configure(int team_size, std::size_t n, double width_, doub
         p.own_by.resize(static_cast<std::size_t>(team_size));
         p.halo_for.resize(static_cast<std::size_t>(team_size));
     }
+    for (Part& p : parts) p.range_count.assign(static_cast<std::size_t>(team_size), 0);
+    block_thread_.clear();
+    for (int u = 0; u < team_size; ++u) {
+        const GrainSlice sl = grain_slice(n, u, team_size);
+        for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += static_cast<std::size_t>(kLedgerBlock)) block_thread_.push_back(u);
+    }
     owner.assign(n, 0);
     grain_cell_.resize(n);
+    grain_slot_.resize(n);
     cell_grains_.resize(n);
     cell_x_.resize(n);
     cell_y_.resize(n);
@@ -144,11 +98,17 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
         }
         cell_start_[static_cast<std::size_t>(ncell)] = run;
         assign_columns(n);
+        if (ncx != stencil_ncx_ || ncy != stencil_ncy_) {
+            build_stencil_runs(ncx, ncy, periodic_y, half_stencil_fits(ncx, ncy, periodic_y), stencil_start_, stencil_);
+            stencil_ncx_ = ncx;
+            stencil_ncy_ = ncy;
+        }
     }
     team.barrier();
     for (std::size_t i = sl.begin; i < sl.end; ++i) {
         const std::int32_t slot = p.cell_count[static_cast<std::size_t>(grain_cell_[i])]++;
         cell_grains_[static_cast<std::size_t>(slot)] = static_cast<std::int32_t>(i);
+        grain_slot_[i] = slot;
         cell_x_[static_cast<std::size_t>(slot)] = x[i];
         cell_y_[static_cast<std::size_t>(slot)] = y[i];
     }
@@ -161,91 +121,120 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
     }
     team.barrier();
 
-    // Rows of the slice: partners j > i within the range in the 3 x 3 cells around i's cell
-    // (each cell once: narrow grids fold the stencil onto itself), sorted.  The distances as in
-    // NeighbourList::collect_pairs (its minimum image; r^2 is the same for (i, j) and (j, i)).
-    const std::int32_t *cs = cell_start_.data(), *cg = cell_grains_.data();
-    const double *cx_ = cell_x_.data(), *cy_ = cell_y_.data();
-    const double rr_max = range * range;
-    const ScanRow scan = select_scan_row(periodic_y, path);
-    std::size_t used = 0;   // entries of p.rows filled (its size is a capacity)
-    p.row_len.resize(sl.end - sl.begin);
-    std::int32_t runs[12];
+    // The pairs, as NeighbourList::build finds them (search_pairs over the grid above, the
+    // slice's grains), then put into the list's canonical order -- rows by the lower index, each
+    // by the higher -- with NeighbourList::canonical_order's two counting sorts (by the higher
+    // index, then by the lower), here in parallel: each thread counts its part of a pass's input
+    // per key, every thread turns its key range's counts into slots (the threads' counts in
+    // thread order: a stable sort), and each thread moves its part.  The order the pairs were
+    // found in does not matter: the result is the unique sorted list.
+    PairSearchGrid g;
+    g.cell_start = cell_start_.data();
+    g.cell_grains = cell_grains_.data();
+    g.stencil_start = stencil_start_.data();
+    g.stencil = stencil_.data();
+    g.grain_cell = grain_cell_.data();
+    g.grain_slot = grain_slot_.data();
+    g.cell_x = cell_x_.data();
+    g.cell_y = cell_y_.data();
+    g.width = width;
+    g.height = height;
+    g.rr_max = range * range;
+    g.periodic_y = periodic_y;
+    g.half = half_stencil_fits(ncx, ncy, periodic_y);
+    const std::size_t bound = search_bound(g, sl.begin, sl.end) + 8;   // (the vector search's room)
+    if (p.rows.size() < bound) p.rows.resize(std::max(bound, 2 * p.rows.size()));   // rarely: the size is kept
+    p.row_start.resize(sl.end - sl.begin + 1);
+    p.row_count = static_cast<std::size_t>(search_pairs(g, sl.begin, sl.end, path, p.rows.data(), p.row_start.data()));
+
+    // Pass 1: by the higher index, over the pairs as found.
+    const std::int32_t* found = p.rows.data();
+    const std::int32_t* row_start = p.row_start.data();
+    p.key_count.assign(n, 0);
+    std::fill(p.range_count.begin(), p.range_count.end(), 0);
     for (std::size_t i = sl.begin; i < sl.end; ++i) {
-        const int c = grain_cell_[i], cx = c % ncx, cy = c / ncx;
-        int nruns = 0;
-        int rows_seen[3];
-        int nrows = 0;
-        for (int oy = -1; oy <= 1; ++oy) {
-            int r = cy + oy;
-            if (periodic_y) r = (r + ncy) % ncy;
-            else if (r < 0 || r >= ncy) continue;
-            if (std::find(rows_seen, rows_seen + nrows, r) != rows_seen + nrows) continue;
-            rows_seen[nrows++] = r;
-            const int row0 = r * ncx;
-            if (ncx < 3) {
-                runs[nruns++] = row0;
-                runs[nruns++] = row0 + ncx;
-            } else if (cx == 0) {
-                runs[nruns++] = row0;
-                runs[nruns++] = row0 + 2;
-                runs[nruns++] = row0 + ncx - 1;
-                runs[nruns++] = row0 + ncx;
-            } else if (cx == ncx - 1) {
-                runs[nruns++] = row0 + ncx - 2;
-                runs[nruns++] = row0 + ncx;
-                runs[nruns++] = row0;
-                runs[nruns++] = row0 + 1;
-            } else {
-                runs[nruns++] = row0 + cx - 1;
-                runs[nruns++] = row0 + cx + 2;
-            }
+        const auto self = static_cast<std::int32_t>(i);
+        for (std::int32_t k = row_start[i - sl.begin]; k < row_start[i - sl.begin + 1]; ++k) {
+            const std::int32_t hi = std::max(self, found[k]);
+            ++p.key_count[static_cast<std::size_t>(hi)];
+            ++p.range_count[static_cast<std::size_t>(key_thread(hi))];   // (a pair's key range)
         }
-        const std::size_t row_begin = used;
-        std::size_t bound = row_begin + 4;   // (the vector search's room)
-        for (int r = 0; r < nruns; r += 2) bound += static_cast<std::size_t>(cs[runs[r + 1]] - cs[runs[r]]);
-        if (p.rows.size() < bound) p.rows.resize(std::max(bound, 2 * p.rows.size()));   // rarely: the size is kept
-        std::int32_t* out = p.rows.data();
-        const std::size_t m = scan(runs, nruns, cs, cg, cx_, cy_, x[i], y[i], static_cast<std::int32_t>(i), width,
-                                   height, rr_max, out, row_begin);
-        // Insertion sort: a row holds a few partners.
-        for (std::size_t a = row_begin + 1; a < m; ++a) {
-            const std::int32_t v = out[a];
-            std::size_t b = a;
-            for (; b > row_begin && out[b - 1] > v; --b) out[b] = out[b - 1];
-            out[b] = v;
-        }
-        used = m;
-        p.row_len[i - sl.begin] = static_cast<std::int32_t>(m - row_begin);
     }
-    p.row_count = used;
     team.barrier();
-    // The list's size; the arrays grow (one thread, the others waiting) only when it outgrows
-    // them, which every thread sees alike.
     std::int64_t total = 0;
     for (const Part& q : parts) total += static_cast<std::int64_t>(q.row_count);
-    if (partners.size() < static_cast<std::size_t>(total) || owners.size() < static_cast<std::size_t>(total)) {
+    // The arrays grow (one thread, the others waiting) only when the list outgrows them, which
+    // every thread sees alike.
+    if (partners.size() < static_cast<std::size_t>(total) || by_hi_lo_.size() < static_cast<std::size_t>(total)) {
         team.barrier();   // every thread has read the sizes
-        if (t == 0) {
-            partners.resize(static_cast<std::size_t>(total));
-            owners.resize(static_cast<std::size_t>(total));
-        }
+        if (t == 0)
+            for (auto* v : {&partners, &owners, &by_hi_lo_, &by_hi_hi_}) v->resize(static_cast<std::size_t>(total));
         team.barrier();
     }
-    {
-        std::int32_t k = 0;
-        for (int u = 0; u < t; ++u) k += static_cast<std::int32_t>(parts[static_cast<std::size_t>(u)].row_count);
-        std::copy(p.rows.begin(), p.rows.begin() + static_cast<std::ptrdiff_t>(p.row_count), partners.begin() + k);
-        for (std::size_t i = sl.begin; i < sl.end; ++i) {
-            start[i] = k;
-            const std::int32_t end = k + p.row_len[i - sl.begin];
-            std::fill(owners.begin() + k, owners.begin() + end, static_cast<std::int32_t>(i));
-            k = end;
+    const KeyChunk chunk = key_slots(t, sl, nullptr);
+    team.barrier();
+    for (std::size_t i = sl.begin; i < sl.end; ++i) {
+        const auto self = static_cast<std::int32_t>(i);
+        for (std::int32_t k = row_start[i - sl.begin]; k < row_start[i - sl.begin + 1]; ++k) {
+            const std::int32_t j = found[k];
+            const bool up = j > self;
+            const std::int32_t hi = up ? j : self;
+            const std::int32_t slot = p.key_count[static_cast<std::size_t>(hi)]++;
+            by_hi_lo_[static_cast<std::size_t>(slot)] = up ? self : j;
+            by_hi_hi_[static_cast<std::size_t>(slot)] = hi;
         }
-        if (t == T - 1) start[n] = static_cast<std::int32_t>(total);
+    }
+    team.barrier();
+    // Pass 2: by the lower index, over this thread's key range of pass 1's output (its pairs of
+    // higher index in the slice, which pass 1 put at chunk_begin on).
+    const std::int32_t chunk_begin = chunk.begin, chunk_end = chunk.begin + chunk.size;
+    p.key_count.assign(n, 0);
+    std::fill(p.range_count.begin(), p.range_count.end(), 0);
+    for (std::int32_t q = chunk_begin; q < chunk_end; ++q) {
+        const std::int32_t lo = by_hi_lo_[static_cast<std::size_t>(q)];
+        ++p.key_count[static_cast<std::size_t>(lo)];
+        ++p.range_count[static_cast<std::size_t>(key_thread(lo))];
+    }
+    team.barrier();
+    key_slots(t, sl, start.data());
+    if (t == T - 1) start[n] = static_cast<std::int32_t>(total);
+    team.barrier();
+    for (std::int32_t q = chunk_begin; q < chunk_end; ++q) {
+        const std::int32_t lo = by_hi_lo_[static_cast<std::size_t>(q)];
+        const std::int32_t slot = p.key_count[static_cast<std::size_t>(lo)]++;
+        partners[static_cast<std::size_t>(slot)] = by_hi_hi_[static_cast<std::size_t>(q)];
+        owners[static_cast<std::size_t>(slot)] = lo;
     }
     team.barrier();
     assign_domains(t, team);
+}
+
+// The thread whose grain slice holds grain (key) v: the slices are whole ledger blocks.
+int ThreadedForces::key_thread(std::int32_t v) const {
+    return block_thread_[static_cast<std::size_t>(v) / static_cast<std::size_t>(kLedgerBlock)];
+}
+
+// A counting sort's slots for the keys of thread t's slice (every thread calls it between two
+// barriers, after all have counted): the pairs of key v go after those of smaller keys and, for
+// each key, thread u's after those of the threads before it.  Each thread's key_count[v] becomes
+// its first slot for key v, start[v] (when given) the first slot of key v.  Returns the
+// positions the slice's keys take.
+ThreadedForces::KeyChunk ThreadedForces::key_slots(int t, GrainSlice sl, std::int32_t* start_out) {
+    std::int32_t slot = 0, size = 0;
+    for (const Part& q : parts) {
+        for (int u = 0; u < t; ++u) slot += q.range_count[static_cast<std::size_t>(u)];
+        size += q.range_count[static_cast<std::size_t>(t)];
+    }
+    const KeyChunk chunk{slot, size};
+    for (std::size_t v = sl.begin; v < sl.end; ++v) {
+        if (start_out) start_out[v] = slot;
+        for (Part& q : parts) {
+            const std::int32_t c = q.key_count[v];
+            q.key_count[v] = slot;
+            slot += c;
+        }
+    }
+    return chunk;
 }
 
 // The strips: each column of cells to the thread whose share of the grains (in x order) holds

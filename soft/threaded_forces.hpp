@@ -21,10 +21,12 @@
 //            (base_contacts over the owned list).  Results go to the thread's own arrays (no
 //            cache line written by two threads); the engine gathers them by grain;
 //   list     the neighbour list itself, built in parallel: grains binned into the cells of
-//            NeighbourList (the same grid), then every row i -- its partners j > i within the
-//            list range in the 3 x 3 cells around it, sorted -- by the thread of i's index slice,
-//            and the rows concatenated: the set of pairs and the canonical order of
-//            NeighbourList, so the same list entry for entry (test_soft_threads.cpp checks it).
+//            NeighbourList (the same grid), the pairs found by NeighbourList's own search
+//            (search_pairs, half stencil) for each thread's index slice, and put into the
+//            canonical order by NeighbourList::canonical_order's two counting sorts run in
+//            parallel (each thread counts and moves its part, and turns its key range's counts
+//            into slots): the set of pairs and the order of NeighbourList, so the same list entry
+//            for entry (test_soft_threads.cpp checks it).
 // The elastic energy and the deepest-overlap report are not made here: the engine reruns the
 // serial kernel when the ledger asks for the energy (once a cycle) or an overlap was seen.
 #pragma once
@@ -74,9 +76,11 @@ struct ThreadedForces {
         std::vector<std::int32_t> own, visit;
         std::vector<std::uint32_t> entries;
         std::vector<std::vector<std::int32_t>> own_by, halo_for;
-        // List build: this thread's cell counts (then fill offsets), its slice's rows (the first
-        // row_count entries of rows; its size is a capacity) and their lengths.
-        std::vector<std::int32_t> cell_count, rows, row_len;
+        // List build: this thread's cell counts (then fill offsets); the pairs its slice's grains
+        // found (the first row_count entries of rows, its size a capacity; grain sl.begin + r's
+        // from row_start[r]); a counting sort pass's counts per key (then slots) and per key
+        // range (the threads' grain slices).
+        std::vector<std::int32_t> cell_count, rows, row_start, key_count, range_count;
         std::size_t row_count = 0;
         double ylo = 0.0, yhi = 0.0;
     };
@@ -103,11 +107,20 @@ struct ThreadedForces {
     }
 
 private:
+    struct KeyChunk {
+        std::int32_t begin, size;
+    };
+    int key_thread(std::int32_t v) const;
+    KeyChunk key_slots(int t, GrainSlice sl, std::int32_t* start_out);
     void assign_columns(std::size_t n);
     void assign_domains(int t, ThreadTeam& team);
     int ncx_ = 1, ncy_ = 1;
     double cwx_ = 1.0, cwy_ = 1.0, ymin_ = 0.0;
-    std::vector<std::int32_t> grain_cell_, cell_start_, cell_grains_, column_owner_;
+    std::vector<std::int32_t> grain_cell_, grain_slot_, cell_start_, cell_grains_, column_owner_;
+    std::vector<std::int32_t> stencil_start_, stencil_;   // PairSearchGrid's
+    int stencil_ncx_ = -1, stencil_ncy_ = -1;
+    std::vector<std::int32_t> by_hi_lo_, by_hi_hi_;   // the canonical sort's first pass
+    std::vector<int> block_thread_;                   // per ledger block, the thread of its slice
     std::vector<double> cell_x_, cell_y_;
 };
 
