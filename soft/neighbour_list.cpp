@@ -47,6 +47,32 @@ std::int32_t search_rows_avx512(const PairSearchGrid& g, std::size_t i0, std::si
     start[i1 - i0] = m;
     return m;
 }
+
+// search_cells (below) on the AVX-512 path.
+template <bool PeriodicY, bool Half>
+std::int32_t search_cells_avx512(const PairSearchGrid& g, int c0, int c1, std::int32_t* lo, std::int32_t* hi,
+                                 std::int32_t m) {
+    const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
+    const double *cx = g.cell_x, *cy = g.cell_y;
+    const SearchLanes lanes(g.width, g.height, g.rr_max);
+    for (int c = c0; c < c1; ++c)
+        for (std::int32_t slot = cs[c]; slot < cs[c + 1]; ++slot) {
+            const std::int32_t i = cg[slot];
+            const __m256d xi = _mm256_set1_pd(cx[slot]), yi = _mm256_set1_pd(cy[slot]);
+            const __m128i self = _mm_set1_epi32(i);
+            auto visit = [&](std::int32_t k0, std::int32_t k1) {
+                m = search_candidates4<PeriodicY, !Half>(lanes, k0, k1, cx, cy, cg, xi, yi, self, hi, m, lo);
+            };
+            int s = ss[c];
+            if constexpr (Half) {
+                std::int32_t end = cs[c + 1];
+                if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
+                visit(slot + 1, end);
+            }
+            for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
+        }
+    return m;
+}
 SAWFLOW_END_AVX512
 }  // namespace
 #endif
@@ -83,7 +109,67 @@ std::int32_t search_rows(const PairSearchGrid& g, std::size_t i0, std::size_t i1
     start[i1 - i0] = m;
     return m;
 }
+
+template <bool PeriodicY, bool Half>
+std::int32_t search_cells_scalar(const PairSearchGrid& g, int c0, int c1, std::int32_t* lo, std::int32_t* hi,
+                                 std::int32_t m) {
+    const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
+    const double *cx = g.cell_x, *cy = g.cell_y;
+    for (int c = c0; c < c1; ++c)
+        for (std::int32_t slot = cs[c]; slot < cs[c + 1]; ++slot) {
+            const std::int32_t i = cg[slot], m0 = m;
+            auto visit = [&](std::int32_t k0, std::int32_t k1) {
+                m = search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, cx[slot], cy[slot], i, g.width, g.height,
+                                                        g.rr_max, hi, m);
+            };
+            int s = ss[c];
+            if constexpr (Half) {
+                std::int32_t end = cs[c + 1];
+                if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
+                visit(slot + 1, end);
+            }
+            for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
+            for (std::int32_t k = m0; k < m; ++k) {
+                const std::int32_t j = hi[k];
+                lo[k] = std::min(i, j);
+                hi[k] = std::max(i, j);
+            }
+        }
+    return m;
+}
+
+// A cell's candidates: its stencil's grains, and its own with the half stencil.
+std::size_t cell_candidates(const PairSearchGrid& g, int c) {
+    const std::int32_t *cs = g.cell_start, *ss = g.stencil_start, *st = g.stencil;
+    std::size_t cand = g.half ? static_cast<std::size_t>(cs[c + 1] - cs[c]) : 0;
+    for (int s = ss[c]; s < ss[c + 1]; ++s) cand += static_cast<std::size_t>(cs[st[2 * s + 1]] - cs[st[2 * s]]);
+    return cand;
+}
 }  // namespace
+
+std::int32_t search_cells(const PairSearchGrid& g, int c0, int c1, SimdPath path, std::int32_t* lo, std::int32_t* hi,
+                          std::int32_t m) {
+#if SAWFLOW_SIMD_AVX512
+    if (path == SimdPath::avx512) {
+        if (g.periodic_y) return g.half ? search_cells_avx512<true, true>(g, c0, c1, lo, hi, m)
+                                        : search_cells_avx512<true, false>(g, c0, c1, lo, hi, m);
+        return g.half ? search_cells_avx512<false, true>(g, c0, c1, lo, hi, m)
+                      : search_cells_avx512<false, false>(g, c0, c1, lo, hi, m);
+    }
+#endif
+    (void)path;
+    if (g.periodic_y) return g.half ? search_cells_scalar<true, true>(g, c0, c1, lo, hi, m)
+                                    : search_cells_scalar<true, false>(g, c0, c1, lo, hi, m);
+    return g.half ? search_cells_scalar<false, true>(g, c0, c1, lo, hi, m)
+                  : search_cells_scalar<false, false>(g, c0, c1, lo, hi, m);
+}
+
+std::size_t search_cells_bound(const PairSearchGrid& g, int c0, int c1) {
+    std::size_t bound = 0;
+    for (int c = c0; c < c1; ++c)
+        bound += cell_candidates(g, c) * static_cast<std::size_t>(g.cell_start[c + 1] - g.cell_start[c]);
+    return bound;
+}
 
 // The stencil is stored as runs of consecutive cell indices [first, end): the grains of
 // consecutive cells are consecutive in cell order, so a run is scanned as one range (the three
@@ -126,14 +212,8 @@ void build_stencil_runs(int ncx, int ncy, bool periodic_y, bool half, std::vecto
 }
 
 std::size_t search_bound(const PairSearchGrid& g, std::size_t i0, std::size_t i1) {
-    const std::int32_t *cs = g.cell_start, *ss = g.stencil_start, *st = g.stencil;
     std::size_t bound = 0;
-    for (std::size_t i = i0; i < i1; ++i) {
-        const int c = g.grain_cell[i];
-        std::size_t cand = g.half ? static_cast<std::size_t>(cs[c + 1] - cs[c]) : 0;
-        for (int s = ss[c]; s < ss[c + 1]; ++s) cand += static_cast<std::size_t>(cs[st[2 * s + 1]] - cs[st[2 * s]]);
-        bound += cand;
-    }
+    for (std::size_t i = i0; i < i1; ++i) bound += cell_candidates(g, g.grain_cell[i]);
     return bound;
 }
 
@@ -247,7 +327,7 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
     g.rr_max = range_ * range_;
     g.periodic_y = periodic_y_;
     g.half = half;
-    partners_.resize(search_bound(g, 0, n) + 8);   // the AVX-512 search stores whole vectors at the count
+    partners_.resize(search_cells_bound(g, 0, ncell) + 8);   // the AVX-512 search stores whole vectors at the count
     start_.resize(n + 1);
     const std::int32_t found = search_pairs(g, 0, n, simd_path_, partners_.data(), start_.data());
     canonical_order(n, static_cast<std::size_t>(found));

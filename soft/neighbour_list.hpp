@@ -51,6 +51,14 @@ std::size_t search_bound(const PairSearchGrid& g, std::size_t i0, std::size_t i1
 std::int32_t search_pairs(const PairSearchGrid& g, std::size_t i0, std::size_t i1, SimdPath path, std::int32_t* out,
                           std::int32_t* start);
 
+// The same search over the grains of cells [c0, c1) in cell order, for the thread team (which
+// searches the cells of its strip): each grain i's partners j are written as pairs, lo[k] =
+// min(i, j) and hi[k] = max(i, j), from k = m on; returns the advanced count.  lo and hi need
+// search_cells_bound + 8 entries past m.
+std::int32_t search_cells(const PairSearchGrid& g, int c0, int c1, SimdPath path, std::int32_t* lo, std::int32_t* hi,
+                          std::int32_t m);
+std::size_t search_cells_bound(const PairSearchGrid& g, int c0, int c1);
+
 class NeighbourList {
 public:
     NeighbourList(double width, double height, bool periodic_y, double list_range);

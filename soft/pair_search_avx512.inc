@@ -17,12 +17,14 @@ struct SearchLanes {
 // the scalar search's arithmetic lane by lane (the wrap a select of the same sum, the same square
 // and comparison), the kept partners -- within the range, and above self where AboveOnly --
 // packed to the front (vcompress) and stored at the count m, which is returned advanced.  out
-// needs 4 entries of room past the kept ones.
+// needs 4 entries of room past the kept ones.  With `lo` (the team's search_cells), the kept
+// pairs are stored ordered: the lower index of (self, partner) at lo, the higher at out.
 template <bool PeriodicY, bool AboveOnly>
 [[gnu::always_inline]] inline std::int32_t search_candidates4(const SearchLanes& v, std::int32_t k0, std::int32_t k1,
                                                               const double* cx, const double* cy,
                                                               const std::int32_t* cg, __m256d xi, __m256d yi,
-                                                              __m128i self, std::int32_t* out, std::int32_t m) {
+                                                              __m128i self, std::int32_t* out, std::int32_t m,
+                                                              std::int32_t* lo = nullptr) {
     for (std::int32_t k = k0; k < k1; k += 4) {
         const __mmask8 lanes = k1 - k >= 4 ? __mmask8(0xf) : __mmask8((1u << (k1 - k)) - 1u);
         __m256d dx = _mm256_sub_pd(xi, _mm256_maskz_loadu_pd(lanes, cx + k));
@@ -43,7 +45,12 @@ template <bool PeriodicY, bool AboveOnly>
         const __m256d rr = _mm256_add_pd(_mm256_mul_pd(dx, dx), _mm256_mul_pd(dy, dy));
         __mmask8 keep = _mm256_mask_cmp_pd_mask(lanes, rr, v.rr_max, _CMP_LT_OQ);
         if constexpr (AboveOnly) keep &= _mm_cmpgt_epi32_mask(j, self);
-        _mm_storeu_si128(reinterpret_cast<__m128i*>(out + m), _mm_maskz_compress_epi32(keep, j));
+        if (lo) {   // (read back as scalars, the compressed stores would wait for the stores to retire)
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(lo + m), _mm_maskz_compress_epi32(keep, _mm_min_epi32(j, self)));
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(out + m), _mm_maskz_compress_epi32(keep, _mm_max_epi32(j, self)));
+        } else {
+            _mm_storeu_si128(reinterpret_cast<__m128i*>(out + m), _mm_maskz_compress_epi32(keep, j));
+        }
         m += __builtin_popcount(keep);
     }
     return m;

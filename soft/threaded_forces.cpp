@@ -22,9 +22,7 @@ void ThreadedForces::configure(int team_size, std::size_t n, double width_, doub
     for (Part& p : parts) {
         for (auto* v : {&p.fx, &p.fy, &p.fdx, &p.fdy, &p.torque, &p.fgtx, &p.fgty}) v->assign(n, 0.0);
         p.own_by.resize(static_cast<std::size_t>(team_size));
-        p.halo_for.resize(static_cast<std::size_t>(team_size));
     }
-    for (Part& p : parts) p.range_count.assign(static_cast<std::size_t>(team_size), 0);
     block_thread_.clear();
     for (int u = 0; u < team_size; ++u) {
         const GrainSlice sl = grain_slice(n, u, team_size);
@@ -32,7 +30,6 @@ void ThreadedForces::configure(int team_size, std::size_t n, double width_, doub
     }
     owner.assign(n, 0);
     grain_cell_.resize(n);
-    grain_slot_.resize(n);
     cell_grains_.resize(n);
     cell_x_.resize(n);
     cell_y_.resize(n);
@@ -83,18 +80,16 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
         ++p.cell_count[static_cast<std::size_t>(grain_cell_[i])];
     }
     team.barrier();
-    if (t == 0) {   // cell starts, and each thread's first slot in every cell
+    if (t == 0) {   // cell starts, the strips, the stencil
         ncx_ = ncx;
         ncy_ = ncy;
         cell_start_.resize(static_cast<std::size_t>(ncell) + 1);
+        cell_fill_.resize(static_cast<std::size_t>(ncell));
         std::int32_t run = 0;
         for (int c = 0; c < ncell; ++c) {
             cell_start_[static_cast<std::size_t>(c)] = run;
-            for (Part& q : parts) {
-                const std::int32_t k = q.cell_count[static_cast<std::size_t>(c)];
-                q.cell_count[static_cast<std::size_t>(c)] = run;
-                run += k;
-            }
+            cell_fill_[static_cast<std::size_t>(c)] = run;
+            for (const Part& q : parts) run += q.cell_count[static_cast<std::size_t>(c)];
         }
         cell_start_[static_cast<std::size_t>(ncell)] = run;
         assign_columns(n);
@@ -105,13 +100,6 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
         }
     }
     team.barrier();
-    for (std::size_t i = sl.begin; i < sl.end; ++i) {
-        const std::int32_t slot = p.cell_count[static_cast<std::size_t>(grain_cell_[i])]++;
-        cell_grains_[static_cast<std::size_t>(slot)] = static_cast<std::int32_t>(i);
-        grain_slot_[i] = slot;
-        cell_x_[static_cast<std::size_t>(slot)] = x[i];
-        cell_y_[static_cast<std::size_t>(slot)] = y[i];
-    }
     // The slice's owners (the strips are known once the cells are).
     for (auto& v : p.own_by) v.clear();
     for (std::size_t i = sl.begin; i < sl.end; ++i) {
@@ -120,21 +108,34 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
         p.own_by[static_cast<std::size_t>(o)].push_back(static_cast<std::int32_t>(i));
     }
     team.barrier();
+    // Each thread fills the cells of its own strip, with its own grains in ascending order (as
+    // NeighbourList: a cell's grains in index order), so that no cache line of the cell arrays
+    // is written by two threads but at the strips' edges.
+    p.own.clear();
+    for (const Part& q : parts) {
+        const auto& v = q.own_by[static_cast<std::size_t>(t)];
+        p.own.insert(p.own.end(), v.begin(), v.end());
+    }
+    for (const std::int32_t i : p.own) {
+        const std::int32_t slot = cell_fill_[static_cast<std::size_t>(grain_cell_[i])]++;
+        cell_grains_[static_cast<std::size_t>(slot)] = i;
+        cell_x_[static_cast<std::size_t>(slot)] = x[i];
+        cell_y_[static_cast<std::size_t>(slot)] = y[i];
+    }
+    team.barrier();
 
-    // The pairs, as NeighbourList::build finds them (search_pairs over the grid above, the
-    // slice's grains), then put into the list's canonical order -- rows by the lower index, each
-    // by the higher -- with NeighbourList::canonical_order's two counting sorts (by the higher
-    // index, then by the lower), here in parallel: each thread counts its part of a pass's input
-    // per key, every thread turns its key range's counts into slots (the threads' counts in
-    // thread order: a stable sort), and each thread moves its part.  The order the pairs were
-    // found in does not matter: the result is the unique sorted list.
+    // The pairs, found by NeighbourList's search from the cells of this thread's strip
+    // (search_cells), then put into the list's canonical order -- rows by the lower index, each
+    // by the higher -- by NeighbourList::canonical_order's two counting sorts: each thread takes
+    // the pairs whose lower index is in its grain slice (so that it writes one contiguous part
+    // of the list) from every thread, sorts them by the higher index and then, stably, by the
+    // lower one.  The order the pairs were found in does not matter: the result is the unique
+    // sorted list.
     PairSearchGrid g;
     g.cell_start = cell_start_.data();
     g.cell_grains = cell_grains_.data();
     g.stencil_start = stencil_start_.data();
     g.stencil = stencil_.data();
-    g.grain_cell = grain_cell_.data();
-    g.grain_slot = grain_slot_.data();
     g.cell_x = cell_x_.data();
     g.cell_y = cell_y_.data();
     g.width = width;
@@ -142,99 +143,123 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
     g.rr_max = range * range;
     g.periodic_y = periodic_y;
     g.half = half_stencil_fits(ncx, ncy, periodic_y);
-    const std::size_t bound = search_bound(g, sl.begin, sl.end) + 8;   // (the vector search's room)
-    if (p.rows.size() < bound) p.rows.resize(std::max(bound, 2 * p.rows.size()));   // rarely: the size is kept
-    p.row_start.resize(sl.end - sl.begin + 1);
-    p.row_count = static_cast<std::size_t>(search_pairs(g, sl.begin, sl.end, path, p.rows.data(), p.row_start.data()));
-
-    // Pass 1: by the higher index, over the pairs as found.
-    const std::int32_t* found = p.rows.data();
-    const std::int32_t* row_start = p.row_start.data();
-    p.key_count.assign(n, 0);
-    std::fill(p.range_count.begin(), p.range_count.end(), 0);
-    for (std::size_t i = sl.begin; i < sl.end; ++i) {
-        const auto self = static_cast<std::int32_t>(i);
-        for (std::int32_t k = row_start[i - sl.begin]; k < row_start[i - sl.begin + 1]; ++k) {
-            const std::int32_t hi = std::max(self, found[k]);
-            ++p.key_count[static_cast<std::size_t>(hi)];
-            ++p.range_count[static_cast<std::size_t>(key_thread(hi))];   // (a pair's key range)
+    int cx0 = ncx, cx1 = 0;   // the strip's columns [cx0, cx1) (column_owner_ ascends)
+    for (int cx = 0; cx < ncx; ++cx)
+        if (column_owner_[static_cast<std::size_t>(cx)] == t) {
+            cx0 = std::min(cx0, cx);
+            cx1 = cx + 1;
         }
+    std::size_t bound = 8;   // (the vector search's room)
+    for (int r = 0; r < ncy && cx0 < cx1; ++r) bound += search_cells_bound(g, r * ncx + cx0, r * ncx + cx1);
+    if (p.found_lo.size() < bound) {   // rarely: the sizes are kept
+        p.found_lo.resize(std::max(bound, 2 * p.found_lo.size()));
+        p.found_hi.resize(p.found_lo.size());
     }
+    std::int32_t found = 0;
+    for (int r = 0; r < ncy && cx0 < cx1; ++r)
+        found = search_cells(g, r * ncx + cx0, r * ncx + cx1, path, p.found_lo.data(), p.found_hi.data(), found);
+    // By destination (the thread whose slice holds the lower index).  The order within a
+    // destination does not matter (the sort below makes the unique order), so the pairs are
+    // taken four interleaved streams at a time, each with its own counts and cursors: one
+    // count or cursor would make every pair's increment wait for the previous one's.
+    constexpr int kStreams = 4;
+    p.stream_count.assign(static_cast<std::size_t>(kStreams * T), 0);
+    std::int32_t* count = p.stream_count.data();   // [stream * T + destination]
+    const std::int32_t* flo = p.found_lo.data();
+    for (std::int32_t k = 0; k < found; ++k) ++count[(k % kStreams) * T + key_thread(flo[k])];
+    p.dest_start.assign(static_cast<std::size_t>(T) + 1, 0);
+    {
+        std::int32_t run = 0;
+        for (int u = 0; u < T; ++u) {
+            p.dest_start[static_cast<std::size_t>(u)] = run;
+            for (int r = 0; r < kStreams; ++r) {
+                const std::int32_t c = count[r * T + u];
+                count[r * T + u] = run;   // now the stream's cursor
+                run += c;
+            }
+        }
+        p.dest_start[static_cast<std::size_t>(T)] = run;
+    }
+    if (p.by_dest_lo.size() < static_cast<std::size_t>(found)) {
+        p.by_dest_lo.resize(std::max(static_cast<std::size_t>(found), 2 * p.by_dest_lo.size()));
+        p.by_dest_hi.resize(p.by_dest_lo.size());
+    }
+    for (std::int32_t k = 0; k < found; ++k) {
+        const std::int32_t slot = count[(k % kStreams) * T + key_thread(flo[k])]++;
+        p.by_dest_lo[static_cast<std::size_t>(slot)] = flo[k];
+        p.by_dest_hi[static_cast<std::size_t>(slot)] = p.found_hi[static_cast<std::size_t>(k)];
+    }
+    p.row_count = static_cast<std::size_t>(found);
     team.barrier();
-    std::int64_t total = 0;
-    for (const Part& q : parts) total += static_cast<std::int64_t>(q.row_count);
-    // The arrays grow (one thread, the others waiting) only when the list outgrows them, which
+
+    std::int64_t total = 0, before = 0, mine = 0;
+    for (const Part& q : parts) {
+        total += static_cast<std::int64_t>(q.row_count);
+        before += q.dest_start[static_cast<std::size_t>(t)];
+        mine += q.dest_start[static_cast<std::size_t>(t) + 1] - q.dest_start[static_cast<std::size_t>(t)];
+    }
+    // The list's arrays grow (one thread, the others waiting) only when it outgrows them, which
     // every thread sees alike.
-    if (partners.size() < static_cast<std::size_t>(total) || by_hi_lo_.size() < static_cast<std::size_t>(total)) {
+    if (partners.size() < static_cast<std::size_t>(total)) {
         team.barrier();   // every thread has read the sizes
-        if (t == 0)
-            for (auto* v : {&partners, &owners, &by_hi_lo_, &by_hi_hi_}) v->resize(static_cast<std::size_t>(total));
+        if (t == 0) {
+            partners.resize(static_cast<std::size_t>(total));
+            owners.resize(static_cast<std::size_t>(total));
+        }
         team.barrier();
     }
-    const KeyChunk chunk = key_slots(t, sl, nullptr);
-    team.barrier();
-    for (std::size_t i = sl.begin; i < sl.end; ++i) {
-        const auto self = static_cast<std::int32_t>(i);
-        for (std::int32_t k = row_start[i - sl.begin]; k < row_start[i - sl.begin + 1]; ++k) {
-            const std::int32_t j = found[k];
-            const bool up = j > self;
-            const std::int32_t hi = up ? j : self;
-            const std::int32_t slot = p.key_count[static_cast<std::size_t>(hi)]++;
-            by_hi_lo_[static_cast<std::size_t>(slot)] = up ? self : j;
-            by_hi_hi_[static_cast<std::size_t>(slot)] = hi;
+    // Sort pass 1, by the higher index (above the slice's first grain): the pairs from every
+    // thread, in thread order.
+    const std::size_t kb = sl.begin, ke = sl.end, nkeys_hi = n - kb;
+    p.key_count.assign(std::max(nkeys_hi, ke - kb) + 1, 0);
+    for (const Part& q : parts)
+        for (std::int32_t k = q.dest_start[t]; k < q.dest_start[t + 1]; ++k)
+            ++p.key_count[static_cast<std::size_t>(q.by_dest_hi[static_cast<std::size_t>(k)]) - kb];
+    {
+        std::int32_t run = 0;
+        for (std::size_t v = 0; v < nkeys_hi; ++v) {
+            const std::int32_t c = p.key_count[v];
+            p.key_count[v] = run;
+            run += c;
         }
     }
-    team.barrier();
-    // Pass 2: by the lower index, over this thread's key range of pass 1's output (its pairs of
-    // higher index in the slice, which pass 1 put at chunk_begin on).
-    const std::int32_t chunk_begin = chunk.begin, chunk_end = chunk.begin + chunk.size;
-    p.key_count.assign(n, 0);
-    std::fill(p.range_count.begin(), p.range_count.end(), 0);
-    for (std::int32_t q = chunk_begin; q < chunk_end; ++q) {
-        const std::int32_t lo = by_hi_lo_[static_cast<std::size_t>(q)];
-        ++p.key_count[static_cast<std::size_t>(lo)];
-        ++p.range_count[static_cast<std::size_t>(key_thread(lo))];
+    if (p.sorted_lo.size() < static_cast<std::size_t>(mine)) {
+        p.sorted_lo.resize(std::max(static_cast<std::size_t>(mine), 2 * p.sorted_lo.size()));
+        p.sorted_hi.resize(p.sorted_lo.size());
     }
-    team.barrier();
-    key_slots(t, sl, start.data());
-    if (t == T - 1) start[n] = static_cast<std::int32_t>(total);
-    team.barrier();
-    for (std::int32_t q = chunk_begin; q < chunk_end; ++q) {
-        const std::int32_t lo = by_hi_lo_[static_cast<std::size_t>(q)];
-        const std::int32_t slot = p.key_count[static_cast<std::size_t>(lo)]++;
-        partners[static_cast<std::size_t>(slot)] = by_hi_hi_[static_cast<std::size_t>(q)];
+    for (const Part& q : parts)
+        for (std::int32_t k = q.dest_start[t]; k < q.dest_start[t + 1]; ++k) {
+            const std::int32_t hi = q.by_dest_hi[static_cast<std::size_t>(k)];
+            const std::int32_t slot = p.key_count[static_cast<std::size_t>(hi) - kb]++;
+            p.sorted_lo[static_cast<std::size_t>(slot)] = q.by_dest_lo[static_cast<std::size_t>(k)];
+            p.sorted_hi[static_cast<std::size_t>(slot)] = hi;
+        }
+    // Pass 2, stably by the lower index, into the slice's part of the list.
+    std::fill(p.key_count.begin(), p.key_count.begin() + static_cast<std::ptrdiff_t>(ke - kb), 0);
+    for (std::int64_t k = 0; k < mine; ++k) ++p.key_count[static_cast<std::size_t>(p.sorted_lo[static_cast<std::size_t>(k)]) - kb];
+    {
+        auto run = static_cast<std::int32_t>(before);
+        for (std::size_t v = kb; v < ke; ++v) {
+            start[v] = run;
+            const std::int32_t c = p.key_count[v - kb];
+            p.key_count[v - kb] = run;
+            run += c;
+        }
+        if (t == T - 1) start[n] = static_cast<std::int32_t>(total);
+    }
+    for (std::int64_t k = 0; k < mine; ++k) {
+        const std::int32_t lo = p.sorted_lo[static_cast<std::size_t>(k)];
+        const std::int32_t slot = p.key_count[static_cast<std::size_t>(lo) - kb]++;
+        partners[static_cast<std::size_t>(slot)] = p.sorted_hi[static_cast<std::size_t>(k)];
         owners[static_cast<std::size_t>(slot)] = lo;
     }
     team.barrier();
-    assign_domains(t, team);
+    assign_entries(t);
 }
 
 // The thread whose grain slice holds grain (key) v: the slices are whole ledger blocks.
 int ThreadedForces::key_thread(std::int32_t v) const {
     return block_thread_[static_cast<std::size_t>(v) / static_cast<std::size_t>(kLedgerBlock)];
-}
-
-// A counting sort's slots for the keys of thread t's slice (every thread calls it between two
-// barriers, after all have counted): the pairs of key v go after those of smaller keys and, for
-// each key, thread u's after those of the threads before it.  Each thread's key_count[v] becomes
-// its first slot for key v, start[v] (when given) the first slot of key v.  Returns the
-// positions the slice's keys take.
-ThreadedForces::KeyChunk ThreadedForces::key_slots(int t, GrainSlice sl, std::int32_t* start_out) {
-    std::int32_t slot = 0, size = 0;
-    for (const Part& q : parts) {
-        for (int u = 0; u < t; ++u) slot += q.range_count[static_cast<std::size_t>(u)];
-        size += q.range_count[static_cast<std::size_t>(t)];
-    }
-    const KeyChunk chunk{slot, size};
-    for (std::size_t v = sl.begin; v < sl.end; ++v) {
-        if (start_out) start_out[v] = slot;
-        for (Part& q : parts) {
-            const std::int32_t c = q.key_count[v];
-            q.key_count[v] = slot;
-            slot += c;
-        }
-    }
-    return chunk;
 }
 
 // The strips: each column of cells to the thread whose share of the grains (in x order) holds
@@ -256,41 +281,23 @@ void ThreadedForces::assign_columns(std::size_t n) {
     }
 }
 
-// Thread t's own grains (ascending), the rows of its own that list other threads' grains
-// (halo_for), then its visit list and entries (owner and own_by are set, the list complete).
-void ThreadedForces::assign_domains(int t, ThreadTeam& team) {
+// Thread t's entries (the list complete, owner set): every list entry in order -- its rows
+// ascending, each by partner, the serial kernel's order -- whose row or partner t owns, tagged
+// (ThreadedForces::Part::entries).  Written without a branch: the count advances for those kept.
+void ThreadedForces::assign_entries(int t) {
     Part& p = parts[static_cast<std::size_t>(t)];
-    p.own.clear();
-    for (const Part& q : parts) {
-        const auto& v = q.own_by[static_cast<std::size_t>(t)];
-        p.own.insert(p.own.end(), v.begin(), v.end());
+    const std::size_t m = static_cast<std::size_t>(start.back());
+    p.entries.resize(m);
+    std::uint32_t* e = p.entries.data();
+    const std::int32_t *own = owner.data(), *rows = owners.data(), *cols = partners.data();
+    std::size_t kept = 0;
+    for (std::size_t k = 0; k < m; ++k) {
+        const auto own_row = static_cast<std::uint32_t>(own[rows[k]] == t);
+        const auto own_partner = static_cast<std::uint32_t>(own[cols[k]] == t);
+        e[kept] = 4u * static_cast<std::uint32_t>(k) + 2u * own_row + own_partner;
+        kept += own_row | own_partner;
     }
-    for (auto& v : p.halo_for) v.clear();
-    for (const std::int32_t i : p.own)
-        for (std::int32_t k = start[i]; k < start[i + 1]; ++k) {
-            const std::int32_t u = owner[partners[k]];
-            std::vector<std::int32_t>& h = p.halo_for[static_cast<std::size_t>(u)];
-            if (u != t && (h.empty() || h.back() != i)) h.push_back(i);
-        }
-    team.barrier();
-    std::vector<std::int32_t>& visit = p.visit;
-    visit.clear();
-    for (const Part& q : parts)
-        for (const std::int32_t i : q.halo_for[static_cast<std::size_t>(t)]) visit.push_back(2 * i);
-    std::sort(visit.begin(), visit.end());
-    const std::size_t halo = visit.size();
-    for (const std::int32_t i : p.own) visit.push_back(2 * i + 1);
-    std::inplace_merge(visit.begin(), visit.begin() + static_cast<std::ptrdiff_t>(halo), visit.end());
-    p.entries.clear();
-    for (const std::int32_t v : visit) {
-        const std::int32_t i = v >> 1;
-        const bool own_row = (v & 1) != 0;
-        for (std::int32_t k = start[i]; k < start[i + 1]; ++k) {
-            const bool own_partner = owner[partners[k]] == t;
-            if (own_row || own_partner)
-                p.entries.push_back(4u * static_cast<std::uint32_t>(k) + (own_row ? 2u : 0u) + (own_partner ? 1u : 0u));
-        }
-    }
+    p.entries.resize(kept);
 }
 
 }  // namespace sawflow::soft

@@ -7,10 +7,11 @@
 // that list g (ascending i), then g's own row sum (accumulated from 0 over its row, added once),
 // then its base contacts.  Here
 //   domains  at every list build the box is cut into one strip of whole cell columns per thread,
-//            with equal numbers of grains; a thread owns the grains in its strip.  Its visit list
-//            is its own grains and its halo -- the grains of other strips whose rows list one of
-//            its own -- in ascending index order;
-//   forces   each thread walks its visit list in that order with the serial kernel's three
+//            with equal numbers of grains; a thread owns the grains in its strip.  Its entries
+//            are the list entries whose row or partner it owns, in list order: its own rows and
+//            its halo -- the rows of other strips that list one of its own -- in ascending index
+//            order;
+//   forces   each thread walks its entries in that order with the serial kernel's three
 //            passes (filter, vectorised pair_force, sums): for its own rows it accumulates the
 //            row sum and subtracts the j-side share from partners it owns; for a halo row only
 //            the j-side shares of partners it owns.  A grain's j-side shares therefore arrive in
@@ -20,13 +21,14 @@
 //            per cent of the pairs in a wide layer.  Then each owned grain's base contacts
 //            (base_contacts over the owned list).  Results go to the thread's own arrays (no
 //            cache line written by two threads); the engine gathers them by grain;
-//   list     the neighbour list itself, built in parallel: grains binned into the cells of
-//            NeighbourList (the same grid), the pairs found by NeighbourList's own search
-//            (search_pairs, half stencil) for each thread's index slice, and put into the
-//            canonical order by NeighbourList::canonical_order's two counting sorts run in
-//            parallel (each thread counts and moves its part, and turns its key range's counts
-//            into slots): the set of pairs and the order of NeighbourList, so the same list entry
-//            for entry (test_soft_threads.cpp checks it).
+//   list     the neighbour list itself, built in parallel on NeighbourList's grid and with its
+//            search (search_cells: each thread fills and searches the cells of its own strip, so
+//            that no cache line of the cell arrays is written by two threads but at the strips'
+//            edges), then put into the canonical order by NeighbourList::canonical_order's two
+//            counting sorts, each thread sorting the pairs whose lower index is in its index
+//            slice and writing that contiguous part of the list: the set of pairs and the order
+//            of NeighbourList, so the same list entry for entry (test_soft_threads.cpp checks
+//            it).
 // The elastic energy and the deepest-overlap report are not made here: the engine reruns the
 // serial kernel when the ledger asks for the energy (once a cycle) or an overlap was seen.
 #pragma once
@@ -68,19 +70,21 @@ struct ThreadedForces {
         std::size_t count = 0;
         bool overlap = false;
         // (The force arrays are all +0 between evaluations: the engine zeroes what it reads.)
-        // Domains: own grains (ascending), the visit list (2 g + 1 own row, 2 g halo row),
-        // and per other thread u the own grains whose rows list one of u's (halo_for[u]).
-        // entries: the list entries k this thread evaluates, in the order of its visit list,
-        // as 4 k + 2 (an own row) + 1 (the partner is its own): own rows whole, halo rows only
-        // their entries with an own partner.
-        std::vector<std::int32_t> own, visit;
+        // Domains: own grains (ascending; own_by[u]: those of thread u's slice); entries: the
+        // list entries k this thread evaluates, in list order (rows ascending), as 4 k + 2 (an
+        // own row) + 1 (the partner is its own): own rows whole, the others' rows only their
+        // entries with an own partner (halo rows).
+        std::vector<std::int32_t> own;
         std::vector<std::uint32_t> entries;
-        std::vector<std::vector<std::int32_t>> own_by, halo_for;
-        // List build: this thread's cell counts (then fill offsets); the pairs its slice's grains
-        // found (the first row_count entries of rows, its size a capacity; grain sl.begin + r's
-        // from row_start[r]); a counting sort pass's counts per key (then slots) and per key
-        // range (the threads' grain slices).
-        std::vector<std::int32_t> cell_count, rows, row_start, key_count, range_count;
+        std::vector<std::vector<std::int32_t>> own_by;
+        // List build (the vectors' sizes are capacities): this thread's cell counts; the pairs
+        // its strip's grains found (found_lo, found_hi: row_count of them), by the thread whose
+        // slice holds the lower index (by_dest_*: thread u's in [dest_start[u], dest_start[u +
+        // 1]); stream_count: the counts and cursors of that distribution); the pairs of its own
+        // slice sorted by the higher index (sorted_*); a counting sort's counts per key (then
+        // slots).
+        std::vector<std::int32_t> cell_count, found_lo, found_hi, by_dest_lo, by_dest_hi, dest_start, stream_count;
+        std::vector<std::int32_t> sorted_lo, sorted_hi, key_count;
         std::size_t row_count = 0;
         double ylo = 0.0, yhi = 0.0;
     };
@@ -98,7 +102,7 @@ struct ThreadedForces {
 
     void configure(int team_size, std::size_t n, double width, double height, bool periodic_y, double list_range);
     // The list for positions x, y (every thread of the team calls it; barriers inside), then the
-    // domains and visit lists; the rows searched by that copy of the loop (the same list).
+    // domains and entries; the pairs searched by that copy of the loop (the same list).
     void build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n, SimdPath path);
     bool any_overlap() const {
         for (const Part& p : parts)
@@ -107,19 +111,14 @@ struct ThreadedForces {
     }
 
 private:
-    struct KeyChunk {
-        std::int32_t begin, size;
-    };
     int key_thread(std::int32_t v) const;
-    KeyChunk key_slots(int t, GrainSlice sl, std::int32_t* start_out);
     void assign_columns(std::size_t n);
-    void assign_domains(int t, ThreadTeam& team);
+    void assign_entries(int t);
     int ncx_ = 1, ncy_ = 1;
     double cwx_ = 1.0, cwy_ = 1.0, ymin_ = 0.0;
-    std::vector<std::int32_t> grain_cell_, grain_slot_, cell_start_, cell_grains_, column_owner_;
+    std::vector<std::int32_t> grain_cell_, cell_start_, cell_fill_, cell_grains_, column_owner_;
     std::vector<std::int32_t> stencil_start_, stencil_;   // PairSearchGrid's
     int stencil_ncx_ = -1, stencil_ncy_ = -1;
-    std::vector<std::int32_t> by_hi_lo_, by_hi_hi_;   // the canonical sort's first pass
     std::vector<int> block_thread_;                   // per ledger block, the thread of its slice
     std::vector<double> cell_x_, cell_y_;
 };
