@@ -48,7 +48,7 @@ std::int32_t search_rows_avx512(const PairSearchGrid& g, std::size_t i0, std::si
     return m;
 }
 
-// search_cells (below) on the AVX-512 path.
+// search_cells (below) on the AVX-512 path: the same pairs in the same order.
 template <bool PeriodicY, bool Half>
 std::int32_t search_cells_avx512(const PairSearchGrid& g, int c0, int c1, std::int32_t* lo, std::int32_t* hi,
                                  std::int32_t m) {
@@ -110,6 +110,7 @@ std::int32_t search_rows(const PairSearchGrid& g, std::size_t i0, std::size_t i1
     return m;
 }
 
+// search_rows over the grains of cells [c0, c1) in cell order, storing each pair ordered.
 template <bool PeriodicY, bool Half>
 std::int32_t search_cells_scalar(const PairSearchGrid& g, int c0, int c1, std::int32_t* lo, std::int32_t* hi,
                                  std::int32_t m) {
@@ -117,10 +118,10 @@ std::int32_t search_cells_scalar(const PairSearchGrid& g, int c0, int c1, std::i
     const double *cx = g.cell_x, *cy = g.cell_y;
     for (int c = c0; c < c1; ++c)
         for (std::int32_t slot = cs[c]; slot < cs[c + 1]; ++slot) {
-            const std::int32_t i = cg[slot], m0 = m;
+            const std::int32_t i = cg[slot];
             auto visit = [&](std::int32_t k0, std::int32_t k1) {
                 m = search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, cx[slot], cy[slot], i, g.width, g.height,
-                                                        g.rr_max, hi, m);
+                                                        g.rr_max, hi, m, lo);
             };
             int s = ss[c];
             if constexpr (Half) {
@@ -129,11 +130,6 @@ std::int32_t search_cells_scalar(const PairSearchGrid& g, int c0, int c1, std::i
                 visit(slot + 1, end);
             }
             for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
-            for (std::int32_t k = m0; k < m; ++k) {
-                const std::int32_t j = hi[k];
-                lo[k] = std::min(i, j);
-                hi[k] = std::max(i, j);
-            }
         }
     return m;
 }
@@ -209,12 +205,6 @@ void build_stencil_runs(int ncx, int ncy, bool periodic_y, bool half, std::vecto
         }
         stencil_start[static_cast<std::size_t>(c) + 1] = static_cast<std::int32_t>(stencil.size() / 2);
     }
-}
-
-std::size_t search_bound(const PairSearchGrid& g, std::size_t i0, std::size_t i1) {
-    std::size_t bound = 0;
-    for (std::size_t i = i0; i < i1; ++i) bound += cell_candidates(g, g.grain_cell[i]);
-    return bound;
 }
 
 std::int32_t search_pairs(const PairSearchGrid& g, std::size_t i0, std::size_t i1, SimdPath path, std::int32_t* out,

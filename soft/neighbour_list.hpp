@@ -40,13 +40,11 @@ inline bool half_stencil_fits(int ncx, int ncy, bool periodic_y) { return ncx >=
 void build_stencil_runs(int ncx, int ncy, bool periodic_y, bool half, std::vector<std::int32_t>& stencil_start,
                         std::vector<std::int32_t>& stencil);
 
-// An upper bound on the partners search_pairs can write for grains [i0, i1) (its candidates).
-std::size_t search_bound(const PairSearchGrid& g, std::size_t i0, std::size_t i1);
-
 // The pair search of grains [i0, i1): grain i's partners within the range (r^2 < rr_max, to the
 // nearest periodic image) are written from out[start[i - i0]] on, in the order of its stencil
 // (later grains of its own cell first with `half`), each cell in index order; start[i1 - i0] is
-// the total, which is returned.  out needs search_bound + 8 entries.  The pairs are those of
+// the total, which is returned.  out needs room for the grains' candidates + 8 entries
+// (search_cells_bound over their cells).  The pairs are those of
 // either orientation (i, j) that the stencil finds from i's cell.
 std::int32_t search_pairs(const PairSearchGrid& g, std::size_t i0, std::size_t i1, SimdPath path, std::int32_t* out,
                           std::int32_t* start);
