@@ -631,36 +631,37 @@ void SoftEngineImpl::team_build(int t, GrainSlice sl) {
 }
 
 // Thread t's share of the kick and the ledger (and of the next drift): whole ledger blocks,
-// split so that the threads' grains plus half their base-contact records (base_ledger_blocks'
-// work per record is about half the kick's and the drift's per grain) are about equal.  The records
-// belong to the grains near the base, which a split by index alone may give one thread all of
-// (a layer numbered row by row from the bottom: at N = 36000 thread 1 then waited 0.16 s of a
-// 1.2 s run for thread 0 before the forces, 0.04 s with this split).  Every thread computes the
-// same split from the published record lists; which thread sums a block does not change its
-// sums.
+// split so that the threads' costs -- 8 per grain (gather, kick, ledger, the next drift) and 5
+// per base record (base_ledger_blocks): fitted to per-thread times at N = 10800 on 2 threads,
+// 12.9 ns per grain and 7.6 ns per record -- are as equal as whole blocks allow (each boundary at
+// the block nearest its share of the total).  The records belong to the grains near the base, which a split by index alone
+// may give one thread all of (a layer numbered row by row from the bottom: at N = 10800 thread 0
+// held 92 % of them).  Every thread computes the same split from the published record lists;
+// which thread sums a block does not change its sums.
 GrainSlice SoftEngineImpl::kick_slice(int t, int threads) const {
     const std::size_t n = x.size(), nb = ledger_blocks.size();
     auto cost_below = [&](std::size_t b) {   // grains and records of blocks [0, b)
         const std::size_t g = std::min(n, b * static_cast<std::size_t>(kLedgerBlock));
-        std::size_t c = 2 * g;   // (in half grains)
-        for (const RecordList& l : record_lists) c += l.before(g);
+        std::size_t c = 8 * g;
+        for (const RecordList& l : record_lists) c += 5 * l.before(g);
         return c;
     };
     const std::size_t total = cost_below(nb);
-    auto first_block = [&](int u) {   // the first block whose costs below reach u / threads of the total
+    auto boundary = [&](int u) {   // the block boundary nearest u / threads of the total cost
         if (u <= 0) return std::size_t{0};
         if (u >= threads) return nb;
         const std::size_t goal = total * static_cast<std::size_t>(u) / static_cast<std::size_t>(threads);
-        std::size_t lo = 0, hi = nb;
+        std::size_t lo = 0, hi = nb;   // the first boundary whose cost below reaches the goal
         while (lo < hi) {
             const std::size_t mid = (lo + hi) / 2;
             if (cost_below(mid) < goal) lo = mid + 1;
             else hi = mid;
         }
+        if (lo > 0 && goal - cost_below(lo - 1) < cost_below(lo) - goal) --lo;
         return lo;
     };
     const auto block = static_cast<std::size_t>(kLedgerBlock);
-    return {std::min(n, first_block(t) * block), std::min(n, first_block(t + 1) * block)};
+    return {std::min(n, boundary(t) * block), std::min(n, boundary(t + 1) * block)};
 }
 
 // Thread t's base records, for the ledger's blocks (every thread reads them after the next meeting).
