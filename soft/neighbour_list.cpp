@@ -18,23 +18,28 @@ namespace {
 SAWFLOW_BEGIN_AVX512
 #include "soft/pair_search_avx512.inc"
 
-// search_rows (below) on the AVX-512 path, search_candidates4 over each run: the same pairs in
-// the same order as the scalar loop.
-template <bool PeriodicY, bool Half>
-std::int32_t search_rows_avx512(const PairSearchGrid& g, std::size_t i0, std::size_t i1, std::int32_t* out,
-                                std::int32_t* start) {
+// The grains a search visits: NeighbourList's, [first, last) in index order, each grain's
+// partners stored from start[i - first] on (start[last - first] the total); or, ByCells, the
+// team's, the grains of cells [first, last) in cell order, each pair stored ordered (lo, out).
+struct SearchGrains {
+    std::size_t first, last;
+    std::int32_t* start;   // by index
+    std::int32_t* lo;      // by cells
+};
+
+// The search in AVX-512 lanes (search_candidates4 over each run): the pairs of search_grains
+// (below) in the same order.
+template <bool PeriodicY, bool Half, bool ByCells>
+std::int32_t search_grains_avx512(const PairSearchGrid& g, const SearchGrains& grains, std::int32_t* out,
+                                  std::int32_t m) {
     const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
     const double *cx = g.cell_x, *cy = g.cell_y;
     const SearchLanes lanes(g.width, g.height, g.rr_max);
-    std::int32_t m = 0;
-    for (std::size_t i = i0; i < i1; ++i) {
-        start[i - i0] = m;
-        const int c = g.grain_cell[i];
-        const std::int32_t slot = g.grain_slot[i];
+    auto grain = [&](std::int32_t i, int c, std::int32_t slot, std::int32_t* lo) {
         const __m256d xi = _mm256_set1_pd(cx[slot]), yi = _mm256_set1_pd(cy[slot]);
-        const __m128i self = _mm_set1_epi32(static_cast<std::int32_t>(i));
+        const __m128i self = _mm_set1_epi32(i);
         auto visit = [&](std::int32_t k0, std::int32_t k1) {
-            m = search_candidates4<PeriodicY, !Half>(lanes, k0, k1, cx, cy, cg, xi, yi, self, out, m);
+            m = search_candidates4<PeriodicY, !Half>(lanes, k0, k1, cx, cy, cg, xi, yi, self, out, m, lo);
         };
         int s = ss[c];
         if constexpr (Half) {
@@ -43,34 +48,17 @@ std::int32_t search_rows_avx512(const PairSearchGrid& g, std::size_t i0, std::si
             visit(slot + 1, end);
         }
         for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
-    }
-    start[i1 - i0] = m;
-    return m;
-}
-
-// search_cells (below) on the AVX-512 path: the same pairs in the same order.
-template <bool PeriodicY, bool Half>
-std::int32_t search_cells_avx512(const PairSearchGrid& g, int c0, int c1, std::int32_t* lo, std::int32_t* hi,
-                                 std::int32_t m) {
-    const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
-    const double *cx = g.cell_x, *cy = g.cell_y;
-    const SearchLanes lanes(g.width, g.height, g.rr_max);
-    for (int c = c0; c < c1; ++c)
-        for (std::int32_t slot = cs[c]; slot < cs[c + 1]; ++slot) {
-            const std::int32_t i = cg[slot];
-            const __m256d xi = _mm256_set1_pd(cx[slot]), yi = _mm256_set1_pd(cy[slot]);
-            const __m128i self = _mm_set1_epi32(i);
-            auto visit = [&](std::int32_t k0, std::int32_t k1) {
-                m = search_candidates4<PeriodicY, !Half>(lanes, k0, k1, cx, cy, cg, xi, yi, self, hi, m, lo);
-            };
-            int s = ss[c];
-            if constexpr (Half) {
-                std::int32_t end = cs[c + 1];
-                if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
-                visit(slot + 1, end);
-            }
-            for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
+    };
+    if constexpr (ByCells) {
+        for (auto c = static_cast<int>(grains.first); c < static_cast<int>(grains.last); ++c)
+            for (std::int32_t slot = cs[c]; slot < cs[c + 1]; ++slot) grain(cg[slot], c, slot, grains.lo);
+    } else {
+        for (std::size_t i = grains.first; i < grains.last; ++i) {
+            grains.start[i - grains.first] = m;
+            grain(static_cast<std::int32_t>(i), g.grain_cell[i], g.grain_slot[i], nullptr);
         }
+        grains.start[grains.last - grains.first] = m;
+    }
     return m;
 }
 SAWFLOW_END_AVX512
@@ -81,20 +69,14 @@ namespace {
 // The pair search proper.  Partners of grain i come in the order: later grains of its own cell
 // (Half only), then the stencil cells in order, each in index order.  Every candidate is written
 // and the end pointer advances only for those within range (no unpredictable branch).
-template <bool PeriodicY, bool Half>
-std::int32_t search_rows(const PairSearchGrid& g, std::size_t i0, std::size_t i1, std::int32_t* out,
-                         std::int32_t* start) {
+template <bool PeriodicY, bool Half, bool ByCells>
+std::int32_t search_grains(const PairSearchGrid& g, const SearchGrains& grains, std::int32_t* out, std::int32_t m) {
     const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
     const double *cx = g.cell_x, *cy = g.cell_y;
-    std::int32_t m = 0;
-    for (std::size_t i = i0; i < i1; ++i) {
-        start[i - i0] = m;
-        const int c = g.grain_cell[i];
-        const std::int32_t slot = g.grain_slot[i];
-        const double xi = cx[slot], yi = cy[slot];
-        const std::int32_t self = static_cast<std::int32_t>(i);
+    auto grain = [&](std::int32_t i, int c, std::int32_t slot, std::int32_t* lo) {
         auto visit = [&](std::int32_t k0, std::int32_t k1) {
-            m = search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, xi, yi, self, g.width, g.height, g.rr_max, out, m);
+            m = search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, cx[slot], cy[slot], i, g.width, g.height,
+                                                    g.rr_max, out, m, lo);
         };
         int s = ss[c];
         if constexpr (Half) {
@@ -105,33 +87,36 @@ std::int32_t search_rows(const PairSearchGrid& g, std::size_t i0, std::size_t i1
             visit(slot + 1, end);
         }
         for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
+    };
+    if constexpr (ByCells) {
+        for (auto c = static_cast<int>(grains.first); c < static_cast<int>(grains.last); ++c)
+            for (std::int32_t slot = cs[c]; slot < cs[c + 1]; ++slot) grain(cg[slot], c, slot, grains.lo);
+    } else {
+        for (std::size_t i = grains.first; i < grains.last; ++i) {
+            grains.start[i - grains.first] = m;
+            grain(static_cast<std::int32_t>(i), g.grain_cell[i], g.grain_slot[i], nullptr);
+        }
+        grains.start[grains.last - grains.first] = m;
     }
-    start[i1 - i0] = m;
     return m;
 }
 
-// search_rows over the grains of cells [c0, c1) in cell order, storing each pair ordered.
-template <bool PeriodicY, bool Half>
-std::int32_t search_cells_scalar(const PairSearchGrid& g, int c0, int c1, std::int32_t* lo, std::int32_t* hi,
-                                 std::int32_t m) {
-    const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
-    const double *cx = g.cell_x, *cy = g.cell_y;
-    for (int c = c0; c < c1; ++c)
-        for (std::int32_t slot = cs[c]; slot < cs[c + 1]; ++slot) {
-            const std::int32_t i = cg[slot];
-            auto visit = [&](std::int32_t k0, std::int32_t k1) {
-                m = search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, cx[slot], cy[slot], i, g.width, g.height,
-                                                        g.rr_max, hi, m, lo);
-            };
-            int s = ss[c];
-            if constexpr (Half) {
-                std::int32_t end = cs[c + 1];
-                if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
-                visit(slot + 1, end);
-            }
-            for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
-        }
-    return m;
+template <bool ByCells>
+std::int32_t search(const PairSearchGrid& g, const SearchGrains& grains, SimdPath path, std::int32_t* out,
+                    std::int32_t m) {
+#if SAWFLOW_SIMD_AVX512
+    if (path == SimdPath::avx512) {
+        if (g.periodic_y) return g.half ? search_grains_avx512<true, true, ByCells>(g, grains, out, m)
+                                        : search_grains_avx512<true, false, ByCells>(g, grains, out, m);
+        return g.half ? search_grains_avx512<false, true, ByCells>(g, grains, out, m)
+                      : search_grains_avx512<false, false, ByCells>(g, grains, out, m);
+    }
+#endif
+    (void)path;
+    if (g.periodic_y) return g.half ? search_grains<true, true, ByCells>(g, grains, out, m)
+                                    : search_grains<true, false, ByCells>(g, grains, out, m);
+    return g.half ? search_grains<false, true, ByCells>(g, grains, out, m)
+                  : search_grains<false, false, ByCells>(g, grains, out, m);
 }
 
 // A cell's candidates: its stencil's grains, and its own with the half stencil.
@@ -145,19 +130,7 @@ std::size_t cell_candidates(const PairSearchGrid& g, int c) {
 
 std::int32_t search_cells(const PairSearchGrid& g, int c0, int c1, SimdPath path, std::int32_t* lo, std::int32_t* hi,
                           std::int32_t m) {
-#if SAWFLOW_SIMD_AVX512
-    if (path == SimdPath::avx512) {
-        if (g.periodic_y) return g.half ? search_cells_avx512<true, true>(g, c0, c1, lo, hi, m)
-                                        : search_cells_avx512<true, false>(g, c0, c1, lo, hi, m);
-        return g.half ? search_cells_avx512<false, true>(g, c0, c1, lo, hi, m)
-                      : search_cells_avx512<false, false>(g, c0, c1, lo, hi, m);
-    }
-#endif
-    (void)path;
-    if (g.periodic_y) return g.half ? search_cells_scalar<true, true>(g, c0, c1, lo, hi, m)
-                                    : search_cells_scalar<true, false>(g, c0, c1, lo, hi, m);
-    return g.half ? search_cells_scalar<false, true>(g, c0, c1, lo, hi, m)
-                  : search_cells_scalar<false, false>(g, c0, c1, lo, hi, m);
+    return search<true>(g, {static_cast<std::size_t>(c0), static_cast<std::size_t>(c1), nullptr, lo}, path, hi, m);
 }
 
 std::size_t search_cells_bound(const PairSearchGrid& g, int c0, int c1) {
@@ -209,18 +182,7 @@ void build_stencil_runs(int ncx, int ncy, bool periodic_y, bool half, std::vecto
 
 std::int32_t search_pairs(const PairSearchGrid& g, std::size_t i0, std::size_t i1, SimdPath path, std::int32_t* out,
                           std::int32_t* start) {
-#if SAWFLOW_SIMD_AVX512
-    if (path == SimdPath::avx512) {
-        if (g.periodic_y) return g.half ? search_rows_avx512<true, true>(g, i0, i1, out, start)
-                                        : search_rows_avx512<true, false>(g, i0, i1, out, start);
-        return g.half ? search_rows_avx512<false, true>(g, i0, i1, out, start)
-                      : search_rows_avx512<false, false>(g, i0, i1, out, start);
-    }
-#endif
-    (void)path;
-    if (g.periodic_y) return g.half ? search_rows<true, true>(g, i0, i1, out, start)
-                                    : search_rows<true, false>(g, i0, i1, out, start);
-    return g.half ? search_rows<false, true>(g, i0, i1, out, start) : search_rows<false, false>(g, i0, i1, out, start);
+    return search<false>(g, {i0, i1, start, nullptr}, path, out, 0);
 }
 
 NeighbourList::NeighbourList(double width, double height, bool periodic_y, double list_range)
