@@ -385,11 +385,35 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
     // branch predictor could learn: those are picked out first without a branch, a chunk at a
     // time, and only they take the cell lookup and the candidate scan.
     constexpr std::int32_t kChunk = 256;
-    std::int32_t near[kChunk];
+    std::int32_t near[kChunk + 8];   // (+8: the vector selection stores whole vectors at the count)
     const double lo = b.grid_bottom + c.base_y, hi = b.grid_top + c.base_y;
     for (std::int32_t i0 = grain_begin; i0 < grain_end; i0 += kChunk) {
         const std::int32_t i1 = std::min(grain_end, i0 + kChunk);
         std::int32_t nn = 0;
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+        // The same selection eight grains at a time (the same comparisons, lane by lane; the
+        // selected indices packed in order).
+        {
+            const __m512d vlo = _mm512_set1_pd(lo), vhi = _mm512_set1_pd(hi);
+            const __m256i iota = _mm256_setr_epi32(0, 1, 2, 3, 4, 5, 6, 7);
+            for (std::int32_t q = i0; q < i1; q += 8) {
+                const __mmask8 lanes = i1 - q >= 8 ? __mmask8(0xff) : __mmask8((1u << (i1 - q)) - 1u);
+                __m256i idx;
+                __m512d yv;
+                if (grains) {
+                    idx = _mm256_maskz_loadu_epi32(lanes, grains + q);
+                    yv = _mm512_mask_i32gather_pd(_mm512_setzero_pd(), lanes, idx, c.y, 8);
+                } else {
+                    idx = _mm256_add_epi32(_mm256_set1_epi32(q), iota);
+                    yv = _mm512_maskz_loadu_pd(lanes, c.y + q);
+                }
+                const __mmask8 in = _mm512_mask_cmp_pd_mask(lanes, yv, vlo, _CMP_GE_OQ) &
+                                    _mm512_mask_cmp_pd_mask(lanes, yv, vhi, _CMP_LT_OQ);
+                _mm256_storeu_si256(reinterpret_cast<__m256i*>(near + nn), _mm256_maskz_compress_epi32(in, idx));
+                nn += __builtin_popcount(in);
+            }
+        }
+#else
         if (grains)
             for (std::int32_t q = i0; q < i1; ++q) {
                 const std::int32_t i = grains[q];
@@ -401,6 +425,7 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
                 near[nn] = i;
                 nn += (c.y[i] >= lo) & (c.y[i] < hi);
             }
+#endif
         // The near grains' cells, each computed once: the prefetches below read them ahead.
         int cells[kChunk];
         for (std::int32_t q = 0; q < nn; ++q) cells[q] = b.cell_of(c.x[near[q]], c.y[near[q]] - c.base_y);
