@@ -428,7 +428,32 @@ void base_contacts(const Law& law, ForceContext& c, double& u, double& worst, do
 #endif
         // The near grains' cells, each computed once: the prefetches below read them ahead.
         int cells[kChunk];
+#ifdef SAWFLOW_CONTACT_LOOPS_AVX512
+        {   // BaseBins::cell_of eight grains at a time: the same products, truncations and clamps
+            // (the zero-masking conversions with every lane set: GCC 12 warns of the plain forms')
+            const __m512d inv_w = _mm512_set1_pd(b.inv_cell_width), inv_h = _mm512_set1_pd(b.inv_cell_height);
+            const __m512d bottom = _mm512_set1_pd(b.grid_bottom), top = _mm512_set1_pd(b.grid_top),
+                          base_y = _mm512_set1_pd(c.base_y);
+            const __m256i last_col = _mm256_set1_epi32(b.n_columns - 1), last_row = _mm256_set1_epi32(b.n_rows - 1),
+                          columns = _mm256_set1_epi32(b.n_columns), outside = _mm256_set1_epi32(-1);
+            for (std::int32_t q = 0; q < nn; q += 8) {
+                const __mmask8 lanes = nn - q >= 8 ? __mmask8(0xff) : __mmask8((1u << (nn - q)) - 1u);
+                const __m256i idx = _mm256_maskz_loadu_epi32(lanes, near + q);
+                const __m512d xv = _mm512_mask_i32gather_pd(_mm512_setzero_pd(), lanes, idx, c.x, 8);
+                const __m512d yrel =
+                    _mm512_sub_pd(_mm512_mask_i32gather_pd(_mm512_setzero_pd(), lanes, idx, c.y, 8), base_y);
+                const __mmask8 in = _mm512_cmp_pd_mask(yrel, bottom, _CMP_GE_OQ) & _mm512_cmp_pd_mask(yrel, top, _CMP_LT_OQ);
+                __m256i col = _mm512_maskz_cvttpd_epi32(0xff, _mm512_mul_pd(xv, inv_w));
+                col = _mm256_min_epi32(_mm256_max_epi32(col, _mm256_setzero_si256()), last_col);
+                const __m256i row =
+                    _mm256_min_epi32(_mm512_maskz_cvttpd_epi32(0xff, _mm512_mul_pd(_mm512_sub_pd(yrel, bottom), inv_h)), last_row);
+                const __m256i cell = _mm256_add_epi32(col, _mm256_mullo_epi32(columns, row));
+                _mm256_mask_storeu_epi32(cells + q, lanes, _mm256_mask_blend_epi32(in, outside, cell));
+            }
+        }
+#else
         for (std::int32_t q = 0; q < nn; ++q) cells[q] = b.cell_of(c.x[near[q]], c.y[near[q]] - c.base_y);
+#endif
         for (std::int32_t q = 0; q < nn; ++q) {   // pass 1
             // Wide bases (10^5 cells and more, 30 paper widths) are out of the caches: each near
             // grain's cell range and the disks it names are fetched a few grains ahead (two
