@@ -1,5 +1,5 @@
 // The neighbour lists' candidate scan, shared by NeighbourList's search (neighbour_list.cpp) and
-// the thread team's row search (threaded_forces.cpp); its AVX-512 copy is
+// the thread team's (search_cells, for threaded_forces.cpp); its AVX-512 copy is
 // soft/pair_search_avx512.inc.
 #pragma once
 

@@ -1,5 +1,5 @@
 // The neighbour lists' candidate scan in AVX-512 lanes, shared by NeighbourList's search
-// (neighbour_list.cpp) and the thread team's row search (threaded_forces.cpp).  Included inside
+// (neighbour_list.cpp: search_pairs, and search_cells for the thread team's build).  Included inside
 // each file's SAWFLOW_BEGIN_AVX512 region and anonymous namespace, after <immintrin.h>; no
 // include guard, no includes.
 

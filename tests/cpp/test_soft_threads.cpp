@@ -143,8 +143,8 @@ TEST(SoftThreads, SetThreadsMidRunKeepsTheTrajectory) {
 }
 
 // The team's list against NeighbourList on random states: dense and dilute, walled and periodic
-// in y, wide boxes and grids too narrow for the half stencil (ncx < 3), 1 to 4 threads, the row
-// search of each simd path this CPU has.
+// in y, wide boxes and grids too narrow for the half stencil (ncx < 3), 1 to 4 threads, the
+// search of each simd path this CPU has; each thread's entries in list order.
 TEST(SoftThreads, TeamListIsNeighbourListEntryForEntry) {
     std::mt19937_64 rng(7);
     struct Box {
@@ -177,14 +177,18 @@ TEST(SoftThreads, TeamListIsNeighbourListEntryForEntry) {
                 // Every grain owned by one thread; every entry evaluated by its row's owner, and by
                 // its partner's owner too when they differ (a pair across a strip boundary).
                 std::vector<int> evaluations(partners.size(), 0);
-                for (int t = 0; t < T; ++t)
+                for (int t = 0; t < T; ++t) {
+                    std::int64_t previous = -1;
                     for (std::uint32_t e : tf.parts[static_cast<std::size_t>(t)].entries) {
                         const std::size_t k = e >> 2;
+                        EXPECT_LT(previous, static_cast<std::int64_t>(k));   // the serial kernel's order
+                        previous = static_cast<std::int64_t>(k);
                         const bool own_row = (e & 2u) != 0, own_partner = (e & 1u) != 0;
                         EXPECT_EQ(own_row, tf.owner[static_cast<std::size_t>(tf.owners[k])] == t);
                         EXPECT_EQ(own_partner, tf.owner[static_cast<std::size_t>(tf.partners[k])] == t);
                         ++evaluations[k];
                     }
+                }
                 for (std::size_t k = 0; k < partners.size(); ++k)
                     EXPECT_EQ(evaluations[k], tf.owner[static_cast<std::size_t>(owners[k])] ==
                                                       tf.owner[static_cast<std::size_t>(partners[k])]
