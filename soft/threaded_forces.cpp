@@ -8,7 +8,6 @@
 #include "soft/neighbour_list.hpp"
 #include "soft/thread_team.hpp"
 
-
 namespace sawflow::soft {
 
 void ThreadedForces::configure(int team_size, std::size_t n, double width_, double height_, bool periodic_y_,
