@@ -140,16 +140,33 @@ std::size_t search_cells_bound(const PairSearchGrid& g, int c0, int c1) {
     return bound;
 }
 
-// The stencil is stored as runs of consecutive cell indices [first, end): the grains of
-// consecutive cells are consecutive in cell order, so a run is scanned as one range (the three
-// cells of the row above, say, away from the periodic seam).  That keeps the visiting order and
-// makes the inner loops a few times longer, which saves most of their mispredicted exits.
-void build_stencil_runs(int ncx, int ncy, bool periodic_y, bool half, std::vector<std::int32_t>& stencil_start,
-                        std::vector<std::int32_t>& stencil) {
+CellGridShape::CellGridShape(double width, double height, double range, bool periodic_y, double ylo, double yhi) {
+    ncx = std::max(1, static_cast<int>(std::floor(width / range)));
+    cwx = width / ncx;
+    if (periodic_y) {
+        ncy = std::max(1, static_cast<int>(std::floor(height / range)));
+        cwy = height / ncy;
+        ymin = 0.0;
+    } else {
+        ncy = std::max(1, static_cast<int>(std::ceil((yhi - ylo) / range + 1e-9)));
+        cwy = range;
+        ymin = ylo;
+    }
+}
+
+// The runs: the grains of consecutive cells are consecutive in cell order, so a run is scanned
+// as one range (the three cells of the row above, say, away from the periodic seam).  That keeps
+// the visiting order and makes the inner loops a few times longer, which saves most of their
+// mispredicted exits.
+void StencilRuns::fit(int ncx_, int ncy_, bool periodic_y) {
+    if (ncx_ == ncx && ncy_ == ncy) return;
+    ncx = ncx_;
+    ncy = ncy_;
+    half = ncx >= 3 && (!periodic_y || ncy >= 3);
     static const int kForward[4][2] = {{1, 0}, {-1, 1}, {0, 1}, {1, 1}};
     const int ncell = ncx * ncy;
-    stencil_start.assign(static_cast<std::size_t>(ncell) + 1, 0);
-    stencil.clear();
+    start.assign(static_cast<std::size_t>(ncell) + 1, 0);
+    runs.clear();
     std::vector<int> cells;
     for (int c = 0; c < ncell; ++c) {
         const int cx = c % ncx, cy = c / ncx;
@@ -168,15 +185,14 @@ void build_stencil_runs(int ncx, int ncy, bool periodic_y, bool half, std::vecto
                 for (int ox = -1; ox <= 1; ++ox) add(ox, oy);
         }
         for (int cell : cells) {
-            if (stencil.size() > static_cast<std::size_t>(2 * stencil_start[static_cast<std::size_t>(c)]) &&
-                stencil.back() == cell)
-                ++stencil.back();   // continues the run
+            if (runs.size() > static_cast<std::size_t>(2 * start[static_cast<std::size_t>(c)]) && runs.back() == cell)
+                ++runs.back();   // continues the run
             else {
-                stencil.push_back(cell);
-                stencil.push_back(cell + 1);
+                runs.push_back(cell);
+                runs.push_back(cell + 1);
             }
         }
-        stencil_start[static_cast<std::size_t>(c) + 1] = static_cast<std::int32_t>(stencil.size() / 2);
+        start[static_cast<std::size_t>(c) + 1] = static_cast<std::int32_t>(runs.size() / 2);
     }
 }
 
@@ -208,36 +224,21 @@ void NeighbourList::set_simd_path(SimdPath path) {
 void NeighbourList::build(const std::vector<double>& x, const std::vector<double>& y) {
     const std::size_t n = x.size();
     ++builds_;
-    const int ncx = std::max(1, static_cast<int>(std::floor(width_ / range_)));
-    const double cwx = width_ / ncx;
-    double ymin = 0.0;
-    int ncy;
-    double cwy;
-    if (periodic_y_) {
-        ncy = std::max(1, static_cast<int>(std::floor(height_ / range_)));
-        cwy = height_ / ncy;
-    } else {
-        double ylo = n ? y[0] : 0.0, yhi = ylo;
+    double ylo = n ? y[0] : 0.0, yhi = ylo;
+    if (!periodic_y_)
         for (std::size_t i = 1; i < n; ++i) {
             ylo = std::min(ylo, y[i]);
             yhi = std::max(yhi, y[i]);
         }
-        ymin = ylo;
-        ncy = std::max(1, static_cast<int>(std::ceil((yhi - ylo) / range_ + 1e-9)));
-        cwy = range_;
-    }
-    const int ncell = ncx * ncy;
+    const CellGridShape grid(width_, height_, range_, periodic_y_, ylo, yhi);
+    const int ncx = grid.ncx, ncy = grid.ncy, ncell = ncx * ncy;
 
     // Counting sort of grains into cells; within a cell the grains stay in index order.
     grain_cell_.resize(n);
     grain_slot_.resize(n);
     cell_start_.assign(ncell + 1, 0);
     for (std::size_t i = 0; i < n; ++i) {
-        int cx = static_cast<int>(x[i] / cwx);
-        cx = std::clamp(cx, 0, ncx - 1);
-        int cy = static_cast<int>((y[i] - ymin) / cwy);
-        cy = std::clamp(cy, 0, ncy - 1);
-        grain_cell_[i] = cx + ncx * cy;
+        grain_cell_[i] = grid.cell_of(x[i], y[i]);
         ++cell_start_[grain_cell_[i] + 1];
     }
     for (int c = 0; c < ncell; ++c) cell_start_[c + 1] += cell_start_[c];
@@ -255,30 +256,10 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
         }
     }
 
-    // Half stencil: a grain meets the later grains of its own cell and every grain of the four
-    // "forward" cells (+1,0), (-1,+1), (0,+1), (+1,+1), so each pair of cells is visited once.
-    // Smaller grids fold stencil entries onto each other and use the full 3x3 stencil of distinct
-    // cells, keeping j > i.
-    const bool half = half_stencil_fits(ncx, ncy, periodic_y_);
-    if (ncx != stencil_ncx_ || ncy != stencil_ncy_) {
-        build_stencil_runs(ncx, ncy, periodic_y_, half, stencil_start_, stencil_);
-        stencil_ncx_ = ncx;
-        stencil_ncy_ = ncy;
-    }
-    PairSearchGrid g;
-    g.cell_start = cell_start_.data();
-    g.cell_grains = cell_grains_.data();
-    g.stencil_start = stencil_start_.data();
-    g.stencil = stencil_.data();
+    stencil_.fit(ncx, ncy, periodic_y_);   // (StencilRuns: the half stencil where it fits)
+    PairSearchGrid g(cell_start_, cell_grains_, cell_x_, cell_y_, stencil_, width_, height_, range_, periodic_y_);
     g.grain_cell = grain_cell_.data();
     g.grain_slot = grain_slot_.data();
-    g.cell_x = cell_x_.data();
-    g.cell_y = cell_y_.data();
-    g.width = width_;
-    g.height = height_;
-    g.rr_max = range_ * range_;
-    g.periodic_y = periodic_y_;
-    g.half = half;
     partners_.resize(search_cells_bound(g, 0, ncell) + 8);   // the AVX-512 search stores whole vectors at the count
     start_.resize(n + 1);
     const std::int32_t found = search_pairs(g, 0, n, simd_path_, partners_.data(), start_.data());

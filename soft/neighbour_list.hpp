@@ -9,6 +9,7 @@
 // spans the grains' current extent in y.
 #pragma once
 
+#include <algorithm>
 #include <cstdint>
 #include <vector>
 
@@ -16,29 +17,50 @@
 
 namespace sawflow::soft {
 
-// The cell grid of a list build and its pair search, shared by NeighbourList and the thread
-// team's build (soft/threaded_forces.cpp), so that both find the same pairs in the same way.
-// Grains are binned into cells (cell_start, cell_grains: cell order; cell_x, cell_y their
-// positions there; grain_cell, grain_slot each grain's cell and place in cell order).  The
-// stencil of cell c is the runs stencil[2 s], stencil[2 s + 1] (cells [first, end)) for s in
-// [stencil_start[c], stencil_start[c + 1]): with `half`, the four "forward" neighbours, so that
-// each pair of cells is visited once (own cell: its later grains); otherwise the 3 x 3 cells
-// around c, each once, keeping partners above the grain.
+// The cell grid of a list build: columns at least `range` wide across the width; rows `range`
+// high over the grains' extent [ylo, yhi] in y, or at least `range` high over the periodic
+// height.  Shared by NeighbourList and the thread team's build (soft/threaded_forces.cpp).
+struct CellGridShape {
+    int ncx = 1, ncy = 1;
+    double cwx = 1.0, cwy = 1.0, ymin = 0.0;   // cell sizes, and the grid's bottom
+    CellGridShape(double width, double height, double range, bool periodic_y, double ylo, double yhi);
+    int cell_of(double x, double y) const {
+        const int cx = std::clamp(static_cast<int>(x / cwx), 0, ncx - 1);
+        const int cy = std::clamp(static_cast<int>((y - ymin) / cwy), 0, ncy - 1);
+        return cx + ncx * cy;
+    }
+};
+
+// The stencil of each cell of an ncx x ncy grid as runs of consecutive cells: cell c's are
+// runs[2 s], runs[2 s + 1] (cells [first, end)) for s in [start[c], start[c + 1]).  With `half`,
+// the four "forward" neighbours (+1,0), (-1,+1), (0,+1), (+1,+1), so that each pair of cells is
+// visited once (the own cell: its later grains); otherwise, on grids with fewer than 3 cells
+// along a periodic direction, where the half stencil would fold onto itself, the 3 x 3 cells
+// around c, each once, keeping partners above the grain.  It depends on the grid's shape alone,
+// so fit() rebuilds it only when that changes.
+struct StencilRuns {
+    std::vector<std::int32_t> start, runs;
+    int ncx = -1, ncy = -1;
+    bool half = true;
+    void fit(int ncx, int ncy, bool periodic_y);
+};
+
+// A pair search's view of a grid: the grains binned into cells (cell_start, cell_grains: cell
+// order; cell_x, cell_y their positions there; for the search by index, grain_cell and
+// grain_slot: each grain's cell and place in cell order), the stencil, the box and the range.
 struct PairSearchGrid {
     const std::int32_t *cell_start = nullptr, *cell_grains = nullptr, *stencil_start = nullptr, *stencil = nullptr;
     const std::int32_t *grain_cell = nullptr, *grain_slot = nullptr;
     const double *cell_x = nullptr, *cell_y = nullptr;
     double width = 0.0, height = 0.0, rr_max = 0.0;
     bool periodic_y = false, half = true;
+    PairSearchGrid(const std::vector<std::int32_t>& cell_start_, const std::vector<std::int32_t>& cell_grains_,
+                   const std::vector<double>& cell_x_, const std::vector<double>& cell_y_, const StencilRuns& stencil_,
+                   double width_, double height_, double range, bool periodic_y_)
+        : cell_start(cell_start_.data()), cell_grains(cell_grains_.data()), stencil_start(stencil_.start.data()),
+          stencil(stencil_.runs.data()), cell_x(cell_x_.data()), cell_y(cell_y_.data()), width(width_),
+          height(height_), rr_max(range * range), periodic_y(periodic_y_), half(stencil_.half) {}
 };
-
-// Whether the half stencil applies: at least 3 cells along every periodic direction (smaller
-// grids would fold its entries onto each other).
-inline bool half_stencil_fits(int ncx, int ncy, bool periodic_y) { return ncx >= 3 && (!periodic_y || ncy >= 3); }
-
-// The stencil runs of an ncx x ncy grid (see PairSearchGrid): it depends on nothing else.
-void build_stencil_runs(int ncx, int ncy, bool periodic_y, bool half, std::vector<std::int32_t>& stencil_start,
-                        std::vector<std::int32_t>& stencil);
 
 // The pair search of grains [i0, i1): grain i's partners within the range (r^2 < rr_max, to the
 // nearest periodic image) are written from out[start[i - i0]] on, in the order of its stencil
@@ -85,9 +107,8 @@ private:
     std::vector<std::int32_t> start_, partners_, owners_;
     std::vector<std::int32_t> lo_, hi_, by_hi_lo_, by_hi_hi_, count_lo_, count_hi_;   // canonical_order's scratch
     std::vector<std::int32_t> cell_start_, cell_grains_, grain_cell_, grain_slot_;
-    std::vector<std::int32_t> stencil_start_, stencil_;   // PairSearchGrid's
+    StencilRuns stencil_;
     std::vector<double> cell_x_, cell_y_;   // positions in cell order (contiguous in the pair search)
-    int stencil_ncx_ = -1, stencil_ncy_ = -1;   // grid the stencil was built for (it depends on nothing else)
     std::int64_t builds_ = 0;
     SimdPath simd_path_ = native_simd_path();
 };

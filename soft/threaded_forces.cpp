@@ -40,8 +40,7 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
     Part& p = parts[static_cast<std::size_t>(t)];
     const GrainSlice sl = grain_slice(n, t, T);
 
-    // The grid of NeighbourList::build: columns at least the list range wide, rows the range
-    // high over the grains' extent (or the periodic height).
+    // NeighbourList's grid (CellGridShape), over the grains' extent in y.
     p.ylo = std::numeric_limits<double>::infinity();
     p.yhi = -std::numeric_limits<double>::infinity();
     if (!periodic_y)
@@ -50,32 +49,19 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
             p.yhi = std::max(p.yhi, y[i]);
         }
     team.barrier();
-    const int ncx = std::max(1, static_cast<int>(std::floor(width / range)));
-    const double cwx = width / ncx;
-    double ymin = 0.0, cwy;
-    int ncy;
-    if (periodic_y) {
-        ncy = std::max(1, static_cast<int>(std::floor(height / range)));
-        cwy = height / ncy;
-    } else {
-        double ylo = std::numeric_limits<double>::infinity(), yhi = -ylo;
-        for (const Part& q : parts) {
-            ylo = std::min(ylo, q.ylo);
-            yhi = std::max(yhi, q.yhi);
-        }
-        if (n == 0) ylo = yhi = 0.0;
-        ymin = ylo;
-        ncy = std::max(1, static_cast<int>(std::ceil((yhi - ylo) / range + 1e-9)));
-        cwy = range;
+    double ylo = std::numeric_limits<double>::infinity(), yhi = -ylo;
+    for (const Part& q : parts) {
+        ylo = std::min(ylo, q.ylo);
+        yhi = std::max(yhi, q.yhi);
     }
-    const int ncell = ncx * ncy;
+    if (n == 0) ylo = yhi = 0.0;
+    const CellGridShape grid(width, height, range, periodic_y, ylo, yhi);
+    const int ncx = grid.ncx, ncy = grid.ncy, ncell = ncx * ncy;
 
     // Cells of the slice's grains and this thread's count per cell.
     p.cell_count.assign(static_cast<std::size_t>(ncell), 0);
     for (std::size_t i = sl.begin; i < sl.end; ++i) {
-        const int cx = std::clamp(static_cast<int>(x[i] / cwx), 0, ncx - 1);
-        const int cy = std::clamp(static_cast<int>((y[i] - ymin) / cwy), 0, ncy - 1);
-        grain_cell_[i] = cx + ncx * cy;
+        grain_cell_[i] = grid.cell_of(x[i], y[i]);
         ++p.cell_count[static_cast<std::size_t>(grain_cell_[i])];
     }
     team.barrier();
@@ -92,11 +78,7 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
         }
         cell_start_[static_cast<std::size_t>(ncell)] = run;
         assign_columns(n);
-        if (ncx != stencil_ncx_ || ncy != stencil_ncy_) {
-            build_stencil_runs(ncx, ncy, periodic_y, half_stencil_fits(ncx, ncy, periodic_y), stencil_start_, stencil_);
-            stencil_ncx_ = ncx;
-            stencil_ncy_ = ncy;
-        }
+        stencil_.fit(ncx, ncy, periodic_y);
     }
     team.barrier();
     // The slice's owners (the strips are known once the cells are).
@@ -130,18 +112,7 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
     // of the list) from every thread, sorts them by the higher index and then, stably, by the
     // lower one.  The order the pairs were found in does not matter: the result is the unique
     // sorted list.
-    PairSearchGrid g;
-    g.cell_start = cell_start_.data();
-    g.cell_grains = cell_grains_.data();
-    g.stencil_start = stencil_start_.data();
-    g.stencil = stencil_.data();
-    g.cell_x = cell_x_.data();
-    g.cell_y = cell_y_.data();
-    g.width = width;
-    g.height = height;
-    g.rr_max = range * range;
-    g.periodic_y = periodic_y;
-    g.half = half_stencil_fits(ncx, ncy, periodic_y);
+    const PairSearchGrid g(cell_start_, cell_grains_, cell_x_, cell_y_, stencil_, width, height, range, periodic_y);
     int cx0 = ncx, cx1 = 0;   // the strip's columns [cx0, cx1) (column_owner_ ascends)
     for (int cx = 0; cx < ncx; ++cx)
         if (column_owner_[static_cast<std::size_t>(cx)] == t) {

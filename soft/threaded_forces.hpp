@@ -115,10 +115,8 @@ private:
     void assign_columns(std::size_t n);
     void assign_entries(int t);
     int ncx_ = 1, ncy_ = 1;
-    double cwx_ = 1.0, cwy_ = 1.0, ymin_ = 0.0;
     std::vector<std::int32_t> grain_cell_, cell_start_, cell_fill_, cell_grains_, column_owner_;
-    std::vector<std::int32_t> stencil_start_, stencil_;   // PairSearchGrid's
-    int stencil_ncx_ = -1, stencil_ncy_ = -1;
+    StencilRuns stencil_;
     std::vector<int> block_thread_;                   // per ledger block, the thread of its slice
     std::vector<double> cell_x_, cell_y_;
 };
