@@ -241,9 +241,11 @@ class SoftEngine(_Engine):
         # Any count gives the same trajectory bit for bit.  The default (DEFAULT_THREADS = None):
         # the idle cores, looked at only for a layer the engine would split.
         if threads is None and DEFAULT_THREADS is None:
+            # Whether it would split the layer is the engine's own rule: its threads_used on two
+            # (asked before any step, so no team starts for the question).
             e = core.SoftEngine(scene, 1)
-            if e.size >= 2 * e.grains_per_thread:
-                e.threads = check_threads(None, core.SoftEngine.max_threads, "soft")
+            e.threads = 2
+            e.threads = check_threads(None, core.SoftEngine.max_threads, "soft") if e.threads_used > 1 else 1
             return e
         return core.SoftEngine(scene, check_threads(threads, core.SoftEngine.max_threads, "soft"))
 

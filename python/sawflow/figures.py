@@ -77,7 +77,8 @@ day the host ran the benchmarks 40-50 % slower than the day before): 3040 s of w
 points run and 33 placed from a sibling figure, the workers inside points 99.6 % of the time;
 the points averaged 51.6 ns per grain-step (their own times summed to 6057 s), which is about
 the 50 ns the estimate above assumes. Again later that day: 2794 s (47.6 ns per grain-step in
-points), with datasets identical to the first run's to the last bit.
+points), with datasets identical to the first run's to the last bit, and after the base loop's
+vector parts, 2468 s (41.8 ns), the datasets again identical.
 
 The ``tiny`` preset (10 grains a layer in a box 10 wide, 4 cycles, 2 blocks, 2 x 2 grids) is
 for tests only: it exercises every drawing path in seconds and measures nothing. Its grids
