@@ -82,6 +82,13 @@ void export_soft_engine(py::module_& m) {
         .def_property("grains_per_thread", &SoftEngine::grains_per_thread, &SoftEngine::set_grains_per_thread,
                       "A step uses at most one thread per this many grains (default 5000; small layers "
                       "run serially).")
+        .def_property("spatial_order_grains", &SoftEngine::spatial_order_grains,
+                      &SoftEngine::set_spatial_order_grains,
+                      "Layers of at least this many grains (default 4096) are kept internally in a spatial "
+                      "order, renumbered at every cycle boundary and set_state: faster, the same trajectory "
+                      "for any thread count, different from the user's order's in rounding only. The "
+                      "interface is always in the user's order. Applies from the next cycle boundary.")
+        .def_readonly_static("default_spatial_order_grains", &SoftEngine::default_spatial_order_grains)
         .def_static("default_threads", &SoftEngine::default_threads,
                     "Every core this process may run on (its CPU affinity).")
         .def_readonly_static("max_threads", &SoftEngine::max_threads)

@@ -247,11 +247,9 @@ public:
     ForceContext context_at(std::int64_t s, bool team_list) const;
     [[noreturn]] void fail_overlap() const;
     [[noreturn]] void fail_too_fast() const;
-    // Team parts, called by every thread t: the list and domains; the forces gathered by grain.
+    // Team parts, called by every thread t: the list and domains, their base records.
     void ensure_team(int size);
     void team_build(int t, GrainSlice sl);
-    void gather_forces(GrainSlice sl);
-    void team_kick_and_ledger(GrainSlice sl, bool reflected);
     GrainSlice kick_slice(int t, int threads) const;
     void base_ledger_blocks(GrainSlice sl);
     void publish_records(int t);
@@ -266,6 +264,20 @@ public:
     double z_offset() const { return has_base ? drive.position(time_at(step)) : 0.0; }
     core::EnergyLedger ledger_now() const;
     void resize(std::size_t n);
+    // Every per-grain array, in the internal order (resize, permute_grains).
+    std::array<std::vector<double>*, 25> grain_arrays() {
+        return {&x,      &y,     &vx,     &vy,     &w,       &sigma, &mass, &inv_mass, &inertia,
+                &inv_inertia, &fx, &fy,   &fdx,    &fdy,     &torque, &xu,  &vpx,  &vpy,     &wp,
+                &fgtx,   &fgty,  &x_built, &y_built, &wall_work, &wall_move};
+    }
+    // The spatial order of a wide layer (see `order`), or the user's order below
+    // spatial_order_grains; the per-grain arrays are permuted in place (their storage stays).
+    void renumber();
+    void to_user_order();   // back to the identity order (set_state)
+    void permute_grains(const std::vector<std::int32_t>& from);   // a[k] = a_before[from[k]]
+    std::size_t user_grain(std::size_t k) const { return order.empty() ? k : static_cast<std::size_t>(order[k]); }
+    // a (a per-grain array) in the user's order.
+    std::vector<double> user_view(const std::vector<double>& a) const;
     void set_masses();
     // The serial and the team's force kernels for the diameters (uniform_diameter) and a path;
     // a path this build or CPU lacks is refused before either changes.
@@ -290,6 +302,20 @@ public:
     std::int64_t steps_per_cycle;
     std::int64_t step = 0, cycle = 0;
 
+    // Wide layers are kept in a spatial order of their own: at every cycle boundary (and
+    // set_state) a layer of at least spatial_order_grains grains is renumbered by the cells of
+    // the list grid's columns, column by column and each column bottom up, the user's index
+    // breaking ties inside a cell, so that a grain's neighbours lie near it in memory and each
+    // thread's strip (whole cell columns, soft/threaded_forces.hpp) is one contiguous range of
+    // grains for the drift, the forces and the kick alike.  The order is a function of the
+    // state at the boundary alone (not of the previous order or the thread count), so a run
+    // restored from a checkpoint, which holds the user's order, continues bit for bit.  Every
+    // array below is in this internal order; the public interface, the observers and the
+    // checkpoints see the user's.  The sums over grains (forces, ledger) follow the internal
+    // order, so a renumbered layer's trajectory differs from the unrenumbered one in rounding
+    // only; layers below the threshold keep the user's order and their bits.
+    std::vector<std::int32_t> order;   // order[k]: the user's grain at internal slot k; empty: the identity
+    std::int64_t spatial_order_grains = SoftEngine::default_spatial_order_grains;
     std::vector<double> x, y, vx, vy, w, sigma, mass, inv_mass, inertia, inv_inertia;
     // Per grain, the walls' work of the latest drift: its F_n part and the factor of F_{n+1}
     // (0 unless reflected; drift_body, kick_and_ledger_blocks).
@@ -461,13 +487,73 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s, int threads_)
 }
 
 void SoftEngineImpl::resize(std::size_t n) {
-    for (auto* v : {&x, &y, &vx, &vy, &w, &sigma, &mass, &inv_mass, &inertia, &inv_inertia, &fx, &fy, &fdx, &fdy,
-                    &torque, &xu, &vpx, &vpy, &wp, &fgtx, &fgty, &x_built, &y_built, &wall_work, &wall_move})
-        v->assign(n, 0.0);
+    for (auto* v : grain_arrays()) v->assign(n, 0.0);
+    order.clear();
     ledger_blocks.assign(static_cast<std::size_t>((n + kLedgerBlock - 1) / kLedgerBlock), LedgerSums{});
     skin_blocks.assign(ledger_blocks.size(), {0.0, 0.0});
     list_team = 0;   // the list, the team's domains and scratch are for the old count
     threaded.threads = 0;
+}
+
+void SoftEngineImpl::permute_grains(const std::vector<std::int32_t>& from) {
+    std::vector<double> before;
+    for (std::vector<double>* v : grain_arrays()) {
+        before.assign(v->begin(), v->end());
+        double* a = v->data();
+        for (std::size_t k = 0; k < from.size(); ++k) a[k] = before[static_cast<std::size_t>(from[k])];
+    }
+}
+
+std::vector<double> SoftEngineImpl::user_view(const std::vector<double>& a) const {
+    if (order.empty()) return a;
+    std::vector<double> out(a.size());
+    for (std::size_t k = 0; k < a.size(); ++k) out[static_cast<std::size_t>(order[k])] = a[k];
+    return out;
+}
+
+// The grains by cell of the list grid (its columns, rows over the layer's extent), column-major,
+// and by the user's index within a cell: a counting sort over the user's grains in their order.
+void SoftEngineImpl::renumber() {
+    const std::size_t n = x.size();
+    std::vector<std::int32_t> next;   // next[k]: the user's grain at the new slot k; empty: the identity
+    if (n > 0 && static_cast<std::int64_t>(n) >= spatial_order_grains) {
+        const auto [lo, hi] = std::minmax_element(y.begin(), y.end());
+        const CellGridShape grid(scene.box.width, scene.box.height, nlist.list_range(), periodic_y, *lo, *hi);
+        std::vector<std::int32_t> key(n), first(static_cast<std::size_t>(grid.ncx) * grid.ncy + 1, 0);
+        for (std::size_t k = 0; k < n; ++k) {
+            const int cx = std::clamp(static_cast<int>(x[k] / grid.cwx), 0, grid.ncx - 1);
+            const int cy = std::clamp(static_cast<int>((y[k] - grid.ymin) / grid.cwy), 0, grid.ncy - 1);
+            const std::int32_t c = cx * grid.ncy + cy;
+            key[user_grain(k)] = c;
+            ++first[static_cast<std::size_t>(c) + 1];
+        }
+        for (std::size_t c = 1; c < first.size(); ++c) first[c] += first[c - 1];
+        next.resize(n);
+        for (std::size_t u = 0; u < n; ++u) next[static_cast<std::size_t>(first[static_cast<std::size_t>(key[u])]++)] =
+            static_cast<std::int32_t>(u);
+        bool identity = true;
+        for (std::size_t k = 0; k < n && identity; ++k) identity = next[k] == static_cast<std::int32_t>(k);
+        if (identity) next.clear();
+    }
+    if (next == order) return;
+    // A pending elastic energy is of the list and arrays in the old order: take it now.
+    elastic_energy();
+    std::vector<std::int32_t> slot(n), from(n);   // slot[u]: grain u's slot now
+    for (std::size_t k = 0; k < n; ++k) slot[user_grain(k)] = static_cast<std::int32_t>(k);
+    for (std::size_t k = 0; k < n; ++k) from[k] = slot[next.empty() ? k : static_cast<std::size_t>(next[k])];
+    permute_grains(from);
+    order = std::move(next);
+    rebuild_pending = true;   // the list and the team's domains hold the old slots
+}
+
+void SoftEngineImpl::to_user_order() {
+    if (order.empty()) return;
+    elastic_energy();   // as in renumber
+    std::vector<std::int32_t> from(order.size());
+    for (std::size_t k = 0; k < order.size(); ++k) from[static_cast<std::size_t>(order[k])] = static_cast<std::int32_t>(k);
+    permute_grains(from);
+    order.clear();
+    rebuild_pending = true;
 }
 
 // Forces of a state given from outside (construction, set_state, restore): the velocity-dependent
@@ -555,7 +641,7 @@ ForceContext SoftEngineImpl::context_at(std::int64_t s, bool team_list) const {
     c.base_v = has_base ? drive.velocity(t) : 0.0;
     c.base_sigma = scene.base.disk_diameter;
     c.set_contact(contact);
-    // Outputs (the serial kernel's; the team kernel writes its parts' arrays).
+    // Outputs (the team kernel writes each grain's from the thread that owns it).
     auto* self = const_cast<SoftEngineImpl*>(this);
     c.set_outputs(self->fx.data(), self->fy.data(), self->fdx.data(), self->fdy.data(), self->torque.data(),
                   self->fgtx.data(), self->fgty.data());
@@ -595,8 +681,6 @@ void SoftEngineImpl::compute_forces() {
         if (t == 0) ctx = c;
         team_kernel(c, threaded, t);
         publish_records(t);
-        team_->barrier();
-        gather_forces(sl);
     });
     energy_pending = true;
     if (threaded.any_overlap()) {
@@ -631,7 +715,7 @@ void SoftEngineImpl::team_build(int t, GrainSlice sl) {
 }
 
 // Thread t's share of the kick and the ledger (and of the next drift): whole ledger blocks,
-// split so that the threads' costs -- 8 per grain (gather, kick, ledger, the next drift) and 5
+// split so that the threads' costs -- 8 per grain (kick, ledger, the next drift; measured with the gather of parts the forces no longer use) and 5
 // per base record (base_ledger_blocks): fitted to per-thread times at N = 10800 on 2 threads,
 // 12.9 ns per grain and 7.6 ns per record -- are as equal as whole blocks allow (each boundary at
 // the block nearest its share of the total).  The records belong to the grains near the base, which a split by index alone
@@ -671,8 +755,6 @@ void SoftEngineImpl::publish_records(int t) {
 }
 
 void SoftEngineImpl::serial_rerun() {
-    for (ThreadedForces::Part& p : threaded.parts)   // left unread by the stopped step
-        for (auto* v : {&p.fx, &p.fy, &p.fdx, &p.fdy, &p.torque, &p.fgtx, &p.fgty}) std::fill(v->begin(), v->end(), 0.0);
     for (auto* v : {&fx, &fy, &fdx, &fdy, &torque, &fgtx, &fgty}) std::fill(v->begin(), v->end(), 0.0);
     ctx.base_dissipation_count = 0;
     ctx.overlap_i = -1;
@@ -699,9 +781,15 @@ double SoftEngineImpl::elastic_energy() const {
 }
 
 void SoftEngineImpl::fail_overlap() const {
-    const std::string partner = ctx.overlap_j >= 0 ? "grain " + std::to_string(ctx.overlap_j)
-                                                   : "base disk " + std::to_string(-1 - ctx.overlap_j);
-    fail("grain " + std::to_string(ctx.overlap_i) + " and " + partner + " overlap to r = " + fmt(ctx.overlap_ratio) +
+    // The user's grains, the lower index first (as the list's pairs are in the user's order).
+    std::size_t first = user_grain(static_cast<std::size_t>(ctx.overlap_i));
+    std::string partner = "base disk " + std::to_string(-1 - ctx.overlap_j);
+    if (ctx.overlap_j >= 0) {
+        const std::size_t other = user_grain(static_cast<std::size_t>(ctx.overlap_j));
+        partner = "grain " + std::to_string(std::max(first, other));
+        first = std::min(first, other);
+    }
+    fail("grain " + std::to_string(first) + " and " + partner + " overlap to r = " + fmt(ctx.overlap_ratio) +
          " sigma, deeper than the '" + core::contact_law_name(contact_law) + "' law can hold (limit " +
          fmt(law_min_factor(contact)) + " sigma)." +
          (undamped_drive()
@@ -748,78 +836,6 @@ void kick_avx512(const KickArrays& a, std::size_t i0, std::size_t i1, double hal
 SAWFLOW_END_AVX512
 #endif
 
-// The team's forces of grains [i0, i1) into the engine's arrays, each from its owner's part, and
-// the owner's entries zeroed for the next evaluation (a part is +0 wherever its thread does not
-// own the grain): part by part, elementwise under the ownership mask, so that it vectorises with
-// masked loads and stores and touches no other part's lines.  The same values as a gather by
-// owner (ThreadedForces::Part, soft/threaded_forces.hpp).
-struct TeamForceArrays {
-    double *__restrict fx, *__restrict fy, *__restrict fdx, *__restrict fdy, *__restrict torque, *__restrict fgtx,
-        *__restrict fgty;
-};
-
-[[gnu::always_inline]] inline void team_gather_body(const TeamForceArrays& a, ThreadedForces::Part* parts, int threads,
-                                                    const std::int32_t* __restrict owner, std::size_t i0, std::size_t i1,
-                                                    bool tangential) {
-    double *__restrict fx = a.fx, *__restrict fy = a.fy, *__restrict fdx = a.fdx, *__restrict fdy = a.fdy;
-    for (int u = 0; u < threads; ++u) {
-        ThreadedForces::Part& p = parts[u];
-        double *__restrict pfx = p.fx.data(), *__restrict pfy = p.fy.data(), *__restrict pfdx = p.fdx.data(),
-                           *__restrict pfdy = p.fdy.data();
-#pragma omp simd
-        for (std::size_t i = i0; i < i1; ++i)
-            if (owner[i] == u) {
-                fx[i] = pfx[i];
-                fy[i] = pfy[i];
-                fdx[i] = pfdx[i];
-                fdy[i] = pfdy[i];
-                pfx[i] = 0.0;
-                pfy[i] = 0.0;
-                pfdx[i] = 0.0;
-                pfdy[i] = 0.0;
-            }
-        if (tangential) {
-            double *__restrict t = a.torque, *__restrict gx = a.fgtx, *__restrict gy = a.fgty;
-            double *__restrict pt = p.torque.data(), *__restrict pgx = p.fgtx.data(), *__restrict pgy = p.fgty.data();
-#pragma omp simd
-            for (std::size_t i = i0; i < i1; ++i)
-                if (owner[i] == u) {
-                    t[i] = pt[i];
-                    gx[i] = pgx[i];
-                    gy[i] = pgy[i];
-                    pt[i] = 0.0;
-                    pgx[i] = 0.0;
-                    pgy[i] = 0.0;
-                }
-        }
-    }
-}
-
-void team_gather(const TeamForceArrays& a, ThreadedForces::Part* parts, int threads, const std::int32_t* owner,
-                 std::size_t i0, std::size_t i1, bool tangential) {
-    team_gather_body(a, parts, threads, owner, i0, i1, tangential);
-}
-
-#if SAWFLOW_SIMD_AVX512
-SAWFLOW_BEGIN_AVX512
-void team_gather_avx512(const TeamForceArrays& a, ThreadedForces::Part* parts, int threads, const std::int32_t* owner,
-                        std::size_t i0, std::size_t i1, bool tangential) {
-    team_gather_body(a, parts, threads, owner, i0, i1, tangential);
-}
-SAWFLOW_END_AVX512
-#endif
-
-using TeamGatherFunction = void (*)(const TeamForceArrays&, ThreadedForces::Part*, int, const std::int32_t*, std::size_t,
-                                    std::size_t, bool);
-
-TeamGatherFunction select_team_gather(SimdPath path) {
-#if SAWFLOW_SIMD_AVX512
-    if (path == SimdPath::avx512) return team_gather_avx512;
-#endif
-    (void)path;
-    return team_gather;
-}
-
 using KickFunction = void (*)(const KickArrays&, std::size_t, std::size_t, double, double, bool);
 
 KickFunction select_kick(SimdPath path) {
@@ -832,19 +848,6 @@ KickFunction select_kick(SimdPath path) {
 
 }  // namespace
 
-// The engine's force arrays of grains [sl.begin, sl.end) from their owners' parts (team_gather).
-void SoftEngineImpl::gather_forces(GrainSlice sl) {
-    const TeamForceArrays arrays{fx.data(), fy.data(), fdx.data(), fdy.data(), torque.data(), fgtx.data(), fgty.data()};
-    select_team_gather(simd_path)(arrays, threaded.parts.data(), threaded.threads, threaded.owner.data(), sl.begin,
-                                  sl.end, tangential);
-}
-
-// The team's forces of the slice gathered from their owners' parts, then the serial kick and
-// ledger blocks on the slice: the same arithmetic, value for value.
-void SoftEngineImpl::team_kick_and_ledger(GrainSlice sl, bool reflected) {
-    gather_forces(sl);
-    kick_and_ledger_blocks(true, sl, reflected);
-}
 
 
 // Second half kick v_n = v_{n-1/2} + dt/2 a_n (skipped at construction and after set_state,
@@ -1020,12 +1023,18 @@ void SoftEngineImpl::step_once() {
 }
 
 void SoftEngineImpl::fail_too_fast() const {
-    // The first grain past the limit (a reflection keeps |v|).
+    // The user's first grain past the limit (a reflection keeps |v|), or the last grain if none
+    // is (the drift's flag then came from a non-finite speed the test below cannot see).
     const double limit2 = v_limit * v_limit;
+    const std::size_t n = x.size();
+    std::size_t bad_user = n;
+    for (std::size_t k = 0; k < n; ++k)
+        if (!(vx[k] * vx[k] + vy[k] * vy[k] <= limit2)) bad_user = std::min(bad_user, user_grain(k));
+    if (bad_user == n) bad_user = n - 1;
     std::size_t bad = 0;
-    while (bad + 1 < x.size() && vx[bad] * vx[bad] + vy[bad] * vy[bad] <= limit2) ++bad;
+    while (user_grain(bad) != bad_user) ++bad;
     const double v = std::hypot(vx[bad], vy[bad]);
-    fail("grain " + std::to_string(bad) +
+    fail("grain " + std::to_string(bad_user) +
          (std::isfinite(v) ? " reached speed " + fmt(v) : std::string(" has a non-finite velocity")) +
          " (runaway limit " + fmt(v_limit) + ", the smaller of 20 times the largest speed the drive, a fall "
          "through the box or the given state can produce, and half the smallest diameter per step): the "
@@ -1090,14 +1099,15 @@ bool SoftEngineImpl::team_within_skin(int t, GrainSlice sl) {
 }
 
 void SoftEngineImpl::begin_cycle() {
-    observer.begin(y, z_offset(), xu);
+    renumber();
+    observer.begin(user_view(y), z_offset(), user_view(xu));
     // The neighbour list is rebuilt at the first step of every cycle, so that the state at a
     // cycle boundary determines the rest of the run (a restart continues bit for bit).
     rebuild_pending = true;
 }
 
 core::CycleRecord SoftEngineImpl::end_cycle() {
-    return observer.end(cycle, time_at(step), period, xu, ledger_now());
+    return observer.end(cycle, time_at(step), period, user_view(xu), ledger_now());
 }
 
 std::vector<core::CycleRecord> SoftEngineImpl::run_to_step(std::int64_t target) {
@@ -1180,7 +1190,7 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
                 break;
             }
             moved = kick_slice(t, T);
-            team_kick_and_ledger(moved, booked && hits + lows > 0);
+            kick_and_ledger_blocks(true, moved, booked && hits + lows > 0);
             ledger_open = true;
             if (s % steps_per_cycle == 0) {
                 team_->barrier();
@@ -1201,7 +1211,9 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
         }
     });
     if (last_ledger_open) finish_ledger(true);
-    energy_pending = true;
+    // The last evaluation's elastic energy is not taken yet, unless it ended a cycle: end_cycle
+    // took it, before begin_cycle's renumber left the team's list in the old slots.
+    if (too_fast || overlap || step % steps_per_cycle != 0) energy_pending = true;
     if (too_fast) fail_too_fast();
     if (overlap) {
         serial_rerun();
@@ -1254,14 +1266,14 @@ double SoftEngine::period() const { return impl_->period; }
 std::int64_t SoftEngine::step() const { return impl_->step; }
 std::int64_t SoftEngine::cycle() const { return impl_->cycle; }
 std::size_t SoftEngine::size() const { return impl_->x.size(); }
-std::vector<double> SoftEngine::x() const { return impl_->x; }
-std::vector<double> SoftEngine::y() const { return impl_->y; }
-std::vector<double> SoftEngine::vx() const { return impl_->vx; }
-std::vector<double> SoftEngine::vy() const { return impl_->vy; }
-std::vector<double> SoftEngine::omega() const { return impl_->w; }
-std::vector<double> SoftEngine::diameter() const { return impl_->sigma; }
-std::vector<double> SoftEngine::mass() const { return impl_->mass; }
-std::vector<double> SoftEngine::x_unwrapped() const { return impl_->xu; }
+std::vector<double> SoftEngine::x() const { return impl_->user_view(impl_->x); }
+std::vector<double> SoftEngine::y() const { return impl_->user_view(impl_->y); }
+std::vector<double> SoftEngine::vx() const { return impl_->user_view(impl_->vx); }
+std::vector<double> SoftEngine::vy() const { return impl_->user_view(impl_->vy); }
+std::vector<double> SoftEngine::omega() const { return impl_->user_view(impl_->w); }
+std::vector<double> SoftEngine::diameter() const { return impl_->user_view(impl_->sigma); }
+std::vector<double> SoftEngine::mass() const { return impl_->user_view(impl_->mass); }
+std::vector<double> SoftEngine::x_unwrapped() const { return impl_->user_view(impl_->xu); }
 double SoftEngine::base_offset() const { return impl_->has_base ? impl_->drive.position(time()) : 0.0; }
 core::EnergyLedger SoftEngine::energy() const { return impl_->ledger_now(); }
 std::int64_t SoftEngine::top_wall_hits() const { return impl_->top_hits_total; }
@@ -1275,6 +1287,12 @@ void SoftEngine::set_simd_path(SimdPath path) {
 int SoftEngine::threads() const { return impl_->threads; }
 int SoftEngine::threads_used() const { return impl_->team(); }
 void SoftEngine::set_threads(int threads) { impl_->threads = checked_threads(threads); }
+std::int64_t SoftEngine::spatial_order_grains() const { return impl_->spatial_order_grains; }
+void SoftEngine::set_spatial_order_grains(std::int64_t n) {
+    if (n < 1)
+        throw std::invalid_argument("spatial_order_grains = " + std::to_string(n) + " must be at least 1");
+    impl_->spatial_order_grains = n;   // from the next cycle boundary or set_state on
+}
 std::int64_t SoftEngine::grains_per_thread() const { return impl_->grains_per_thread; }
 void SoftEngine::set_grains_per_thread(std::int64_t n) {
     if (n < 1) throw std::invalid_argument("grains_per_thread = " + std::to_string(n) + " must be at least 1");
@@ -1296,13 +1314,16 @@ void SoftEngine::set_state(const std::vector<double>& x, const std::vector<doubl
     // Inside the box (core/state_check.hpp), checked before anything changes.
     core::BoxBounds box{e.scene.box.width, e.scene.box.height, e.periodic_y, e.has_base ? &e.geometry : nullptr,
                         e.z_offset()};
-    core::check_in_box(box, x.empty() ? e.x : x, y.empty() ? e.y : y, diameter.empty() ? e.sigma : diameter);
+    // (The engine's arrays in the user's order: the given ones are.)
+    const std::vector<double> x_now = e.user_view(e.x), y_now = e.user_view(e.y), d_now = e.user_view(e.sigma),
+                              vx_now = e.user_view(e.vx), vy_now = e.user_view(e.vy);
+    core::check_in_box(box, x.empty() ? x_now : x, y.empty() ? y_now : y, diameter.empty() ? d_now : diameter);
     {
         // Faster than half the smallest diameter per step a grain can pass through a partner
         // between two force evaluations (the runaway limit's bound, reset_runaway_limit).
-        const std::vector<double>& d = diameter.empty() ? e.sigma : diameter;
-        const std::vector<double>& ux = vx.empty() ? e.vx : vx;
-        const std::vector<double>& uy = vy.empty() ? e.vy : vy;
+        const std::vector<double>& d = diameter.empty() ? d_now : diameter;
+        const std::vector<double>& ux = vx.empty() ? vx_now : vx;
+        const std::vector<double>& uy = vy.empty() ? vy_now : vy;
         const double vmax = 0.5 * *std::min_element(d.begin(), d.end()) / e.dt;
         for (std::size_t i = 0; i < n; ++i) {
             const double v = std::hypot(ux[i], uy[i]);
@@ -1314,6 +1335,7 @@ void SoftEngine::set_state(const std::vector<double>& x, const std::vector<doubl
                                             "through a partner between two force evaluations)");
         }
     }
+    e.to_user_order();
     if (!diameter.empty()) {
         e.resize(n);
         e.sigma = diameter;
@@ -1332,10 +1354,11 @@ void SoftEngine::set_state(const std::vector<double>& x, const std::vector<doubl
     if (!vx.empty()) e.vx = vx;
     if (!vy.empty()) e.vy = vy;
     if (!omega.empty()) e.w = omega;
+    e.renumber();
     e.reset_runaway_limit();
     e.forces_of_given_state();
     e.second_kick_and_ledger(false, false);
-    e.observer.reassign(e.y, e.z_offset(), e.xu);
+    e.observer.reassign(e.user_view(e.y), e.z_offset(), e.user_view(e.xu));
     e.rebuild_pending = true;
 }
 
@@ -1347,19 +1370,20 @@ SoftCheckpoint SoftEngine::checkpoint() const {
     SoftCheckpoint c;
     c.step = e.step;
     c.cycle = e.cycle;
-    c.x = e.x;
-    c.y = e.y;
-    c.vx = e.vx;
-    c.vy = e.vy;
-    c.omega = e.w;
-    c.fx = e.fx;
-    c.fy = e.fy;
-    c.torque = e.torque;
-    c.x_unwrapped = e.xu;
-    c.diameter = e.sigma;
+    // In the user's order: restore derives the internal order from the state (renumber).
+    c.x = e.user_view(e.x);
+    c.y = e.user_view(e.y);
+    c.vx = e.user_view(e.vx);
+    c.vy = e.user_view(e.vy);
+    c.omega = e.user_view(e.w);
+    c.fx = e.user_view(e.fx);
+    c.fy = e.user_view(e.fy);
+    c.torque = e.user_view(e.torque);
+    c.x_unwrapped = e.user_view(e.xu);
+    c.diameter = e.user_view(e.sigma);
     c.boundary_power = {e.step_work, e.step_diss, e.step_channels.normal_grain, e.step_channels.tangential_grain,
                         e.step_channels.normal_base, e.step_channels.tangential_base};
-    c.fy_dissipative = e.fdy;
+    c.fy_dissipative = e.user_view(e.fdy);
     c.work_base_total = e.work_total;
     c.work_walls_total = e.walls_total;
     c.dissipated_total = e.diss_total;

@@ -115,6 +115,15 @@ public:
     int threads_used() const;
     std::int64_t grains_per_thread() const;
     void set_grains_per_thread(std::int64_t n);
+    // Layers of at least spatial_order_grains() grains (default 4096) are kept internally in a
+    // spatial order, renumbered at every cycle boundary and set_state (soft_engine.cpp, `order`):
+    // every thread count gives the same trajectory, which differs from the user's order's in
+    // rounding only; the interface is always in the user's order.  Smaller layers keep the user's
+    // order (and the trajectories of earlier versions).  A change applies from the next cycle
+    // boundary or set_state.
+    std::int64_t spatial_order_grains() const;
+    void set_spatial_order_grains(std::int64_t n);
+    static constexpr std::int64_t default_spatial_order_grains = 4096;
     static int default_threads();
     static constexpr int max_threads = 1024;
 

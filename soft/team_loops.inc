@@ -20,9 +20,10 @@ void team_pair_pass(const Law& law, const ForceContext& c, ThreadedForces::Part&
     const double range_factor = law.range(1.0), min_factor = law.min_distance(1.0);
     const std::uint32_t* entries = p.entries.data();
     const auto total = static_cast<std::int64_t>(p.entries.size());
-    double *__restrict fx = p.fx.data(), *__restrict fy = p.fy.data(), *__restrict fdx = p.fdx.data(),
-                       *__restrict fdy = p.fdy.data(), *__restrict torque = p.torque.data(),
-                       *__restrict fgtx = p.fgtx.data(), *__restrict fgty = p.fgty.data();
+    // The engine's arrays, at the grains this thread owns alone (ThreadedForces: no other thread
+    // writes them, so that each grain's sum is this thread's, in the serial order).
+    double *__restrict fx = c.fx, *__restrict fy = c.fy, *__restrict fdx = c.fdx, *__restrict fdy = c.fdy,
+                       *__restrict torque = c.torque, *__restrict fgtx = c.fgtx, *__restrict fgty = c.fgty;
     bool overlap = false;
 
     std::int32_t row = -1;
@@ -127,16 +128,11 @@ void team_contact_forces(const ForceContext& c, ThreadedForces& tf, int t) {
     ThreadedForces::Part& p = tf.parts[static_cast<std::size_t>(t)];
     p.overlap = false;
     p.count = 0;
-    // The accumulators start at +0: the engine zeroes each as it reads it (and configure).
+    // The engine's arrays start at +0 (the drift and the ledger zero them, as for the serial kernel).
     if (c.periodic_y) (team_pair_pass<Law, Damping, Tangential, Uniform, true>)(law, c, p);
     else (team_pair_pass<Law, Damping, Tangential, Uniform, false>)(law, c, p);
     if (c.base && !c.base->empty() && !p.own.empty()) {
         ForceContext local = c;
-        local.fx = p.fx.data();
-        local.fy = p.fy.data();
-        local.fdx = p.fdx.data();
-        local.fdy = p.fdy.data();
-        local.torque = p.torque.data();
         local.base_dissipation = &p.records;
         local.base_terms = &p.terms;
         local.base_dissipation_count = 0;

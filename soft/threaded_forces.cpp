@@ -18,10 +18,7 @@ void ThreadedForces::configure(int team_size, std::size_t n, double width_, doub
     periodic_y = periodic_y_;
     range = list_range;
     parts.resize(static_cast<std::size_t>(team_size));
-    for (Part& p : parts) {
-        for (auto* v : {&p.fx, &p.fy, &p.fdx, &p.fdy, &p.torque, &p.fgtx, &p.fgty}) v->assign(n, 0.0);
-        p.own_by.resize(static_cast<std::size_t>(team_size));
-    }
+    for (Part& p : parts) p.own_by.resize(static_cast<std::size_t>(team_size));
     block_thread_.clear();
     for (int u = 0; u < team_size; ++u) {
         const GrainSlice sl = grain_slice(n, u, team_size);

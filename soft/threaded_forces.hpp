@@ -19,8 +19,11 @@
 //            boundary is evaluated twice, with the same call on the same operands (the same
 //            bits); a strip boundary crosses a few grains per layer, so that is a fraction of a
 //            per cent of the pairs in a wide layer.  Then each owned grain's base contacts
-//            (base_contacts over the owned list).  Results go to the thread's own arrays (no
-//            cache line written by two threads); the engine gathers them by grain;
+//            (base_contacts over the owned list).  Results go straight into the engine's
+//            arrays, at the thread's own grains alone.  A layer in the engine's spatial order
+//            (soft_engine.cpp, `order`: every layer the team splits, by default) has each strip
+//            as one contiguous range of grains, so that only the lines at a strip's two ends
+//            are written by two threads;
 //   list     the neighbour list itself, built in parallel on NeighbourList's grid and with its
 //            search (search_cells: each thread fills and searches the cells of its own strip, so
 //            that no cache line of the cell arrays is written by two threads but at the strips'
@@ -61,15 +64,13 @@ inline GrainSlice grain_slice(std::size_t n, int t, int threads) {
 }
 
 struct ThreadedForces {
-    // Each thread's output: forces of its own grains (arrays over all grains, written only at
-    // its own), its base contacts' records and terms (in grain order), an overlap flag.
+    // Each thread's output: the forces of its own grains, written into the engine's arrays at
+    // those grains alone; its base contacts' records and terms (in grain order); an overlap flag.
     struct Part {
-        std::vector<double> fx, fy, fdx, fdy, torque, fgtx, fgty;
         std::vector<BaseContactDissipation> records;
         std::vector<BaseContactTerms> terms;
         std::size_t count = 0;
         bool overlap = false;
-        // (The force arrays are all +0 between evaluations: the engine zeroes what it reads.)
         // Domains: own grains (ascending; own_by[u]: those of thread u's slice); entries: the
         // list entries k this thread evaluates, in list order (rows ascending), as 4 k + 2 (an
         // own row) + 1 (the partner is its own): own rows whole, the others' rows only their

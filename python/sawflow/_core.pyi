@@ -367,6 +367,7 @@ class BaseGeometry:
     def vertex_y(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
 class SoftEngine:
+    default_spatial_order_grains: typing.ClassVar[int] = 4096
     max_threads: typing.ClassVar[int] = 1024
     @staticmethod
     def default_threads() -> int:
@@ -439,6 +440,14 @@ class SoftEngine:
         ...
     @property
     def size(self) -> int:
+        ...
+    @property
+    def spatial_order_grains(self) -> int:
+        """
+        Layers of at least this many grains (default 4096) are kept internally in a spatial order, renumbered at every cycle boundary and set_state: faster, the same trajectory for any thread count, different from the user's order's in rounding only. The interface is always in the user's order. Applies from the next cycle boundary.
+        """
+    @spatial_order_grains.setter
+    def spatial_order_grains(self, arg1: typing.SupportsInt | typing.SupportsIndex) -> None:
         ...
     @property
     def step(self) -> int:

@@ -86,6 +86,9 @@ __all__ = ["Sweep", "sweep", "load_sweep", "SweepPoint", "POINT_FORMAT", "DATASE
 # the non-default keys; 1 was of the full scene text.) Run-file layout 3 (H5MD frames with
 # velocities, units, /base) needed no bump: the dataset reads nothing that changed, and points
 # of layout 2 still load; their checkpoints are refused by read_partial and run afresh.
+# The soft engine's spatial order of wide layers (at least 4096 grains) changed their
+# trajectories in rounding without a bump: their digests carry a line of their own
+# (_spatial_order_line), so that only their points run anew and the paper's layers keep theirs.
 POINT_FORMAT = 4
 SPEC_NAME = "sweep.toml"
 DATASET_NAME = "sweep.nc"
@@ -350,8 +353,21 @@ def point_digest(scene: Scene, engine: str) -> str:
     import tomli_w
 
     text = (f"sawflow sweep point format {POINT_FORMAT}\nengine = {engine}\n"
-            f"{tomli_w.dumps(non_default_keys(scene))}")
+            f"{_spatial_order_line(scene, engine)}{tomli_w.dumps(non_default_keys(scene))}")
     return hashlib.sha256(text.encode()).hexdigest()[:24]
+
+
+def _spatial_order_line(scene: Scene, engine: str) -> str:
+    """A line of the digest for the soft engine's layers of at least
+    ``_core.SoftEngine.default_spatial_order_grains`` grains, which run in its internal spatial
+    order (soft/soft_engine.cpp): their trajectories changed (in rounding) when it came, so their
+    points are run anew, while smaller layers -- the paper's figures -- keep theirs."""
+    from . import _core
+
+    grains = scene.grains.columns * scene.grains.layers
+    if engine == "soft" and grains >= _core.SoftEngine.default_spatial_order_grains:
+        return "soft spatial order 1\n"
+    return ""
 
 
 def non_default_keys(scene: Scene) -> dict[str, Any]:

@@ -25,9 +25,12 @@ using sawflow::core::Scene;
 using sawflow::soft::SoftEngine;
 
 // Every bit of the state and ledger after each cycle.
-std::vector<std::uint64_t> trajectory_bits(const Scene& s, int threads, int cycles) {
+// order_grains: the engine's spatial_order_grains (1: every layer in the spatial order).
+std::vector<std::uint64_t> trajectory_bits(const Scene& s, int threads, int cycles,
+                                           std::int64_t order_grains = SoftEngine::default_spatial_order_grains) {
     SoftEngine e(s, threads);
     e.set_grains_per_thread(1);   // threads on small scenes too
+    e.set_spatial_order_grains(order_grains);
     std::vector<std::uint64_t> bits;
     auto add = [&](double v) {
         std::uint64_t b;
@@ -79,10 +82,11 @@ Scene wide_scene(const char* law) {
     return s;
 }
 
-void expect_thread_independent(const Scene& s, int cycles) {
-    const auto serial = trajectory_bits(s, 1, cycles);
+void expect_thread_independent(const Scene& s, int cycles,
+                               std::int64_t order_grains = SoftEngine::default_spatial_order_grains) {
+    const auto serial = trajectory_bits(s, 1, cycles, order_grains);
     for (int threads : {2, 3, 4}) {
-        const auto threaded = trajectory_bits(s, threads, cycles);
+        const auto threaded = trajectory_bits(s, threads, cycles, order_grains);
         ASSERT_EQ(threaded.size(), serial.size());
         std::size_t first = serial.size();
         for (std::size_t k = 0; k < serial.size() && first == serial.size(); ++k)
@@ -124,6 +128,19 @@ TEST(SoftThreads, PeriodicBulkIsBitIdentical) {
     Scene s = sawflow::test::bulk_box(30.0, 30.0, 25, 20);
     s.grains.initial_speed = 1.0;
     expect_thread_independent(s, 2);
+}
+
+// In the spatial order (soft_engine.cpp, renumbered at every cycle boundary; the threads' strips
+// then contiguous ranges of grains) the trajectory is again the same for any thread count.
+TEST(SoftThreads, SpatiallyOrderedLayersAreBitIdenticalForAnyThreadCount) {
+    expect_thread_independent(wide_scene("wca"), 2, 1);
+    expect_thread_independent(paper_scene("linear"), 2, 1);
+    Scene floor = paper_scene("wca");
+    floor.base.kind = "none";
+    expect_thread_independent(floor, 1, 1);
+    Scene bulk = sawflow::test::bulk_box(30.0, 30.0, 25, 20);
+    bulk.grains.initial_speed = 1.0;
+    expect_thread_independent(bulk, 1, 1);
 }
 
 // Changing the count mid-run keeps the trajectory too.

@@ -310,3 +310,23 @@ def test_digest_depends_only_on_the_keys_that_differ_from_their_defaults():
     assert point_digest(same, "soft") == point_digest(scene, "soft")
     assert point_digest(scene.replace(**{"contact.gamma_s": 4.0}), "soft") != \
         point_digest(scene, "soft")
+
+
+def test_wide_soft_layers_have_digests_of_their_own():
+    """Layers the soft engine keeps in its spatial order (soft/soft_engine.cpp) ran other
+    trajectories before it, so their points get other names; smaller layers and the hard
+    engine's keep theirs."""
+    from sawflow import _core
+    from sawflow.sweeps import _spatial_order_line
+
+    threshold = _core.SoftEngine.default_spatial_order_grains
+    paper = sawflow.Scene()
+    wide = paper.replace(**{"box.width": 500.0, "grains.columns": 500, "base.teeth": 500,
+                            "grains.layers": -(-threshold // 500)})
+    narrow = wide.replace(**{"grains.layers": threshold // 500})
+    assert wide.grains.columns * wide.grains.layers >= threshold
+    assert _spatial_order_line(wide, "soft") and not _spatial_order_line(wide, "hard")
+    assert not _spatial_order_line(narrow, "soft") and not _spatial_order_line(paper, "soft")
+    assert point_digest(wide, "soft") != point_digest(wide, "hard")
+    # The engine applies the same threshold.
+    assert sawflow.SoftEngine(wide)._engine.spatial_order_grains == threshold
