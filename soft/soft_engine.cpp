@@ -316,6 +316,12 @@ public:
     // only; layers below the threshold keep the user's order and their bits.
     std::vector<std::int32_t> order;   // order[k]: the user's grain at internal slot k; empty: the identity
     std::int64_t spatial_order_grains = SoftEngine::default_spatial_order_grains;
+    // Set by renumber: whether the layer is in the spatial order (at least spatial_order_grains
+    // grains), and its ledger block (kSpatialLedgerBlock then, kLedgerBlock otherwise:
+    // soft/threaded_forces.hpp).
+    bool spatial = false;
+    std::int64_t ledger_block = kLedgerBlock;
+    void size_blocks();   // ledger_blocks and skin_blocks for the size and ledger_block
     std::vector<double> x, y, vx, vy, w, sigma, mass, inv_mass, inertia, inv_inertia;
     // Per grain, the walls' work of the latest drift: its F_n part and the factor of F_{n+1}
     // (0 unless reflected; drift_body, kick_and_ledger_blocks).
@@ -363,7 +369,7 @@ public:
     };
     std::vector<TeamFlags> team_flags;
     std::vector<std::array<double, 2>> skin_blocks;   // per block: summed displacement since the build
-    // The ledger's sums per block of kLedgerBlock grains (kick_and_ledger_blocks), and the base
+    // The ledger's sums per block of ledger_block grains (kick_and_ledger_blocks), and the base
     // contacts' records they read: one list (serial kernel) or one per thread, each in grain order.
     struct LedgerSums {
         double dissipative, grain_tangential, base_normal, base_tangential, base_fy, base_fdy, base_fty;
@@ -489,10 +495,15 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s, int threads_)
 void SoftEngineImpl::resize(std::size_t n) {
     for (auto* v : grain_arrays()) v->assign(n, 0.0);
     order.clear();
-    ledger_blocks.assign(static_cast<std::size_t>((n + kLedgerBlock - 1) / kLedgerBlock), LedgerSums{});
-    skin_blocks.assign(ledger_blocks.size(), {0.0, 0.0});
+    size_blocks();
     list_team = 0;   // the list, the team's domains and scratch are for the old count
     threaded.threads = 0;
+}
+
+void SoftEngineImpl::size_blocks() {
+    const auto n = static_cast<std::int64_t>(x.size());
+    ledger_blocks.assign(static_cast<std::size_t>((n + ledger_block - 1) / ledger_block), LedgerSums{});
+    skin_blocks.assign(ledger_blocks.size(), {0.0, 0.0});
 }
 
 void SoftEngineImpl::permute_grains(const std::vector<std::int32_t>& from) {
@@ -516,7 +527,11 @@ std::vector<double> SoftEngineImpl::user_view(const std::vector<double>& a) cons
 void SoftEngineImpl::renumber() {
     const std::size_t n = x.size();
     std::vector<std::int32_t> next;   // next[k]: the user's grain at the new slot k; empty: the identity
-    if (n > 0 && static_cast<std::int64_t>(n) >= spatial_order_grains) {
+    const bool was_spatial = spatial;
+    spatial = n > 0 && static_cast<std::int64_t>(n) >= spatial_order_grains;
+    ledger_block = spatial ? kSpatialLedgerBlock : kLedgerBlock;
+    if (spatial != was_spatial) size_blocks();
+    if (spatial) {
         const auto [lo, hi] = std::minmax_element(y.begin(), y.end());
         const CellGridShape grid(scene.box.width, scene.box.height, nlist.list_range(), periodic_y, *lo, *hi);
         std::vector<std::int32_t> key(n), first(static_cast<std::size_t>(grid.ncx) * grid.ncy + 1, 0);
@@ -675,7 +690,7 @@ void SoftEngineImpl::compute_forces() {
     const std::size_t n = x.size();
     const bool rebuild = rebuild_pending || list_team != team_size;
     team_->run([&](int t) {
-        const GrainSlice sl = grain_slice(n, t, team_size);
+        const GrainSlice sl = grain_slice(n, t, team_size, ledger_block);
         if (rebuild) team_build(t, sl);
         const ForceContext c = context_at(step, true);
         if (t == 0) ctx = c;
@@ -691,8 +706,10 @@ void SoftEngineImpl::compute_forces() {
 
 void SoftEngineImpl::ensure_team(int size) {
     if (!team_ || team_->size() != size) team_ = std::make_unique<ThreadTeam>(size);
-    if (threaded.threads != size || threaded.owner.size() != x.size()) {
-        threaded.configure(size, x.size(), scene.box.width, scene.box.height, periodic_y, nlist.list_range());
+    if (threaded.threads != size || threaded.owner.size() != x.size() || threaded.block != ledger_block ||
+        threaded.strips_at_slices != spatial) {
+        threaded.configure(size, x.size(), scene.box.width, scene.box.height, periodic_y, nlist.list_range(),
+                           ledger_block, spatial);
         list_team = 0;
     }
     team_flags.resize(static_cast<std::size_t>(size));
@@ -724,8 +741,11 @@ void SoftEngineImpl::team_build(int t, GrainSlice sl) {
 // which thread sums a block does not change its sums.
 GrainSlice SoftEngineImpl::kick_slice(int t, int threads) const {
     const std::size_t n = x.size(), nb = ledger_blocks.size();
+    // In the spatial order the strips end where the grain slices do (ThreadedForces'
+    // strips_at_slices), and the base records are spread over every column: the slice itself.
+    if (spatial) return grain_slice(n, t, threads, ledger_block);
     auto cost_below = [&](std::size_t b) {   // grains and records of blocks [0, b)
-        const std::size_t g = std::min(n, b * static_cast<std::size_t>(kLedgerBlock));
+        const std::size_t g = std::min(n, b * static_cast<std::size_t>(ledger_block));
         std::size_t c = 8 * g;
         for (const RecordList& l : record_lists) c += 5 * l.before(g);
         return c;
@@ -744,7 +764,7 @@ GrainSlice SoftEngineImpl::kick_slice(int t, int threads) const {
         if (lo > 0 && goal - cost_below(lo - 1) < cost_below(lo) - goal) --lo;
         return lo;
     };
-    const auto block = static_cast<std::size_t>(kLedgerBlock);
+    const auto block = static_cast<std::size_t>(ledger_block);
     return {std::min(n, boundary(t) * block), std::min(n, boundary(t + 1) * block)};
 }
 
@@ -859,6 +879,7 @@ void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate, bool ref
 }
 
 void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool reflected) {
+    const auto blk = static_cast<std::size_t>(ledger_block);
     const double half = 0.5 * dt;
     if (kick) {   // its own loop, which vectorises (the sums below keep their order: they cannot)
         const KickArrays arrays{vx.data(), vy.data(), w.data(), fx.data(), fy.data(), torque.data(), inv_mass.data(),
@@ -872,8 +893,8 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool refle
     // the rest, so the four add up to the total to rounding.  Summed per block of grains (the
     // grains' terms in index order, then their base contacts in the serial kernel's order), and
     // the blocks added in order by finish_ledger: the same sums for any number of threads.
-    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
-        const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
+    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += blk) {
+        const std::size_t b1 = std::min(sl.end, b0 + blk);
         double power_dissipative = 0.0, p_gt = 0.0;
         for (std::size_t i = b0; i < b1; ++i) {
             // (fdx, fdy: zeroed by the next drift, which reads fdy for the walls' work)
@@ -885,8 +906,8 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool refle
                 fgtx[i] = fgty[i] = 0.0;
             }
         }
-        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].dissipative = power_dissipative;
-        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].grain_tangential = p_gt;
+        ledger_blocks[b0 / blk].dissipative = power_dissipative;
+        ledger_blocks[b0 / blk].grain_tangential = p_gt;
     }
     base_ledger_blocks(sl);
     wall_ledger_blocks(sl, reflected);
@@ -898,18 +919,20 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool refle
 // friction forces' power is booked as dissipation, and they flip with the velocity at a
 // reflection).  Booked whole in this step.
 void SoftEngineImpl::wall_ledger_blocks(GrainSlice sl, bool reflected) {
-    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
-        const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
+    const auto blk = static_cast<std::size_t>(ledger_block);
+    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += blk) {
+        const std::size_t b1 = std::min(sl.end, b0 + blk);
         double walls = 0.0;
         if (reflected)
             for (std::size_t i = b0; i < b1; ++i)
                 walls += wall_work[i] + wall_move[i] * (fy[i] - fdy[i] - mass[i] * g);
-        ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)].walls = walls;
+        ledger_blocks[b0 / blk].walls = walls;
     }
 }
 
 // The base contacts' part of the ledger's block sums (after the grains' part of each block).
 void SoftEngineImpl::base_ledger_blocks(GrainSlice sl) {
+    const auto blk = static_cast<std::size_t>(ledger_block);
     std::size_t cursor[64];
     std::vector<std::size_t> more;
     std::size_t* cur = cursor;
@@ -918,9 +941,9 @@ void SoftEngineImpl::base_ledger_blocks(GrainSlice sl) {
         cur = more.data();
     }
     for (std::size_t u = 0; u < record_lists.size(); ++u) cur[u] = record_lists[u].before(sl.begin);
-    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
-        const std::size_t b1 = std::min(sl.end, b0 + kLedgerBlock);
-        LedgerSums& sums = ledger_blocks[b0 / static_cast<std::size_t>(kLedgerBlock)];
+    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += blk) {
+        const std::size_t b1 = std::min(sl.end, b0 + blk);
+        LedgerSums& sums = ledger_blocks[b0 / blk];
         double p_gt = sums.grain_tangential;
         double p_bn = 0.0, p_bt = 0.0, base_fy_ = 0.0, base_fdy_ = 0.0, base_fty_ = 0.0;
         for (;;) {   // the records of the block's grains, in grain order across the lists
@@ -1045,11 +1068,12 @@ void SoftEngineImpl::fail_too_fast() const {
 // The mean displacement since the build is summed per block of grains and the blocks in order
 // (as the ledger), so the rebuild decisions do not depend on the number of threads.
 bool SoftEngineImpl::within_skin_of_mean() const {
+    const auto blk = static_cast<std::size_t>(ledger_block);
     const std::size_t n = x.size();
     double cx = 0.0, cy = 0.0;
-    for (std::size_t b0 = 0; b0 < n; b0 += kLedgerBlock) {
+    for (std::size_t b0 = 0; b0 < n; b0 += blk) {
         double sx = 0.0, sy = 0.0;
-        for (std::size_t i = b0; i < std::min(n, b0 + kLedgerBlock); ++i) {
+        for (std::size_t i = b0; i < std::min(n, b0 + blk); ++i) {
             sx += xu[i] - x_built[i];
             sy += y[i] - y_built[i];
         }
@@ -1068,14 +1092,15 @@ bool SoftEngineImpl::within_skin_of_mean() const {
 
 // within_skin_of_mean on the team (every thread calls it; two barriers).
 bool SoftEngineImpl::team_within_skin(int t, GrainSlice sl) {
+    const auto blk = static_cast<std::size_t>(ledger_block);
     const std::size_t n = x.size();
-    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += kLedgerBlock) {
+    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += blk) {
         double sx = 0.0, sy = 0.0;
-        for (std::size_t i = b0; i < std::min(sl.end, b0 + kLedgerBlock); ++i) {
+        for (std::size_t i = b0; i < std::min(sl.end, b0 + blk); ++i) {
             sx += xu[i] - x_built[i];
             sy += y[i] - y_built[i];
         }
-        skin_blocks[b0 / kLedgerBlock] = {sx, sy};
+        skin_blocks[b0 / blk] = {sx, sy};
     }
     team_->barrier();
     double cx = skin_blocks[0][0], cy = skin_blocks[0][1];
@@ -1142,7 +1167,7 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
     const std::int64_t first = step;
     bool too_fast = false, overlap = false, last_ledger_open = false;
     team_->run([&](int t) {
-        const GrainSlice sl = grain_slice(n, t, T);
+        const GrainSlice sl = grain_slice(n, t, T, ledger_block);
         // The grains this thread kicks and then drifts: a step's kick slice (kick_slice, balanced
         // with the base records) is also the next step's drift slice, since the drift reads what
         // the kick wrote with no meeting between them.

@@ -15,8 +15,9 @@
 // forces in the contacts' relative velocities; both are summed over a cycle with half weight at
 // its two ends (trapezoid in the step index), which leaves only the O(dt^2) quadrature error of
 // the conservative forces in the closure.  The sums over grains and base contacts are taken per
-// block of 1024 grains and the blocks' sums added in order, so they are the same for any number
-// of threads (one block, the plain sum, up to 1024 grains).
+// block of 1024 grains (256 in a layer kept in the spatial order, below) and the blocks' sums
+// added in order, so they are the same for any number of threads (one block, the plain sum, up
+// to 1024 grains).
 //
 // Walls: a grain past the lid (or the floor of a box without a base) at the end of a drift is
 // reflected, y -> 2 y_wall - y and v_y -> -v_y.  That keeps the kinetic identity above (the

@@ -11,18 +11,20 @@
 namespace sawflow::soft {
 
 void ThreadedForces::configure(int team_size, std::size_t n, double width_, double height_, bool periodic_y_,
-                               double list_range) {
+                               double list_range, std::int64_t block_, bool strips_at_slices_) {
     threads = team_size;
     width = width_;
     height = height_;
     periodic_y = periodic_y_;
     range = list_range;
+    block = block_;
+    strips_at_slices = strips_at_slices_;
     parts.resize(static_cast<std::size_t>(team_size));
     for (Part& p : parts) p.own_by.resize(static_cast<std::size_t>(team_size));
     block_thread_.clear();
     for (int u = 0; u < team_size; ++u) {
-        const GrainSlice sl = grain_slice(n, u, team_size);
-        for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += static_cast<std::size_t>(kLedgerBlock)) block_thread_.push_back(u);
+        const GrainSlice sl = grain_slice(n, u, team_size, block);
+        for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += static_cast<std::size_t>(block)) block_thread_.push_back(u);
     }
     owner.assign(n, 0);
     grain_cell_.resize(n);
@@ -35,7 +37,7 @@ void ThreadedForces::configure(int team_size, std::size_t n, double width_, doub
 void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n, SimdPath path) {
     const int T = threads;
     Part& p = parts[static_cast<std::size_t>(t)];
-    const GrainSlice sl = grain_slice(n, t, T);
+    const GrainSlice sl = grain_slice(n, t, T, block);
 
     // NeighbourList's grid (CellGridShape), over the grains' extent in y.
     p.ylo = std::numeric_limits<double>::infinity();
@@ -226,11 +228,13 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
 
 // The thread whose grain slice holds grain (key) v: the slices are whole ledger blocks.
 int ThreadedForces::key_thread(std::int32_t v) const {
-    return block_thread_[static_cast<std::size_t>(v) / static_cast<std::size_t>(kLedgerBlock)];
+    return block_thread_[static_cast<std::size_t>(v) / static_cast<std::size_t>(block)];
 }
 
 // The strips: each column of cells to the thread whose share of the grains (in x order) holds
-// the column's middle grain, so that the strips hold equal counts to a column.
+// the column's middle grain, so that the strips hold equal counts to a column; with
+// strips_at_slices the share is the thread's grain slice, which in the engine's spatial order
+// (grains numbered column by column) makes the strip and the slice the same grains to a column.
 void ThreadedForces::assign_columns(std::size_t n) {
     const int T = threads;
     column_owner_.assign(static_cast<std::size_t>(ncx_), 0);
@@ -242,8 +246,13 @@ void ThreadedForces::assign_columns(std::size_t n) {
             count += cell_start_[static_cast<std::size_t>(c) + 1] - cell_start_[static_cast<std::size_t>(c)];
         }
         const std::int64_t middle = before + count / 2;
-        column_owner_[static_cast<std::size_t>(cx)] =
-            n ? static_cast<std::int32_t>(std::min<std::int64_t>(T - 1, middle * T / static_cast<std::int64_t>(n))) : 0;
+        if (n == 0) column_owner_[static_cast<std::size_t>(cx)] = 0;
+        else if (strips_at_slices)
+            column_owner_[static_cast<std::size_t>(cx)] =
+                key_thread(static_cast<std::int32_t>(std::min<std::int64_t>(middle, static_cast<std::int64_t>(n) - 1)));
+        else
+            column_owner_[static_cast<std::size_t>(cx)] =
+                static_cast<std::int32_t>(std::min<std::int64_t>(T - 1, middle * T / static_cast<std::int64_t>(n)));
         before += count;
     }
 }

@@ -45,22 +45,25 @@ namespace sawflow::soft {
 
 class ThreadTeam;
 
-// Grains are divided into slices of whole blocks of kLedgerBlock grains: the engine's ledger
-// sums are accumulated per block and the blocks' sums added in block order, so that they do not
-// depend on how many threads there are (one block for up to kLedgerBlock grains: the plain
-// serial sum).
+// Grains are divided into slices of whole blocks of `block` grains: the engine's ledger sums
+// are accumulated per block and the blocks' sums added in block order, so that they do not
+// depend on how many threads there are (one block for up to `block` grains: the plain serial
+// sum).  kLedgerBlock in the user's order; kSpatialLedgerBlock for a layer in the engine's
+// spatial order, whose threads' slices then end within kSpatialLedgerBlock / 2 grains of their
+// strips' ends (a block's sum is one thread's: the slices are whole blocks).
 constexpr std::int64_t kLedgerBlock = 1024;
+constexpr std::int64_t kSpatialLedgerBlock = 256;
 
 struct GrainSlice {
     std::size_t begin, end;
 };
 
 // Thread t's slice of [0, n) among `threads`: blocks [nb t / threads, nb (t + 1) / threads).
-inline GrainSlice grain_slice(std::size_t n, int t, int threads) {
-    const auto nb = static_cast<std::int64_t>((n + kLedgerBlock - 1) / kLedgerBlock);
+inline GrainSlice grain_slice(std::size_t n, int t, int threads, std::int64_t block) {
+    const auto nb = static_cast<std::int64_t>((static_cast<std::int64_t>(n) + block - 1) / block);
     const std::int64_t b0 = nb * t / threads, b1 = nb * (t + 1) / threads;
-    return {static_cast<std::size_t>(std::min<std::int64_t>(static_cast<std::int64_t>(n), b0 * kLedgerBlock)),
-            static_cast<std::size_t>(std::min<std::int64_t>(static_cast<std::int64_t>(n), b1 * kLedgerBlock))};
+    return {static_cast<std::size_t>(std::min<std::int64_t>(static_cast<std::int64_t>(n), b0 * block)),
+            static_cast<std::size_t>(std::min<std::int64_t>(static_cast<std::int64_t>(n), b1 * block))};
 }
 
 struct ThreadedForces {
@@ -97,11 +100,18 @@ struct ThreadedForces {
     // The neighbour list (NeighbourList's, entry for entry).
     std::vector<std::int32_t> start, partners, owners;   // owners: the row of each entry
 
-    // Box and list range (set by configure).
+    // Box and list range, the ledger block, and whether the strips end where the slices do (set
+    // by configure).
     double width = 0.0, height = 0.0, range = 0.0;
     bool periodic_y = false;
+    std::int64_t block = kLedgerBlock;
+    bool strips_at_slices = false;
 
-    void configure(int team_size, std::size_t n, double width, double height, bool periodic_y, double list_range);
+    // strips_at_slices: a layer in the engine's spatial order (grains numbered column by column),
+    // where cutting the strips at the grain slices' ends makes each thread's strip, list rows,
+    // drift and kick the same range of grains; otherwise each strip holds an equal share.
+    void configure(int team_size, std::size_t n, double width, double height, bool periodic_y, double list_range,
+                   std::int64_t block, bool strips_at_slices);
     // The list for positions x, y (every thread of the team calls it; barriers inside), then the
     // domains and entries; the pairs searched by that copy of the loop (the same list).
     void build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n, SimdPath path);

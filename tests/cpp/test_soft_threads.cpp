@@ -180,11 +180,13 @@ TEST(SoftThreads, TeamListIsNeighbourListEntryForEntry) {
         sawflow::soft::NeighbourList serial(b.width, b.height, b.periodic_y, b.range);
         serial.build(x, y);
         for (int T = 1; T <= 4; ++T)
-            for (const sawflow::soft::SimdPath path : {sawflow::soft::SimdPath::portable, sawflow::soft::SimdPath::avx512}) {
+            for (const sawflow::soft::SimdPath path : {sawflow::soft::SimdPath::portable, sawflow::soft::SimdPath::avx512})
+            for (const bool at_slices : {false, true}) {   // the strips of either kind of layer
                 if (!sawflow::soft::simd_path_available(path)) continue;
                 sawflow::soft::ThreadTeam team(T);
                 sawflow::soft::ThreadedForces tf;
-                tf.configure(T, b.n, b.width, b.height, b.periodic_y, b.range);
+                tf.configure(T, b.n, b.width, b.height, b.periodic_y, b.range,
+                             at_slices ? sawflow::soft::kSpatialLedgerBlock : sawflow::soft::kLedgerBlock, at_slices);
                 team.run([&](int t) { tf.build(t, team, x.data(), y.data(), b.n, path); });
                 const std::vector<std::int32_t> partners(tf.partners.begin(), tf.partners.begin() + tf.start[b.n]);
                 EXPECT_EQ(tf.start, serial.start()) << "box " << b.width << " x " << b.height << ", " << T << " threads";
