@@ -87,7 +87,7 @@ void export_soft_engine(py::module_& m) {
                       "Layers of at least this many grains (default 4096) are kept internally in a spatial "
                       "order, renumbered at every cycle boundary and set_state: faster, the same trajectory "
                       "for any thread count, different from the user's order's in rounding only. The "
-                      "interface is always in the user's order. Applies from the next cycle boundary.")
+                      "interface is always in the user's order. A change renumbers the layer at once.")
         .def_readonly_static("default_spatial_order_grains", &SoftEngine::default_spatial_order_grains)
         .def_static("default_threads", &SoftEngine::default_threads,
                     "Every core this process may run on (its CPU affinity).")

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <array>
+#include <chrono>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -249,7 +250,7 @@ public:
     [[noreturn]] void fail_too_fast() const;
     // Team parts, called by every thread t: the list and domains, their base records.
     void ensure_team(int size);
-    void team_build(int t, GrainSlice sl);
+    void team_build(int t);
     GrainSlice kick_slice(int t, int threads) const;
     void base_ledger_blocks(GrainSlice sl);
     void publish_records(int t);
@@ -690,8 +691,7 @@ void SoftEngineImpl::compute_forces() {
     const std::size_t n = x.size();
     const bool rebuild = rebuild_pending || list_team != team_size;
     team_->run([&](int t) {
-        const GrainSlice sl = grain_slice(n, t, team_size, ledger_block);
-        if (rebuild) team_build(t, sl);
+        if (rebuild) team_build(t);
         const ForceContext c = context_at(step, true);
         if (t == 0) ctx = c;
         team_kernel(c, threaded, t);
@@ -716,9 +716,14 @@ void SoftEngineImpl::ensure_team(int size) {
     record_lists.assign(static_cast<std::size_t>(size), {nullptr, nullptr, 0});
 }
 
-// Every thread t of the team: the list for the current positions, the domains; the positions
-// of the build kept for the skin test.
-void SoftEngineImpl::team_build(int t, GrainSlice sl) {
+// Every thread t of the team: the slices rebalanced (in the spatial order), the list for the
+// current positions, the domains; the positions of the build kept for the skin test.
+void SoftEngineImpl::team_build(int t) {
+    if (threaded.strips_at_slices) {
+        if (t == 0) threaded.rebalance(x.size());
+        team_->barrier();
+    }
+    const GrainSlice sl = threaded.slice(t);
     std::copy(xu.begin() + static_cast<std::ptrdiff_t>(sl.begin), xu.begin() + static_cast<std::ptrdiff_t>(sl.end),
               x_built.begin() + static_cast<std::ptrdiff_t>(sl.begin));
     std::copy(y.begin() + static_cast<std::ptrdiff_t>(sl.begin), y.begin() + static_cast<std::ptrdiff_t>(sl.end),
@@ -742,8 +747,9 @@ void SoftEngineImpl::team_build(int t, GrainSlice sl) {
 GrainSlice SoftEngineImpl::kick_slice(int t, int threads) const {
     const std::size_t n = x.size(), nb = ledger_blocks.size();
     // In the spatial order the strips end where the grain slices do (ThreadedForces'
-    // strips_at_slices), and the base records are spread over every column: the slice itself.
-    if (spatial) return grain_slice(n, t, threads, ledger_block);
+    // strips_at_slices, which also balances them on measured times), and the base records are
+    // spread over every column: the slice itself.
+    if (spatial) return threaded.slice(t);
     auto cost_below = [&](std::size_t b) {   // grains and records of blocks [0, b)
         const std::size_t g = std::min(n, b * static_cast<std::size_t>(ledger_block));
         std::size_t c = 8 * g;
@@ -1167,7 +1173,9 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
     const std::int64_t first = step;
     bool too_fast = false, overlap = false, last_ledger_open = false;
     team_->run([&](int t) {
-        const GrainSlice sl = grain_slice(n, t, T, ledger_block);
+        GrainSlice sl = threaded.slice(t);   // moved by the rebalances at the builds
+        double& busy = threaded.parts[static_cast<std::size_t>(t)].busy;
+        using Clock = std::chrono::steady_clock;
         // The grains this thread kicks and then drifts: a step's kick slice (kick_slice, balanced
         // with the base records) is also the next step's drift slice, since the drift reads what
         // the kick wrote with no meeting between them.
@@ -1177,8 +1185,10 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
         bool near = walls_near;     // every thread decides alike, from the same flags
         for (std::int64_t s = first; s < target;) {
             const bool booked = near && !periodic_y;
+            Clock::time_point start = Clock::now();
             mine.drift = (booked ? drift_booking : drift_lean)(offset(arrays, moved.begin), moved.end - moved.begin, dt,
                                                                 g, width, height, limit2, skin2);
+            busy += std::chrono::duration<double>(Clock::now() - start).count();
             team_->barrier();
             bool fast = false, past = false;
             std::int64_t hits = 0, lows = 0;
@@ -1204,18 +1214,25 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
             if (fast) break;
             bool rebuild = rebuild_pending || list_team != T;
             if (!rebuild && past) rebuild = !team_within_skin(t, sl);
-            if (rebuild) team_build(t, sl);
+            if (rebuild) {
+                team_build(t);
+                sl = threaded.slice(t);
+            }
+            start = Clock::now();
             const ForceContext c = context_at(s, true);
             if (t == 0) ctx = c;
             team_kernel(c, threaded, t);
             publish_records(t);
+            busy += std::chrono::duration<double>(Clock::now() - start).count();
             team_->barrier();
             if (threaded.any_overlap()) {
                 if (t == 0) overlap = true;
                 break;
             }
+            start = Clock::now();
             moved = kick_slice(t, T);
             kick_and_ledger_blocks(true, moved, booked && hits + lows > 0);
+            busy += std::chrono::duration<double>(Clock::now() - start).count();
             ledger_open = true;
             if (s % steps_per_cycle == 0) {
                 team_->barrier();
@@ -1316,7 +1333,8 @@ std::int64_t SoftEngine::spatial_order_grains() const { return impl_->spatial_or
 void SoftEngine::set_spatial_order_grains(std::int64_t n) {
     if (n < 1)
         throw std::invalid_argument("spatial_order_grains = " + std::to_string(n) + " must be at least 1");
-    impl_->spatial_order_grains = n;   // from the next cycle boundary or set_state on
+    impl_->spatial_order_grains = n;
+    impl_->renumber();   // at once, so that a team never meets a change of the ledger's block mid-run
 }
 std::int64_t SoftEngine::grains_per_thread() const { return impl_->grains_per_thread; }
 void SoftEngine::set_grains_per_thread(std::int64_t n) {

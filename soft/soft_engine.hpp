@@ -120,8 +120,7 @@ public:
     // spatial order, renumbered at every cycle boundary and set_state (soft_engine.cpp, `order`):
     // every thread count gives the same trajectory, which differs from the user's order's in
     // rounding only; the interface is always in the user's order.  Smaller layers keep the user's
-    // order (and the trajectories of earlier versions).  A change applies from the next cycle
-    // boundary or set_state.
+    // order (and the trajectories of earlier versions).  A change renumbers the layer at once.
     std::int64_t spatial_order_grains() const;
     void set_spatial_order_grains(std::int64_t n);
     static constexpr std::int64_t default_spatial_order_grains = 4096;

@@ -21,11 +21,10 @@ void ThreadedForces::configure(int team_size, std::size_t n, double width_, doub
     strips_at_slices = strips_at_slices_;
     parts.resize(static_cast<std::size_t>(team_size));
     for (Part& p : parts) p.own_by.resize(static_cast<std::size_t>(team_size));
-    block_thread_.clear();
-    for (int u = 0; u < team_size; ++u) {
-        const GrainSlice sl = grain_slice(n, u, team_size, block);
-        for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += static_cast<std::size_t>(block)) block_thread_.push_back(u);
-    }
+    std::vector<std::size_t> bounds(static_cast<std::size_t>(team_size) + 1, 0);
+    for (int u = 0; u < team_size; ++u) bounds[static_cast<std::size_t>(u) + 1] = grain_slice(n, u, team_size, block).end;
+    set_bounds(bounds);
+    for (Part& p : parts) p.busy = 0.0;
     owner.assign(n, 0);
     grain_cell_.resize(n);
     cell_grains_.resize(n);
@@ -37,7 +36,7 @@ void ThreadedForces::configure(int team_size, std::size_t n, double width_, doub
 void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n, SimdPath path) {
     const int T = threads;
     Part& p = parts[static_cast<std::size_t>(t)];
-    const GrainSlice sl = grain_slice(n, t, T, block);
+    const GrainSlice sl = slice(t);
 
     // NeighbourList's grid (CellGridShape), over the grains' extent in y.
     p.ylo = std::numeric_limits<double>::infinity();
@@ -224,6 +223,47 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
     }
     team.barrier();
     assign_entries(t);
+}
+
+void ThreadedForces::set_bounds(const std::vector<std::size_t>& bounds) {
+    bounds_ = bounds;
+    block_thread_.clear();
+    for (int u = 0; u < threads; ++u)
+        for (std::size_t b0 = bounds_[static_cast<std::size_t>(u)]; b0 < bounds_[static_cast<std::size_t>(u) + 1];
+             b0 += static_cast<std::size_t>(block))
+            block_thread_.push_back(u);
+}
+
+void ThreadedForces::rebalance(std::size_t n) {
+    const int T = threads;
+    const auto blk = static_cast<std::size_t>(block);
+    const std::size_t nb = (n + blk - 1) / blk;
+    if (!strips_at_slices || T < 2 || nb < static_cast<std::size_t>(T)) return;
+    // Measured over at least a millisecond per thread, so that one step's jitter does not steer.
+    double rate_sum = 0.0;
+    std::vector<double> rate(static_cast<std::size_t>(T));
+    for (int u = 0; u < T; ++u) {
+        const Part& p = parts[static_cast<std::size_t>(u)];
+        const GrainSlice sl = slice(u);
+        if (!(p.busy > 1e-3)) return;
+        rate[static_cast<std::size_t>(u)] = static_cast<double>(sl.end - sl.begin) / p.busy;
+        rate_sum += rate[static_cast<std::size_t>(u)];
+    }
+    std::vector<std::size_t> bounds(static_cast<std::size_t>(T) + 1, 0);
+    double share_end = 0.0;   // the new slices' ends, in grains, before rounding
+    for (int u = 0; u + 1 < T; ++u) {
+        const GrainSlice sl = slice(u);
+        const double now = static_cast<double>(sl.end - sl.begin);
+        const double even = static_cast<double>(n) * rate[static_cast<std::size_t>(u)] / rate_sum;
+        share_end += now + 0.5 * (even - now);
+        // The nearest block boundary, leaving every thread one block at least.
+        const auto b = static_cast<std::size_t>(std::llround(share_end / static_cast<double>(blk)));
+        const std::size_t lo = bounds[static_cast<std::size_t>(u)] / blk + 1, hi = nb - static_cast<std::size_t>(T - 1 - u);
+        bounds[static_cast<std::size_t>(u) + 1] = std::min(n, std::clamp(b, lo, hi) * blk);
+    }
+    bounds[static_cast<std::size_t>(T)] = n;
+    set_bounds(bounds);
+    for (Part& p : parts) p.busy = 0.0;
 }
 
 // The thread whose grain slice holds grain (key) v: the slices are whole ledger blocks.

@@ -91,6 +91,9 @@ struct ThreadedForces {
         std::vector<std::int32_t> sorted_lo, sorted_hi, key_count;
         std::size_t row_count = 0;
         double ylo = 0.0, yhi = 0.0;
+        // Seconds this thread spent on its own share (drift, forces, kick) since the latest
+        // rebalance (the engine measures it; rebalance reads it).
+        double busy = 0.0;
     };
 
     int threads = 1;
@@ -112,6 +115,17 @@ struct ThreadedForces {
     // drift and kick the same range of grains; otherwise each strip holds an equal share.
     void configure(int team_size, std::size_t n, double width, double height, bool periodic_y, double list_range,
                    std::int64_t block, bool strips_at_slices);
+    // Thread t's grain slice: whole blocks, grain_slice's until a rebalance moves them.
+    GrainSlice slice(int t) const { return {bounds_[static_cast<std::size_t>(t)], bounds_[static_cast<std::size_t>(t) + 1]}; }
+    // With strips_at_slices (where the slices are also the strips): the slices resized so that
+    // each thread's share follows the speed its parts' busy times show (a thread slowed by
+    // anything -- another process on its core, a slower core -- gets fewer grains), halfway
+    // towards the even finish, in whole blocks, every thread at least one block; the busy times
+    // start again.  Before a build, by one thread, between barriers.  The bits do not depend on
+    // the slices.
+    void rebalance(std::size_t n);
+    // The slices' ends, T + 1 multiples of block (the last n), for tests and benches.
+    void set_bounds(const std::vector<std::size_t>& bounds);
     // The list for positions x, y (every thread of the team calls it; barriers inside), then the
     // domains and entries; the pairs searched by that copy of the loop (the same list).
     void build(int t, ThreadTeam& team, const double* x, const double* y, std::size_t n, SimdPath path);
@@ -129,6 +143,7 @@ private:
     std::vector<std::int32_t> grain_cell_, cell_start_, cell_fill_, cell_grains_, column_owner_;
     StencilRuns stencil_;
     std::vector<int> block_thread_;                   // per ledger block, the thread of its slice
+    std::vector<std::size_t> bounds_;                 // the slices' ends (slice)
     std::vector<double> cell_x_, cell_y_;
 };
 

@@ -444,7 +444,7 @@ class SoftEngine:
     @property
     def spatial_order_grains(self) -> int:
         """
-        Layers of at least this many grains (default 4096) are kept internally in a spatial order, renumbered at every cycle boundary and set_state: faster, the same trajectory for any thread count, different from the user's order's in rounding only. The interface is always in the user's order. Applies from the next cycle boundary.
+        Layers of at least this many grains (default 4096) are kept internally in a spatial order, renumbered at every cycle boundary and set_state: faster, the same trajectory for any thread count, different from the user's order's in rounding only. The interface is always in the user's order. A change renumbers the layer at once.
         """
     @spatial_order_grains.setter
     def spatial_order_grains(self, arg1: typing.SupportsInt | typing.SupportsIndex) -> None:

@@ -45,16 +45,15 @@ double max_difference(const std::vector<double>& a, const std::vector<double>& b
     return d;
 }
 
-// The order is applied from the next cycle boundary on; the state is shown grain by grain in the
-// user's order (the diameters, fixed per grain, are the same vector), and the trajectory is the
-// user-order one to rounding: a few cycles amplify the rounding to far below a grain's size.
+// The state is shown grain by grain in the user's order (renumbering moves no value; the
+// diameters, fixed per grain, are the same vector), and the trajectory is the user-order one to
+// rounding: a few cycles amplify the rounding to far below a grain's size.
 TEST(SoftSpatialOrder, InterfaceIsInTheUsersOrderAndOnlyRoundingDiffers) {
     const Scene s = wide_scene();
     SoftEngine ordered = engine(s, 1), plain = engine(s, kNever);
-    ordered.advance_cycles(1);   // renumbered at its end
-    plain.advance_cycles(1);
-    EXPECT_EQ(ordered.x(), plain.x()) << "the first cycle ran in the user's order in both";
-    const auto ro = ordered.advance_cycles(2), rp = plain.advance_cycles(2);
+    EXPECT_EQ(ordered.x(), plain.x());
+    EXPECT_EQ(ordered.vy(), plain.vy());
+    const auto ro = ordered.advance_cycles(3), rp = plain.advance_cycles(3);
     EXPECT_EQ(ordered.diameter(), plain.diameter());
     EXPECT_EQ(ordered.mass(), plain.mass());
     EXPECT_NE(ordered.x(), plain.x()) << "the spatial order should change the sums' rounding";

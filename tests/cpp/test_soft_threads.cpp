@@ -181,12 +181,20 @@ TEST(SoftThreads, TeamListIsNeighbourListEntryForEntry) {
         serial.build(x, y);
         for (int T = 1; T <= 4; ++T)
             for (const sawflow::soft::SimdPath path : {sawflow::soft::SimdPath::portable, sawflow::soft::SimdPath::avx512})
-            for (const bool at_slices : {false, true}) {   // the strips of either kind of layer
+            for (const int strips : {0, 1, 2}) {   // the strips of either kind of layer; slices moved
                 if (!sawflow::soft::simd_path_available(path)) continue;
+                const bool at_slices = strips > 0;
+                const std::int64_t block = at_slices ? sawflow::soft::kSpatialLedgerBlock : sawflow::soft::kLedgerBlock;
                 sawflow::soft::ThreadTeam team(T);
                 sawflow::soft::ThreadedForces tf;
-                tf.configure(T, b.n, b.width, b.height, b.periodic_y, b.range,
-                             at_slices ? sawflow::soft::kSpatialLedgerBlock : sawflow::soft::kLedgerBlock, at_slices);
+                tf.configure(T, b.n, b.width, b.height, b.periodic_y, b.range, block, at_slices);
+                if (strips == 2) {   // as a rebalance may leave them: every slice but the last one block
+                    std::vector<std::size_t> bounds(static_cast<std::size_t>(T) + 1, b.n);
+                    for (int u = 0; u < T; ++u)
+                        bounds[static_cast<std::size_t>(u)] =
+                            std::min<std::size_t>(b.n, static_cast<std::size_t>(u * block));
+                    tf.set_bounds(bounds);
+                }
                 team.run([&](int t) { tf.build(t, team, x.data(), y.data(), b.n, path); });
                 const std::vector<std::int32_t> partners(tf.partners.begin(), tf.partners.begin() + tf.start[b.n]);
                 EXPECT_EQ(tf.start, serial.start()) << "box " << b.width << " x " << b.height << ", " << T << " threads";
