@@ -80,7 +80,7 @@ void export_soft_engine(py::module_& m) {
                                "The threads a step of this layer uses: threads, at most one per "
                                "grains_per_thread grains.")
         .def_property("grains_per_thread", &SoftEngine::grains_per_thread, &SoftEngine::set_grains_per_thread,
-                      "A step uses at most one thread per this many grains (default 5000; small layers "
+                      "A step uses at most one thread per this many grains (default 2048; small layers "
                       "run serially).")
         .def_property("spatial_order_grains", &SoftEngine::spatial_order_grains,
                       &SoftEngine::set_spatial_order_grains,
@@ -89,6 +89,7 @@ void export_soft_engine(py::module_& m) {
                       "for any thread count, different from the user's order's in rounding only. The "
                       "interface is always in the user's order. A change renumbers the layer at once.")
         .def_readonly_static("default_spatial_order_grains", &SoftEngine::default_spatial_order_grains)
+        .def_readonly_static("default_grains_per_thread", &SoftEngine::default_grains_per_thread)
         .def_static("default_threads", &SoftEngine::default_threads,
                     "Every core this process may run on (its CPU affinity).")
         .def_readonly_static("max_threads", &SoftEngine::max_threads)

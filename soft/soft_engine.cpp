@@ -354,7 +354,7 @@ public:
     int threads = 1;
     // A thread gets at least this many grains: below that the barriers of a step cost more
     // than the thread saves (bench_soft --threads), so a small layer runs serially.
-    std::int64_t grains_per_thread = 5000;
+    std::int64_t grains_per_thread = SoftEngine::default_grains_per_thread;
     int team() const {
         return static_cast<int>(std::clamp<std::int64_t>(static_cast<std::int64_t>(x.size()) / grains_per_thread, 1, threads));
     }

@@ -108,8 +108,10 @@ public:
     std::int64_t top_wall_hits() const;
     std::int64_t neighbour_rebuilds() const;
     // The most threads a step uses, 1 to max_threads; a step uses at most one per
-    // grains_per_thread() grains (default 5000: a smaller layer runs serially, where the threads'
-    // barriers would cost more than they save; tests lower it to run small scenes threaded).
+    // grains_per_thread() grains (default_grains_per_thread: a smaller layer runs serially, where
+    // the threads' barriers would cost more than they save -- at 1800 grains two threads gave
+    // 1.17x, at 3600 1.5x; every layer it splits by default is in the spatial order, which the
+    // team needs to run well; tests lower it to run small scenes threaded).
     int threads() const;
     void set_threads(int threads);
     // The threads a step of this layer uses: threads(), at most one per grains_per_thread().
@@ -124,6 +126,7 @@ public:
     std::int64_t spatial_order_grains() const;
     void set_spatial_order_grains(std::int64_t n);
     static constexpr std::int64_t default_spatial_order_grains = 4096;
+    static constexpr std::int64_t default_grains_per_thread = default_spatial_order_grains / 2;
     static int default_threads();
     static constexpr int max_threads = 1024;
 

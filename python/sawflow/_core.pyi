@@ -367,6 +367,7 @@ class BaseGeometry:
     def vertex_y(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
 class SoftEngine:
+    default_grains_per_thread: typing.ClassVar[int] = 2048
     default_spatial_order_grains: typing.ClassVar[int] = 4096
     max_threads: typing.ClassVar[int] = 1024
     @staticmethod
@@ -418,7 +419,7 @@ class SoftEngine:
     @property
     def grains_per_thread(self) -> int:
         """
-        A step uses at most one thread per this many grains (default 5000; small layers run serially).
+        A step uses at most one thread per this many grains (default 2048; small layers run serially).
         """
     @grains_per_thread.setter
     def grains_per_thread(self, arg1: typing.SupportsInt | typing.SupportsIndex) -> None:

@@ -94,7 +94,7 @@ def _parser() -> argparse.ArgumentParser:
                    help="store a configuration every N measured cycles (a resumed run keeps "
                         "the checkpoint's)")
     r.add_argument("--threads", type=int, default=None, metavar="N",
-                   help="threads of the soft engine (default: the cores other processes leave idle; at most one per 5000 grains; the result is "
+                   help="threads of the soft engine (default: the cores other processes leave idle; at most one per 2048 grains; the result is "
                         "the same bit for bit); the hard engine runs on 1")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--force", action="store_true",

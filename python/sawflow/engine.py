@@ -46,7 +46,7 @@ def ledger_dict(ledger) -> dict[str, float]:
 
 # The soft engine's thread count when none is given (issue 10: a single run uses the machine):
 # None is every core this process may run on that other processes leave idle (idle_cores), for a
-# layer the engine would split (at least two of its grains_per_thread = 5000 grains per thread;
+# layer the engine would split (at least two of its grains_per_thread = 2048 grains per thread;
 # the paper's layers stay serial); an int fixes the count. Idle cores only, because a team that
 # shares its cores loses: two threads ran 1.3-1.8x faster than one for N = 10^4 - 10^5 on the two
 # free cores of the project's machine, and 0.64-1.2x with one of them busy (README "Threads"). A

@@ -275,7 +275,7 @@ def run(scene: Scene | str | os.PathLike | None, engine: str | None = None,
 
     ``engine``: "soft" (the default) or "hard". ``threads``: how many threads the soft engine
     uses (None: engine.DEFAULT_THREADS, every core that other processes leave idle -- a team
-    sharing its cores with other work loses; README "Threads"), at most one per 5000 grains; the
+    sharing its cores with other work loses; README "Threads"), at most one per 2048 grains; the
     trajectory is the same bit for bit for any count; the hard engine runs on one (threads must be
     1 or None). A sweep runs each point on one.
     ``output``: write the run file there (sawflow.io). ``checkpoint_every = n`` writes

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import sawflow
-from sawflow import HardEngine, Scene, SoftEngine
+from sawflow import HardEngine, Scene, SoftEngine, _core
 from sawflow.engine import DEFAULT_THREADS
 
 
@@ -48,7 +48,7 @@ def test_default_is_the_idle_cores_for_a_layer_the_engine_splits(monkeypatch):
         raise AssertionError("idle_cores probed for a layer that stays serial")
     monkeypatch.setattr(engine, "idle_cores", no_probe)
     e = SoftEngine(_scene())
-    assert e.threads == 1 and e._engine.grains_per_thread == 5000
+    assert e.threads == 1 and e._engine.grains_per_thread == _core.SoftEngine.default_grains_per_thread == 2048
     e.threads = 2
     assert e.threads == 2
     HardEngine(_scene())   # the hard engine keeps its one thread
@@ -132,7 +132,7 @@ def test_run_and_cli_take_threads(tmp_path):
 
 
 def test_the_setup_summary_says_how_many_threads_step(caplog):
-    # The team a step really uses: the count asked for, at most one per 5000 grains.
+    # The team a step really uses: the count asked for, at most one per 2048 grains.
     import logging
 
     caplog.set_level(logging.DEBUG, logger="sawflow")
@@ -146,4 +146,4 @@ def test_the_setup_summary_says_how_many_threads_step(caplog):
     caplog.clear()
     sawflow.run(_scene(**{"measure.cycles": 2, "measure.blocks": 2}), threads=2, progress=True)
     (summary,) = [r.getMessage() for r in caplog.records if r.getMessage().startswith("run: ")]
-    assert "1 thread;" in summary   # 360 grains: one 5000-grain share
+    assert "1 thread;" in summary   # 360 grains: one 2048-grain share
