@@ -147,3 +147,23 @@ def test_the_setup_summary_says_how_many_threads_step(caplog):
     sawflow.run(_scene(**{"measure.cycles": 2, "measure.blocks": 2}), threads=2, progress=True)
     (summary,) = [r.getMessage() for r in caplog.records if r.getMessage().startswith("run: ")]
     assert "1 thread;" in summary   # 360 grains: one 2048-grain share
+
+
+def test_bench_threads_reports_both_counts_and_the_orders(capsys):
+    """bench/bench_threads.py on a small wide layer (12 paper widths: 4320 grains, in the spatial
+    order): a line per layer with both thread counts' costs and the speedup, and the --order line."""
+    import importlib.util
+    import pathlib
+    import re
+
+    path = pathlib.Path(__file__).resolve().parents[2] / "bench" / "bench_threads.py"
+    spec = importlib.util.spec_from_file_location("bench_threads", path)
+    bench = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(bench)
+    assert bench.wide_scene(12).grains.columns * 4 >= _core.SoftEngine.default_spatial_order_grains
+    assert bench.main(["--factors", "12", "--mix", "1", "--cycles", "1", "--repeats", "1", "--order"]) == 0
+    out = capsys.readouterr().out
+    m = re.search(r"N = 4320: 1 thread ([\d.]+) .*2 threads ([\d.]+) .*speedup ([\d.]+)", out)
+    assert m and all(float(v) > 0 for v in m.groups()), out
+    m = re.search(r"user's order ([\d.]+), spatial order ([\d.]+) ns .*ratio ([\d.]+)", out)
+    assert m and all(float(v) > 0 for v in m.groups()), out
