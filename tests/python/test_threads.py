@@ -167,3 +167,43 @@ def test_bench_threads_reports_both_counts_and_the_orders(capsys):
     assert m and all(float(v) > 0 for v in m.groups()), out
     m = re.search(r"user's order ([\d.]+), spatial order ([\d.]+) ns .*ratio ([\d.]+)", out)
     assert m and all(float(v) > 0 for v in m.groups()), out
+
+
+def test_a_wide_layer_in_the_spatial_order_resumes_bit_for_bit_on_any_thread_count(tmp_path):
+    """4320 grains (12 paper widths: the engine's spatial order) through sawflow.run: run on two
+    threads, stopped after a checkpoint and resumed on one, every dataset of the run file equals
+    the uninterrupted two-thread run's, and its frames hold the user's grains (the diameters,
+    fixed per grain, in the order the scene's grid made them)."""
+    import h5py
+
+    wide = _scene(**{"box.width": 1080.0, "grains.columns": 1080, "base.teeth": 120,
+                     "measure.cycles": 6, "measure.blocks": 2})
+    assert SoftEngine(wide).size >= _core.SoftEngine.default_spatial_order_grains
+    whole = tmp_path / "whole.h5"
+    sawflow.run(wide, output=whole, threads=2, progress=False, checkpoint_every=2, frames_every=3)
+
+    class Stop(Exception):
+        pass
+
+    def stop(i, rec):
+        if i == 3:
+            raise Stop
+
+    out = tmp_path / "resumed.h5"
+    with pytest.raises(Stop):
+        sawflow.run(wide, output=out, threads=2, progress=False, checkpoint_every=2, frames_every=3,
+                    callback=stop)
+    sawflow.run(wide, output=out, threads=1, progress=False, checkpoint_every=2, frames_every=3,
+                resume=True)
+
+    def datasets(path):
+        found = {}
+        with h5py.File(path, "r") as f:
+            f.visititems(lambda n, o: found.__setitem__(n, o[()]) if isinstance(o, h5py.Dataset) else None)
+        return found
+
+    a, b = datasets(whole), datasets(out)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k]), k
+    assert np.array_equal(sawflow.load(whole).diameters, SoftEngine(wide).diameters)
