@@ -225,7 +225,12 @@ class SoftEngineImpl {
 public:
     SoftEngineImpl(const core::Scene& s, int threads);
 
-    void step_once();
+    // drift_next: also the next step's drift, with this step's kick (run_to_step asks for it
+    // when the next step follows at once: not at a cycle's end or the advance's last step); the
+    // next step_once then starts from its flags.
+    void step_once(bool drift_next = false);
+    bool drifted_ahead = false, ahead_booked = false;
+    DriftFlags ahead_flags;
     // The arrays the drift reads and writes (step_once and the team's steps).
     DriftArrays drift_arrays() {
         return {x.data(),      y.data(),      vx.data(),       vy.data(),          xu.data(),    vpx.data(),
@@ -241,8 +246,17 @@ public:
     void second_kick_and_ledger(bool kick, bool accumulate, bool reflected = false);
     // Its two halves: the kick and the ledger's per-block sums of grains [sl.begin, sl.end)
     // (whole blocks, grain_slice), then the step's totals from the blocks' sums in block order.
-    void kick_and_ledger_blocks(bool kick, GrainSlice sl, bool reflected);
-    void wall_ledger_blocks(GrainSlice sl, bool reflected);
+    // next: the next step's drift, run block by block right after each block's kick and sums
+    // (the same arithmetic as a drift of its own: its flags merged into next->flags).
+    struct NextDrift {
+        DriftFunction drift;
+        DriftArrays arrays;
+        double width, height, limit2, skin2;
+        DriftFlags flags;
+    };
+    void kick_and_ledger_blocks(bool kick, GrainSlice sl, bool reflected, NextDrift* next = nullptr);
+    void wall_ledger_block(std::size_t b0, std::size_t b1, bool reflected);
+    void base_ledger_block(std::size_t b0, std::size_t b1, std::size_t* cursors);
     void finish_ledger(bool accumulate);
     // The context of a force evaluation at step s, on the serial list or the team's.
     ForceContext context_at(std::int64_t s, bool team_list) const;
@@ -252,7 +266,6 @@ public:
     void ensure_team(int size);
     void team_build(int t);
     GrainSlice kick_slice(int t, int threads) const;
-    void base_ledger_blocks(GrainSlice sl);
     void publish_records(int t);
     bool team_within_skin(int t, GrainSlice sl);
     // The serial kernel on the latest evaluation's inputs (team mode): its forces into the
@@ -884,23 +897,33 @@ void SoftEngineImpl::second_kick_and_ledger(bool kick, bool accumulate, bool ref
     finish_ledger(accumulate);
 }
 
-void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool reflected) {
+void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool reflected, NextDrift* next) {
     const auto blk = static_cast<std::size_t>(ledger_block);
     const double half = 0.5 * dt;
-    if (kick) {   // its own loop, which vectorises (the sums below keep their order: they cannot)
-        const KickArrays arrays{vx.data(), vy.data(), w.data(), fx.data(), fy.data(), torque.data(), inv_mass.data(),
-                                inv_inertia.data()};
-        select_kick(simd_path)(arrays, sl.begin, sl.end, half, g, tangential);
+    const KickArrays arrays{vx.data(), vy.data(), w.data(), fx.data(), fy.data(), torque.data(), inv_mass.data(),
+                            inv_inertia.data()};
+    const KickFunction kick_fn = select_kick(simd_path);
+    std::size_t cursor[64];   // base_ledger_block's place in each record list
+    std::vector<std::size_t> more;
+    std::size_t* cur = cursor;
+    if (record_lists.size() > 64) {
+        more.resize(record_lists.size());
+        cur = more.data();
     }
-    // The power of the dissipative forces, D_n / dt, in the velocities v_n, by channel
-    // (grain-grain normal and tangential, grain-base normal and tangential): the grain-grain
-    // tangential force per grain (fgt) and the torque give p_gt + (the base contacts' torque
-    // power), the listed base contacts give p_bn and p_bt, and the grain-grain normal channel is
-    // the rest, so the four add up to the total to rounding.  Summed per block of grains (the
-    // grains' terms in index order, then their base contacts in the serial kernel's order), and
-    // the blocks added in order by finish_ledger: the same sums for any number of threads.
+    for (std::size_t u = 0; u < record_lists.size(); ++u) cur[u] = record_lists[u].before(sl.begin);
+    // Block by block, so that a block's arrays are still in cache for its sums and for the next
+    // drift; each sum keeps its order.
     for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += blk) {
         const std::size_t b1 = std::min(sl.end, b0 + blk);
+        if (kick) kick_fn(arrays, b0, b1, half, g, tangential);   // its own loop, which vectorises
+        // The power of the dissipative forces, D_n / dt, in the velocities v_n, by channel
+        // (grain-grain normal and tangential, grain-base normal and tangential): the grain-grain
+        // tangential force per grain (fgt) and the torque give p_gt + (the base contacts' torque
+        // power), the listed base contacts give p_bn and p_bt, and the grain-grain normal channel
+        // is the rest, so the four add up to the total to rounding.  Summed per block of grains
+        // (the grains' terms in index order, then their base contacts in the serial kernel's
+        // order), and the blocks added in order by finish_ledger: the same sums for any number of
+        // threads.
         double power_dissipative = 0.0, p_gt = 0.0;
         for (std::size_t i = b0; i < b1; ++i) {
             // (fdx, fdy: zeroed by the next drift, which reads fdy for the walls' work)
@@ -912,72 +935,68 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool refle
                 fgtx[i] = fgty[i] = 0.0;
             }
         }
-        ledger_blocks[b0 / blk].dissipative = power_dissipative;
-        ledger_blocks[b0 / blk].grain_tangential = p_gt;
+        LedgerSums& sums = ledger_blocks[b0 / blk];
+        sums.dissipative = power_dissipative;
+        sums.grain_tangential = p_gt;
+        base_ledger_block(b0, b1, cur);
+        wall_ledger_block(b0, b1, reflected);
+        if (next) {   // the next step's drift of the block, which reads what the sums above read
+            const DriftFlags f = next->drift(offset(next->arrays, b0), b1 - b0, dt, g, next->width, next->height,
+                                             next->limit2, next->skin2);
+            DriftFlags& m = next->flags;
+            m.too_fast = m.too_fast || f.too_fast;
+            m.past_skin = m.past_skin || f.past_skin;
+            m.top_hits += f.top_hits;
+            m.bottom_hits += f.bottom_hits;
+            m.highest = std::max(m.highest, f.highest);
+            m.lowest = std::min(m.lowest, f.lowest);
+        }
     }
-    base_ledger_blocks(sl);
-    wall_ledger_blocks(sl, reflected);
 }
 
-// The walls' work of the step's reflections per block of grains, in grain order (the same sums
+// The walls' work of the step's reflections in a block of grains, in grain order (the same sums
 // for any number of threads and either SIMD path): the F_n part the drift left in wall_work
 // plus wall_move times the conservative y-force F_{n+1} (gravity and fy - fdy: the damping and
 // friction forces' power is booked as dissipation, and they flip with the velocity at a
 // reflection).  Booked whole in this step.
-void SoftEngineImpl::wall_ledger_blocks(GrainSlice sl, bool reflected) {
-    const auto blk = static_cast<std::size_t>(ledger_block);
-    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += blk) {
-        const std::size_t b1 = std::min(sl.end, b0 + blk);
-        double walls = 0.0;
-        if (reflected)
-            for (std::size_t i = b0; i < b1; ++i)
-                walls += wall_work[i] + wall_move[i] * (fy[i] - fdy[i] - mass[i] * g);
-        ledger_blocks[b0 / blk].walls = walls;
-    }
+void SoftEngineImpl::wall_ledger_block(std::size_t b0, std::size_t b1, bool reflected) {
+    double walls = 0.0;
+    if (reflected)
+        for (std::size_t i = b0; i < b1; ++i) walls += wall_work[i] + wall_move[i] * (fy[i] - fdy[i] - mass[i] * g);
+    ledger_blocks[b0 / static_cast<std::size_t>(ledger_block)].walls = walls;
 }
 
-// The base contacts' part of the ledger's block sums (after the grains' part of each block).
-void SoftEngineImpl::base_ledger_blocks(GrainSlice sl) {
-    const auto blk = static_cast<std::size_t>(ledger_block);
-    std::size_t cursor[64];
-    std::vector<std::size_t> more;
-    std::size_t* cur = cursor;
-    if (record_lists.size() > 64) {
-        more.resize(record_lists.size());
-        cur = more.data();
-    }
-    for (std::size_t u = 0; u < record_lists.size(); ++u) cur[u] = record_lists[u].before(sl.begin);
-    for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += blk) {
-        const std::size_t b1 = std::min(sl.end, b0 + blk);
-        LedgerSums& sums = ledger_blocks[b0 / blk];
-        double p_gt = sums.grain_tangential;
-        double p_bn = 0.0, p_bt = 0.0, base_fy_ = 0.0, base_fdy_ = 0.0, base_fty_ = 0.0;
-        for (;;) {   // the records of the block's grains, in grain order across the lists
-            std::size_t best = record_lists.size();
-            std::int32_t best_grain = static_cast<std::int32_t>(b1);
-            for (std::size_t u = 0; u < record_lists.size(); ++u)
-                if (cur[u] < record_lists[u].count && record_lists[u].records[cur[u]].grain < best_grain) {
-                    best = u;
-                    best_grain = record_lists[u].records[cur[u]].grain;
-                }
-            if (best == record_lists.size()) break;
-            const RecordList& l = record_lists[best];
-            std::size_t& k = cur[best];
-            for (; k < l.count && l.records[k].grain == best_grain; ++k) {
-                const BaseContactDissipation& r = l.records[k];
-                const std::size_t i = static_cast<std::size_t>(r.grain);
-                p_bn += r.nx * vx[i] + r.ny * vy[i];
-                const double pw = r.torque * w[i];
-                p_bt += r.tx * vx[i] + r.ty * vy[i] + pw;
-                p_gt -= pw;   // the torque power above was the grain's total
-                const BaseContactTerms& term = l.terms[k];
-                base_fy_ += term.fy;
-                base_fdy_ += term.fdy;
-                if (tangential) base_fty_ += term.fty;
+// The base contacts' part of a block's ledger sums (after the grains' part of the block), from
+// each record list's cursor on.
+void SoftEngineImpl::base_ledger_block(std::size_t b0, std::size_t b1, std::size_t* cur) {
+    LedgerSums& sums = ledger_blocks[b0 / static_cast<std::size_t>(ledger_block)];
+    double p_gt = sums.grain_tangential;
+    double p_bn = 0.0, p_bt = 0.0, base_fy_ = 0.0, base_fdy_ = 0.0, base_fty_ = 0.0;
+    for (;;) {   // the records of the block's grains, in grain order across the lists
+        std::size_t best = record_lists.size();
+        std::int32_t best_grain = static_cast<std::int32_t>(b1);
+        for (std::size_t u = 0; u < record_lists.size(); ++u)
+            if (cur[u] < record_lists[u].count && record_lists[u].records[cur[u]].grain < best_grain) {
+                best = u;
+                best_grain = record_lists[u].records[cur[u]].grain;
             }
+        if (best == record_lists.size()) break;
+        const RecordList& l = record_lists[best];
+        std::size_t& k = cur[best];
+        for (; k < l.count && l.records[k].grain == best_grain; ++k) {
+            const BaseContactDissipation& r = l.records[k];
+            const std::size_t i = static_cast<std::size_t>(r.grain);
+            p_bn += r.nx * vx[i] + r.ny * vy[i];
+            const double pw = r.torque * w[i];
+            p_bt += r.tx * vx[i] + r.ty * vy[i] + pw;
+            p_gt -= pw;   // the torque power above was the grain's total
+            const BaseContactTerms& term = l.terms[k];
+            base_fy_ += term.fy;
+            base_fdy_ += term.fdy;
+            if (tangential) base_fty_ += term.fty;
         }
-        sums = {sums.dissipative, p_gt, p_bn, p_bt, base_fy_, base_fdy_, base_fty_, sums.walls};
     }
+    sums = {sums.dissipative, p_gt, p_bn, p_bt, base_fy_, base_fdy_, base_fty_, sums.walls};
 }
 
 void SoftEngineImpl::finish_ledger(bool accumulate) {
@@ -1026,15 +1045,23 @@ void SoftEngineImpl::finish_ledger(bool accumulate) {
     }
 }
 
-void SoftEngineImpl::step_once() {
+void SoftEngineImpl::step_once(bool drift_next) {
     const std::size_t n = x.size();
     // First half kick and drift: v_{n+1/2}, x_{n+1}; then the predicted v~_{n+1} that the
-    // velocity-dependent forces at n+1 see.
+    // velocity-dependent forces at n+1 see (made already, with the previous step's kick, when
+    // that step drifted ahead).
     const DriftArrays arrays = drift_arrays();
-    const bool booked = walls_near && !periodic_y;
-    const DriftFunction drift_fn = select_drift(periodic_y, bottom_wall, tangential, booked, simd_path);
     const double width = scene.box.width, height = scene.box.height, limit2 = v_limit * v_limit, skin2 = skin * skin;
-    const DriftFlags flags = drift_fn(arrays, n, dt, g, width, height, limit2, skin2);
+    bool booked = walls_near && !periodic_y;
+    DriftFlags flags;
+    if (drifted_ahead) {
+        flags = ahead_flags;
+        booked = ahead_booked;
+        drifted_ahead = false;
+    } else {
+        flags = select_drift(periodic_y, bottom_wall, tangential, booked, simd_path)(arrays, n, dt, g, width, height,
+                                                                                     limit2, skin2);
+    }
     walls_near = walls_within_reach(flags.highest, flags.lowest);
     observer.top_wall_hits += flags.top_hits;
     top_hits_total += flags.top_hits;
@@ -1048,7 +1075,20 @@ void SoftEngineImpl::step_once() {
     compute_forces();
     // (A reflection in an unbooked drift would need a grain past the runaway limit: the run has
     // stopped above.)
-    second_kick_and_ledger(true, true, booked && flags.top_hits + flags.bottom_hits > 0);
+    const bool reflected = booked && flags.top_hits + flags.bottom_hits > 0;
+    if (!drift_next) {
+        second_kick_and_ledger(true, true, reflected);
+        return;
+    }
+    // The kick, the ledger's sums and the next step's drift block by block (each block's arrays
+    // read once from memory for all three: the same arithmetic, the same bits).
+    ahead_booked = walls_near && !periodic_y;
+    NextDrift next{select_drift(periodic_y, bottom_wall, tangential, ahead_booked, simd_path), arrays, width, height,
+                   limit2, skin2, DriftFlags{}};
+    kick_and_ledger_blocks(true, {0, n}, reflected, &next);
+    finish_ledger(true);
+    ahead_flags = next.flags;
+    drifted_ahead = true;
 }
 
 void SoftEngineImpl::fail_too_fast() const {
@@ -1145,7 +1185,7 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_to_step(std::int64_t target) 
     if (team() > 1 && step < target) return run_team(target);
     std::vector<core::CycleRecord> out;
     while (step < target) {
-        step_once();
+        step_once(step + 1 < target && (step + 1) % steps_per_cycle != 0);
         if (step % steps_per_cycle == 0) {
             out.push_back(end_cycle());
             ++cycle;
@@ -1183,11 +1223,14 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
         TeamFlags& mine = team_flags[static_cast<std::size_t>(t)];
         bool ledger_open = false;   // thread 0: a step's ledger blocks not yet added up
         bool near = walls_near;     // every thread decides alike, from the same flags
+        bool drifted = false;   // this step's drift made with the previous step's kick
         for (std::int64_t s = first; s < target;) {
             const bool booked = near && !periodic_y;
             Clock::time_point start = Clock::now();
-            mine.drift = (booked ? drift_booking : drift_lean)(offset(arrays, moved.begin), moved.end - moved.begin, dt,
-                                                                g, width, height, limit2, skin2);
+            if (!drifted)
+                mine.drift = (booked ? drift_booking : drift_lean)(offset(arrays, moved.begin), moved.end - moved.begin,
+                                                                    dt, g, width, height, limit2, skin2);
+            drifted = false;
             busy += std::chrono::duration<double>(Clock::now() - start).count();
             team_->barrier();
             bool fast = false, past = false;
@@ -1231,7 +1274,17 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
             }
             start = Clock::now();
             moved = kick_slice(t, T);
-            kick_and_ledger_blocks(true, moved, booked && hits + lows > 0);
+            // With the next step's drift of the same slice (read by the others only after the
+            // next meeting, once they have read this step's flags) unless a cycle ends here.
+            if (s < target && s % steps_per_cycle != 0) {
+                NextDrift next{near && !periodic_y ? drift_booking : drift_lean, arrays, width, height, limit2, skin2,
+                               DriftFlags{}};
+                kick_and_ledger_blocks(true, moved, booked && hits + lows > 0, &next);
+                mine.drift = next.flags;
+                drifted = true;
+            } else {
+                kick_and_ledger_blocks(true, moved, booked && hits + lows > 0);
+            }
             busy += std::chrono::duration<double>(Clock::now() - start).count();
             ledger_open = true;
             if (s % steps_per_cycle == 0) {
