@@ -60,6 +60,7 @@ void export_scene(py::module_& m) {
         .def(py::init<>())
         .def_readwrite("dt", &SoftParams::dt)
         .def_readwrite("skin", &SoftParams::skin)
+        .def_readwrite("spatial_order_grains", &SoftParams::spatial_order_grains)
         .def("validate", &SoftParams::validate);
 
     py::class_<HardParams>(m, "HardParams")

@@ -132,6 +132,7 @@ void Contact::validate() const {
 void SoftParams::validate() const {
     require_positive("soft.dt", dt);
     require_positive("soft.skin", skin, "the Verlet-list skin");
+    require_int_at_least("soft.spatial_order_grains", spatial_order_grains, 1);
 }
 
 void HardParams::validate() const {

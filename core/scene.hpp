@@ -79,6 +79,11 @@ struct Contact {
 struct SoftParams {
     double dt = 0.005;
     double skin = 0.6;   // Verlet-list skin; affects cost only, never the trajectory (bit for bit: soft/neighbour_list.hpp)
+    // A layer of at least this many grains is kept inside the engine in a spatial order
+    // (soft/soft_engine.cpp, `order`): faster, and its trajectory differs from the user's order's
+    // in rounding only; a larger value keeps a wide layer in the user's order (the bits of
+    // versions before the spatial order).
+    std::int64_t spatial_order_grains = 4096;
     void validate() const;
 };
 

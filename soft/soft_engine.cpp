@@ -329,7 +329,7 @@ public:
     // order, so a renumbered layer's trajectory differs from the unrenumbered one in rounding
     // only; layers below the threshold keep the user's order and their bits.
     std::vector<std::int32_t> order;   // order[k]: the user's grain at internal slot k; empty: the identity
-    std::int64_t spatial_order_grains = SoftEngine::default_spatial_order_grains;
+    std::int64_t spatial_order_grains;   // soft.spatial_order_grains until set_spatial_order_grains
     // Set by renumber: whether the layer is in the spatial order (at least spatial_order_grains
     // grains), and its ledger block (kSpatialLedgerBlock then, kLedgerBlock otherwise:
     // soft/threaded_forces.hpp).
@@ -481,6 +481,7 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s, int threads_)
             law_range_factor(contact) * scene.grains.diameter_max + scene.soft.skin),
       observer(scene) {
     threads = checked_threads(threads_);
+    spatial_order_grains = scene.soft.spatial_order_grains;
     period = drive.period;
     steps_per_cycle = static_cast<std::int64_t>(std::ceil(period / scaled_step(scene) - 1e-9));
     dt = period / static_cast<double>(steps_per_cycle);

@@ -177,6 +177,12 @@ class SoftParams:
     @skin.setter
     def skin(self, arg0: typing.SupportsFloat | typing.SupportsIndex) -> None:
         ...
+    @property
+    def spatial_order_grains(self) -> int:
+        ...
+    @spatial_order_grains.setter
+    def spatial_order_grains(self, arg0: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
 class HardParams:
     restitution_law: str
     tangential: str

@@ -86,9 +86,10 @@ __all__ = ["Sweep", "sweep", "load_sweep", "SweepPoint", "POINT_FORMAT", "DATASE
 # the non-default keys; 1 was of the full scene text.) Run-file layout 3 (H5MD frames with
 # velocities, units, /base) needed no bump: the dataset reads nothing that changed, and points
 # of layout 2 still load; their checkpoints are refused by read_partial and run afresh.
-# The soft engine's spatial order of wide layers (at least 4096 grains) changed their
-# trajectories in rounding without a bump: their digests carry a line of their own
-# (_spatial_order_line), so that only their points run anew and the paper's layers keep theirs.
+# The soft engine's spatial order of wide layers (at least soft.spatial_order_grains = 4096
+# grains) changed their trajectories in rounding without a bump: their digests carry a line of
+# their own (_spatial_order_line), so that only their points run anew and the paper's layers
+# keep theirs.
 POINT_FORMAT = 4
 SPEC_NAME = "sweep.toml"
 DATASET_NAME = "sweep.nc"
@@ -358,14 +359,12 @@ def point_digest(scene: Scene, engine: str) -> str:
 
 
 def _spatial_order_line(scene: Scene, engine: str) -> str:
-    """A line of the digest for the soft engine's layers of at least
-    ``_core.SoftEngine.default_spatial_order_grains`` grains, which run in its internal spatial
-    order (soft/soft_engine.cpp): their trajectories changed (in rounding) when it came, so their
-    points are run anew, while smaller layers -- the paper's figures -- keep theirs."""
-    from . import _core
-
+    """A line of the digest for the soft engine's layers of at least ``soft.spatial_order_grains``
+    grains, which run in its internal spatial order (soft/soft_engine.cpp): their trajectories
+    changed (in rounding) when it came, so their points are run anew, while smaller layers -- the
+    paper's figures -- and layers kept in the user's order keep theirs."""
     grains = scene.grains.columns * scene.grains.layers
-    if engine == "soft" and grains >= _core.SoftEngine.default_spatial_order_grains:
+    if engine == "soft" and grains >= scene.soft.spatial_order_grains:
         return "soft spatial order 1\n"
     return ""
 

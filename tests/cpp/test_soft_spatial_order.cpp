@@ -139,6 +139,21 @@ TEST(SoftSpatialOrder, FailuresNameTheUsersGrains) {
     EXPECT_EQ(messages[1], messages[0]);
 }
 
+// The scene's soft.spatial_order_grains is the engine's threshold: the same run as setting it
+// on the engine at construction.
+TEST(SoftSpatialOrder, SceneKeySetsTheThreshold) {
+    Scene s = wide_scene();
+    s.soft.spatial_order_grains = 1;
+    SoftEngine keyed(s), set = engine(wide_scene(), 1);
+    EXPECT_EQ(keyed.spatial_order_grains(), 1);
+    keyed.advance_cycles(2);
+    set.advance_cycles(2);
+    EXPECT_EQ(keyed.x(), set.x());
+    EXPECT_EQ(keyed.energy().dissipated, set.energy().dissipated);
+    s.soft.spatial_order_grains = 0;
+    EXPECT_THROW(SoftEngine bad(s), std::invalid_argument);
+}
+
 TEST(SoftSpatialOrder, RefusesABadThresholdByName) {
     SoftEngine e(wide_scene());
     EXPECT_EQ(e.spatial_order_grains(), SoftEngine::default_spatial_order_grains);

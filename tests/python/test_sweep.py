@@ -327,6 +327,8 @@ def test_wide_soft_layers_have_digests_of_their_own():
     assert wide.grains.columns * wide.grains.layers >= threshold
     assert _spatial_order_line(wide, "soft") and not _spatial_order_line(wide, "hard")
     assert not _spatial_order_line(narrow, "soft") and not _spatial_order_line(paper, "soft")
+    # Kept in the user's order by the scene: the old trajectory, the old name.
+    assert not _spatial_order_line(wide.replace(**{"soft.spatial_order_grains": 10**6}), "soft")
     assert point_digest(wide, "soft") != point_digest(wide, "hard")
     # The engine applies the same threshold.
     assert sawflow.SoftEngine(wide)._engine.spatial_order_grains == threshold
