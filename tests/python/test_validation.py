@@ -343,3 +343,21 @@ def test_tangential_damping_script_compares_sign_patterns_and_dissipation(tmp_pa
     assert script.compare({(1,): {"flow": 1.0, "flow_err": 0.1, "dissipated": 2.0, "D_err": 0.1}},
                           {(1,): {"flow": -1.0, "flow_err": 0.1, "dissipated": 1.0, "D_err": 0.1}}
                           )["verdict"] == "strongly affected"
+
+
+def test_spatial_order_script_compares_the_two_orders(tmp_path, capsys):
+    """validation/spatial_order.py --preset tiny: both orders of one 4320-grain layer, a table row
+    with finite flows, z-scores and closures, and the verdict line; the block statistics it uses
+    on a constructed series."""
+    mod = _load("spatial_order")
+    mean, err = mod.block_mean(np.arange(10.0), 5)   # block means 0.5, 2.5, ..., 8.5
+    assert mean == pytest.approx(4.5) and err == pytest.approx(np.std([0.5, 2.5, 4.5, 6.5, 8.5], ddof=1) / math.sqrt(5))
+    assert mod.z_score((1.0, 0.3), (0.0, 0.4)) == pytest.approx(2.0)
+    assert mod.main(["--preset", "tiny", "-o", str(tmp_path), "--threads", "1"]) == 0
+    text = (tmp_path / "spatial_order.md").read_text()
+    assert text == capsys.readouterr().out
+    row = next(line for line in text.splitlines() if line.startswith("| h = 4, 12 widths"))
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[1] == "4320" and cells[2] == "6"
+    assert all(math.isfinite(float(v)) for v in (cells[5], cells[7], cells[8]))
+    assert "Largest |z| over every comparison" in text
