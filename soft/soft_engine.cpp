@@ -510,6 +510,7 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s, int threads_)
 void SoftEngineImpl::resize(std::size_t n) {
     for (auto* v : grain_arrays()) v->assign(n, 0.0);
     order.clear();
+    energy_pending = false;   // its list and arrays are gone (the next evaluation sets it again)
     size_blocks();
     list_team = 0;   // the list, the team's domains and scratch are for the old count
     threaded.threads = 0;
@@ -1432,6 +1433,9 @@ void SoftEngine::set_state(const std::vector<double>& x, const std::vector<doubl
                                             "through a partner between two force evaluations)");
         }
     }
+    // The latest evaluation's elastic energy, not taken yet, is of the state being replaced (and of
+    // arrays a resize frees): the forces of the new state set it again.
+    e.energy_pending = false;
     e.to_user_order();
     if (!diameter.empty()) {
         e.resize(n);

@@ -3,6 +3,7 @@
 // Everything the engine shows -- state, diameters, masses, checkpoints, failures -- stays in the
 // user's order; the trajectory differs from the unrenumbered one in rounding only; a checkpoint
 // continues bit for bit; a layer below the threshold keeps its bits.
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <stdexcept>
@@ -119,6 +120,44 @@ TEST(SoftSpatialOrder, SetStateTakesAndGivesTheUsersOrder) {
     EXPECT_EQ(e.diameter(), d);
     e.advance_cycles(1);
     EXPECT_EQ(e.diameter(), d);
+}
+
+// A new grain count through set_state after a threaded step, whose elastic energy is taken only
+// when asked: the layer, in the user's order before, is renumbered, and the energy and the run
+// are the serial engine's.  (The energy pending from the old list must not be taken then: its
+// arrays are freed by the resize; set_state drops it, which this test cannot see without a
+// memory checker.)
+TEST(SoftSpatialOrder, SetStateWithANewCountAfterAThreadedStep) {
+    auto grown = [](SoftEngine& e) {
+        std::vector<double> x = e.x(), y = e.y(), vx = e.vx(), vy = e.vy(), w = e.omega(), d = e.diameter();
+        const double top = *std::max_element(y.begin(), y.end()) + 2.0;
+        for (int k = 0; k < 300; ++k) {   // a row of unit grains above the layer, at rest
+            x.push_back(0.5 + 1.2 * k);
+            y.push_back(top);
+            vx.push_back(0.0);
+            vy.push_back(0.0);
+            w.push_back(0.0);
+            d.push_back(1.0);
+        }
+        e.set_state(x, y, vx, vy, w, d);
+        return x;
+    };
+    SoftEngine e(wide_scene(), 2), serial(wide_scene(), 1);
+    e.set_grains_per_thread(1);
+    for (SoftEngine* p : {&e, &serial}) {
+        p->set_spatial_order_grains(1441);   // the 1440 grains in the user's order, 1740 not
+        p->advance_to(p->time() + 0.3 * p->period());
+    }
+    const std::vector<double> x = grown(e);
+    grown(serial);
+    ASSERT_EQ(e.size(), 1740u);
+    EXPECT_EQ(e.x(), x);
+    EXPECT_TRUE(std::isfinite(e.energy().potential_elastic));
+    EXPECT_EQ(e.energy().potential_elastic, serial.energy().potential_elastic);
+    e.advance_cycles(1);
+    serial.advance_cycles(1);
+    EXPECT_EQ(e.x(), serial.x());
+    EXPECT_EQ(e.energy().dissipated, serial.energy().dissipated);
 }
 
 // A failure names the user's grains: two grains set up so that the renumbering swaps them.
