@@ -751,9 +751,10 @@ void SoftEngineImpl::team_build(int t) {
     }
 }
 
-// Thread t's share of the kick and the ledger (and of the next drift): whole ledger blocks,
-// split so that the threads' costs -- 8 per grain (kick, ledger, the next drift; measured with the gather of parts the forces no longer use) and 5
-// per base record (base_ledger_blocks): fitted to per-thread times at N = 10800 on 2 threads,
+// Thread t's share of the kick and the ledger (and of the next drift): whole ledger blocks.  In
+// the user's order, split so that the threads' costs -- 8 per grain (the kick, the ledger and the
+// next drift, with the gather of forces from the threads' parts that the team has since dropped)
+// and 5 per base record (base_ledger_blocks): fitted to per-thread times at N = 10800 on 2 threads,
 // 12.9 ns per grain and 7.6 ns per record -- are as equal as whole blocks allow (each boundary at
 // the block nearest its share of the total).  The records belong to the grains near the base, which a split by index alone
 // may give one thread all of (a layer numbered row by row from the bottom: at N = 10800 thread 0
@@ -1199,7 +1200,8 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_to_step(std::int64_t target) 
 
 // step_once and the cycle ends of run_to_step on the team: the threads stay in one job for the
 // whole advance and meet twice a step -- after the drift (the flags: a failure, a rebuild) and
-// after the forces (before each gathers, kicks and sums the ledger of its slice) -- plus the
+// after the forces (before each kicks and sums the ledger of its slice, and drifts it for the
+// next step when no cycle ends) -- plus the
 // rebuilds' meetings and one pair at every cycle end, where thread 0 runs the observers.  The
 // ledger's totals of a step are added by thread 0 after the next meeting.  A failure stops every
 // thread at the same meeting and is reported afterwards, as step_once reports it.

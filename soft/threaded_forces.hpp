@@ -7,7 +7,9 @@
 // that list g (ascending i), then g's own row sum (accumulated from 0 over its row, added once),
 // then its base contacts.  Here
 //   domains  at every list build the box is cut into one strip of whole cell columns per thread,
-//            with equal numbers of grains; a thread owns the grains in its strip.  Its entries
+//            with equal numbers of grains (in the engine's spatial order: ending where the
+//            threads' grain slices end, which rebalance moves on measured times); a thread owns
+//            the grains in its strip.  Its entries
 //            are the list entries whose row or partner it owns, in list order: its own rows and
 //            its halo -- the rows of other strips that list one of its own -- in ascending index
 //            order;
