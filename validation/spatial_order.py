@@ -66,8 +66,11 @@ def compare(label: str, scene: sawflow.Scene, threads: int) -> dict:
     out = {"label": label, "grains": scene.grains.columns * scene.grains.layers, "cycles": scene.measure.cycles,
            "flow": ((a.flow, a.flow_err), (b.flow, b.flow_err)), "wall": (wall_a, wall_b)}
     out["flow_z"] = z_score(*out["flow"])
-    both = (a.profile.count > 0) & (b.profile.count > 0) & (a.profile.error > 0) & (b.profile.error > 0)
-    zs = (a.profile.velocity[both] - b.profile.velocity[both]) / np.hypot(a.profile.error[both], b.profile.error[both])
+    # The strata both runs populated (a profile reaches the highest stratum its run ever did).
+    k = min(len(a.profile.velocity), len(b.profile.velocity))
+    pa, pb = a.profile, b.profile
+    both = (pa.count[:k] > 0) & (pb.count[:k] > 0) & (pa.error[:k] > 0) & (pb.error[:k] > 0)
+    zs = (pa.velocity[:k][both] - pb.velocity[:k][both]) / np.hypot(pa.error[:k][both], pb.error[:k][both])
     out["profile"] = (int(both.sum()), float(np.mean(zs ** 2)) if zs.size else 0.0,
                       float(np.max(np.abs(zs))) if zs.size else 0.0)
     for key in ("work_base", "dissipated"):
