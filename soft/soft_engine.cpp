@@ -581,7 +581,8 @@ void SoftEngineImpl::to_user_order() {
     if (order.empty()) return;
     elastic_energy();   // as in renumber
     std::vector<std::int32_t> from(order.size());
-    for (std::size_t k = 0; k < order.size(); ++k) from[static_cast<std::size_t>(order[k])] = static_cast<std::int32_t>(k);
+    for (std::size_t k = 0; k < order.size(); ++k)
+        from[static_cast<std::size_t>(order[k])] = static_cast<std::int32_t>(k);
     permute_grains(from);
     order.clear();
     rebuild_pending = true;
