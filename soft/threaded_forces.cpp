@@ -221,8 +221,9 @@ void ThreadedForces::build(int t, ThreadTeam& team, const double* x, const doubl
         partners[static_cast<std::size_t>(slot)] = p.sorted_hi[static_cast<std::size_t>(k)];
         owners[static_cast<std::size_t>(slot)] = lo;
     }
+    sort_entries(t, static_cast<std::size_t>(before), static_cast<std::size_t>(before + mine));
     team.barrier();
-    assign_entries(t);
+    gather_entries(t);
 }
 
 void ThreadedForces::set_bounds(const std::vector<std::size_t>& bounds) {
@@ -297,23 +298,52 @@ void ThreadedForces::assign_columns(std::size_t n) {
     }
 }
 
-// Thread t's entries (the list complete, owner set): every list entry in order -- its rows
-// ascending, each by partner, the serial kernel's order -- whose row or partner t owns, tagged
-// (ThreadedForces::Part::entries).  Written without a branch: the count advances for those kept.
-void ThreadedForces::assign_entries(int t) {
+// The entries of this thread's part of the list, [k0, k1) (its slice's rows, written by it; the
+// owners set): each entry k to its row's owner as 4 k + 2 (+ 1 when the partner is the same
+// thread's) and, when the partner's owner differs, to it as 4 k + 1 (ThreadedForces::Part::
+// entries), in list order per destination.  Without a branch: an entry is written to both
+// destinations and the partner's count advances only when it differs (a write to the same
+// destination lands one past the row's and is overwritten next).
+void ThreadedForces::sort_entries(int t, std::size_t k0, std::size_t k1) {
     Part& p = parts[static_cast<std::size_t>(t)];
-    const std::size_t m = static_cast<std::size_t>(start.back());
-    p.entries.resize(m);
-    std::uint32_t* e = p.entries.data();
-    const std::int32_t *own = owner.data(), *rows = owners.data(), *cols = partners.data();
-    std::size_t kept = 0;
-    for (std::size_t k = 0; k < m; ++k) {
-        const auto own_row = static_cast<std::uint32_t>(own[rows[k]] == t);
-        const auto own_partner = static_cast<std::uint32_t>(own[cols[k]] == t);
-        e[kept] = 4u * static_cast<std::uint32_t>(k) + 2u * own_row + own_partner;
-        kept += own_row | own_partner;
+    const auto T = static_cast<std::size_t>(threads);
+    p.entries_to.resize(T);
+    p.entries_to_count.assign(T, 0);
+    for (auto& v : p.entries_to)
+        if (v.size() < k1 - k0 + 1) v.resize(std::max(k1 - k0 + 1, 2 * v.size()));
+    std::uint32_t* to[64];
+    std::vector<std::uint32_t*> more;
+    std::uint32_t** dest = to;
+    if (T > 64) {
+        more.resize(T);
+        dest = more.data();
     }
-    p.entries.resize(kept);
+    for (std::size_t u = 0; u < T; ++u) dest[u] = p.entries_to[u].data();
+    std::size_t* count = p.entries_to_count.data();
+    const std::int32_t *own = owner.data(), *rows = owners.data(), *cols = partners.data();
+    for (std::size_t k = k0; k < k1; ++k) {
+        const auto r = static_cast<std::size_t>(own[rows[k]]), c = static_cast<std::size_t>(own[cols[k]]);
+        const auto e = 4u * static_cast<std::uint32_t>(k);
+        dest[r][count[r]++] = e + 2u + static_cast<std::uint32_t>(c == r);
+        dest[c][count[c]] = e + 1u;
+        count[c] += c != r;
+    }
+}
+
+// Thread t's entries: what every thread's sort_entries sent it, in thread order, which is list
+// order (the threads' parts of the list follow one another).
+void ThreadedForces::gather_entries(int t) {
+    Part& p = parts[static_cast<std::size_t>(t)];
+    std::size_t total = 0;
+    for (const Part& q : parts) total += q.entries_to_count[static_cast<std::size_t>(t)];
+    p.entries.resize(total);
+    std::uint32_t* e = p.entries.data();
+    for (const Part& q : parts) {
+        const std::size_t c = q.entries_to_count[static_cast<std::size_t>(t)];
+        std::copy(q.entries_to[static_cast<std::size_t>(t)].begin(),
+                  q.entries_to[static_cast<std::size_t>(t)].begin() + static_cast<std::ptrdiff_t>(c), e);
+        e += c;
+    }
 }
 
 }  // namespace sawflow::soft

@@ -33,7 +33,9 @@
 //            counting sorts, each thread sorting the pairs whose lower index is in its index
 //            slice and writing that contiguous part of the list: the set of pairs and the order
 //            of NeighbourList, so the same list entry for entry (test_soft_threads.cpp checks
-//            it).
+//            it).  Each thread then sends its part's entries to the threads that evaluate them
+//            (sort_entries) and takes its own from every thread's (gather_entries), so that no
+//            thread scans the whole list.
 // The elastic energy and the deepest-overlap report are not made here: the engine reruns the
 // serial kernel when the ledger asks for the energy (once a cycle) or an overlap was seen.
 #pragma once
@@ -91,6 +93,10 @@ struct ThreadedForces {
         // slots).
         std::vector<std::int32_t> cell_count, found_lo, found_hi, by_dest_lo, by_dest_hi, dest_start, stream_count;
         std::vector<std::int32_t> sorted_lo, sorted_hi, key_count;
+        // The entries of this thread's part of the list by the thread they go to
+        // (sort_entries; the sizes are capacities, the counts in entries_to_count).
+        std::vector<std::vector<std::uint32_t>> entries_to;
+        std::vector<std::size_t> entries_to_count;
         std::size_t row_count = 0;
         double ylo = 0.0, yhi = 0.0;
         // Seconds this thread spent on its own share (drift, forces, kick) since the latest
@@ -140,7 +146,8 @@ struct ThreadedForces {
 private:
     int key_thread(std::int32_t v) const;
     void assign_columns(std::size_t n);
-    void assign_entries(int t);
+    void sort_entries(int t, std::size_t k0, std::size_t k1);
+    void gather_entries(int t);
     int ncx_ = 1, ncy_ = 1;
     std::vector<std::int32_t> grain_cell_, cell_start_, cell_fill_, cell_grains_, column_owner_;
     StencilRuns stencil_;
