@@ -13,11 +13,7 @@
 
 namespace sawflow::soft {
 
-#if SAWFLOW_SIMD_AVX512
 namespace {
-SAWFLOW_BEGIN_AVX512
-#include "soft/pair_search_avx512.inc"
-
 // The grains a search visits: NeighbourList's, [first, last) in index order, each grain's
 // partners stored from start[i - first] on (start[last - first] the total); or, ByCells, the
 // team's, the grains of cells [first, last) in cell order, each pair stored ordered (lo, out).
@@ -26,6 +22,12 @@ struct SearchGrains {
     std::int32_t* start;   // by index
     std::int32_t* lo;      // by cells
 };
+}  // namespace
+
+#if SAWFLOW_SIMD_AVX512
+namespace {
+SAWFLOW_BEGIN_AVX512
+#include "soft/pair_search_avx512.inc"
 
 // The search in AVX-512 lanes (search_candidates4 over each run): the pairs of search_grains
 // (below) in the same order.
