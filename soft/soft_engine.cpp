@@ -704,7 +704,6 @@ void SoftEngineImpl::compute_forces() {
         return;
     }
     ensure_team(team_size);
-    const std::size_t n = x.size();
     const bool rebuild = rebuild_pending || list_team != team_size;
     team_->run([&](int t) {
         if (rebuild) team_build(t);
@@ -1210,7 +1209,6 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
     std::vector<core::CycleRecord> out;
     const int T = team();
     ensure_team(T);
-    const std::size_t n = x.size();
     const DriftArrays arrays = drift_arrays();
     const DriftFunction drift_lean = select_drift(periodic_y, bottom_wall, tangential, false, simd_path),
                         drift_booking = select_drift(periodic_y, bottom_wall, tangential, !periodic_y, simd_path);

@@ -311,13 +311,7 @@ void ThreadedForces::sort_entries(int t, std::size_t k0, std::size_t k1) {
     p.entries_to_count.assign(T, 0);
     for (auto& v : p.entries_to)
         if (v.size() < k1 - k0 + 1) v.resize(std::max(k1 - k0 + 1, 2 * v.size()));
-    std::uint32_t* to[64];
-    std::vector<std::uint32_t*> more;
-    std::uint32_t** dest = to;
-    if (T > 64) {
-        more.resize(T);
-        dest = more.data();
-    }
+    std::vector<std::uint32_t*> dest(T);   // (once per build: no stack buffer needed)
     for (std::size_t u = 0; u < T; ++u) dest[u] = p.entries_to[u].data();
     std::size_t* count = p.entries_to_count.data();
     const std::int32_t *own = owner.data(), *rows = owners.data(), *cols = partners.data();
