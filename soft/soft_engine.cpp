@@ -255,8 +255,16 @@ public:
         DriftFlags flags;
     };
     void kick_and_ledger_blocks(bool kick, GrainSlice sl, bool reflected, NextDrift* next = nullptr);
-    void wall_ledger_block(std::size_t b0, std::size_t b1, bool reflected);
-    void base_ledger_block(std::size_t b0, std::size_t b1, std::size_t* cursors);
+    // The parts of a ledger block's sums over grains [s0, s1) of it, accumulated in grain
+    // order into the block's running sums (kick_and_ledger_blocks takes a block in pieces).
+    struct BaseLedgerPart {
+        double base_normal = 0.0, base_tangential = 0.0, base_fy = 0.0, base_fdy = 0.0, base_fty = 0.0;
+        double* torque_powers = nullptr;   // each record's torque power, for p_gt (room for all)
+        std::size_t n_torque_powers = 0;
+    };
+    void grain_ledger_sums(std::size_t s0, std::size_t s1, double& dissipative, double& grain_tangential);
+    double wall_ledger_part(std::size_t s0, std::size_t s1, double walls) const;
+    void base_ledger_part(std::size_t s1, std::size_t* cursors, BaseLedgerPart& part) const;
     void finish_ledger(bool accumulate);
     // The context of a force evaluation at step s, on the serial list or the team's.
     ForceContext context_at(std::int64_t s, bool team_list) const;
@@ -387,7 +395,7 @@ public:
     // contacts' records they read: one list (serial kernel) or one per thread, each in grain order.
     struct LedgerSums {
         double dissipative, grain_tangential, base_normal, base_tangential, base_fy, base_fdy, base_fty;
-        double walls;   // the walls' work of the step (wall_ledger_blocks)
+        double walls;   // the walls' work of the step (wall_ledger_part)
     };
     std::vector<LedgerSums> ledger_blocks;
     struct RecordList {
@@ -754,7 +762,7 @@ void SoftEngineImpl::team_build(int t) {
 // Thread t's share of the kick and the ledger (and of the next drift): whole ledger blocks.  In
 // the user's order, split so that the threads' costs -- 8 per grain (the kick, the ledger and the
 // next drift, with the gather of forces from the threads' parts that the team has since dropped)
-// and 5 per base record (base_ledger_blocks): fitted to per-thread times at N = 10800 on 2 threads,
+// and 5 per base record (base_ledger_part): fitted to per-thread times at N = 10800 on 2 threads,
 // 12.9 ns per grain and 7.6 ns per record -- are as equal as whole blocks allow (each boundary at
 // the block nearest its share of the total).  The records belong to the grains near the base, which a split by index alone
 // may give one thread all of (a layer numbered row by row from the bottom: at N = 10800 thread 0
@@ -906,7 +914,7 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool refle
     const KickArrays arrays{vx.data(), vy.data(), w.data(), fx.data(), fy.data(), torque.data(), inv_mass.data(),
                             inv_inertia.data()};
     const KickFunction kick_fn = select_kick(simd_path);
-    std::size_t cursor[64];   // base_ledger_block's place in each record list
+    std::size_t cursor[64];   // base_ledger_part's place in each record list
     std::vector<std::size_t> more;
     std::size_t* cur = cursor;
     if (record_lists.size() > 64) {
@@ -914,11 +922,17 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool refle
         cur = more.data();
     }
     for (std::size_t u = 0; u < record_lists.size(); ++u) cur[u] = record_lists[u].before(sl.begin);
-    // Block by block, so that a block's arrays are still in cache for its sums and for the next
-    // drift; each sum keeps its order.
+    // The records' torque powers of a block, subtracted from p_gt after its grains' terms.
+    thread_local std::vector<double> torque_powers;
+    std::size_t records = 0;
+    for (const RecordList& l : record_lists) records += l.count;
+    if (torque_powers.size() < records) torque_powers.resize(2 * records);
+    // Block by block, and each block in pieces of kFusedGrains, so that a piece's arrays are
+    // still in L1 for its sums and for the next drift (a block of 1024 grains' arrays are not:
+    // 3.7 % of a step at h = 12, s = 20); each sum keeps its order, carried across the pieces.
+    constexpr std::size_t kFusedGrains = 128;
     for (std::size_t b0 = sl.begin; b0 < sl.end; b0 += blk) {
         const std::size_t b1 = std::min(sl.end, b0 + blk);
-        if (kick) kick_fn(arrays, b0, b1, half, g, tangential);   // its own loop, which vectorises
         // The power of the dissipative forces, D_n / dt, in the velocities v_n, by channel
         // (grain-grain normal and tangential, grain-base normal and tangential): the grain-grain
         // tangential force per grain (fgt) and the torque give p_gt + (the base contacts' torque
@@ -927,57 +941,81 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool refle
         // (the grains' terms in index order, then their base contacts in the serial kernel's
         // order), and the blocks added in order by finish_ledger: the same sums for any number of
         // threads.
-        double power_dissipative = 0.0, p_gt = 0.0;
-        for (std::size_t i = b0; i < b1; ++i) {
-            // (fdx, fdy: zeroed by the next drift, which reads fdy for the walls' work)
-            power_dissipative += fdx[i] * vx[i] + fdy[i] * vy[i];
-            if (tangential) {
-                const double pw = torque[i] * w[i];
-                power_dissipative += pw;
-                p_gt += fgtx[i] * vx[i] + fgty[i] * vy[i] + pw;
-                fgtx[i] = fgty[i] = 0.0;
+        double power_dissipative = 0.0, p_gt = 0.0, walls = 0.0;
+        BaseLedgerPart base{};
+        base.torque_powers = torque_powers.data();
+        for (std::size_t s0 = b0; s0 < b1; s0 += kFusedGrains) {
+            const std::size_t s1 = std::min(b1, s0 + kFusedGrains);
+            if (kick) kick_fn(arrays, s0, s1, half, g, tangential);   // its own loop, which vectorises
+            grain_ledger_sums(s0, s1, power_dissipative, p_gt);
+            base_ledger_part(s1, cur, base);
+            if (reflected) walls = wall_ledger_part(s0, s1, walls);
+            if (next) {   // the next step's drift of the piece, which reads what the sums above read
+                const DriftFlags f = next->drift(offset(next->arrays, s0), s1 - s0, dt, g, next->width, next->height,
+                                                 next->limit2, next->skin2);
+                DriftFlags& m = next->flags;
+                m.too_fast = m.too_fast || f.too_fast;
+                m.past_skin = m.past_skin || f.past_skin;
+                m.top_hits += f.top_hits;
+                m.bottom_hits += f.bottom_hits;
+                m.highest = std::max(m.highest, f.highest);
+                m.lowest = std::min(m.lowest, f.lowest);
             }
         }
-        LedgerSums& sums = ledger_blocks[b0 / blk];
-        sums.dissipative = power_dissipative;
-        sums.grain_tangential = p_gt;
-        base_ledger_block(b0, b1, cur);
-        wall_ledger_block(b0, b1, reflected);
-        if (next) {   // the next step's drift of the block, which reads what the sums above read
-            const DriftFlags f = next->drift(offset(next->arrays, b0), b1 - b0, dt, g, next->width, next->height,
-                                             next->limit2, next->skin2);
-            DriftFlags& m = next->flags;
-            m.too_fast = m.too_fast || f.too_fast;
-            m.past_skin = m.past_skin || f.past_skin;
-            m.top_hits += f.top_hits;
-            m.bottom_hits += f.bottom_hits;
-            m.highest = std::max(m.highest, f.highest);
-            m.lowest = std::min(m.lowest, f.lowest);
-        }
+        for (std::size_t k = 0; k < base.n_torque_powers; ++k)
+            p_gt -= torque_powers[k];   // the torque power above was the grain's total
+        ledger_blocks[b0 / blk] = {power_dissipative, p_gt,        base.base_normal, base.base_tangential,
+                                   base.base_fy,      base.base_fdy, base.base_fty,  walls};
     }
 }
 
-// The walls' work of the step's reflections in a block of grains, in grain order (the same sums
-// for any number of threads and either SIMD path): the F_n part the drift left in wall_work
-// plus wall_move times the conservative y-force F_{n+1} (gravity and fy - fdy: the damping and
-// friction forces' power is booked as dissipation, and they flip with the velocity at a
-// reflection).  Booked whole in this step.
-void SoftEngineImpl::wall_ledger_block(std::size_t b0, std::size_t b1, bool reflected) {
-    double walls = 0.0;
-    if (reflected)
-        for (std::size_t i = b0; i < b1; ++i) walls += wall_work[i] + wall_move[i] * (fy[i] - fdy[i] - mass[i] * g);
-    ledger_blocks[b0 / static_cast<std::size_t>(ledger_block)].walls = walls;
+// The grains' part of a block's ledger sums over grains [s0, s1) of it, added in grain order to
+// the block's running sums (the power of the dissipative forces and p_gt, see
+// kick_and_ledger_blocks); zeroes fgt, which the sums were its last reader of.  A function of its
+// own, the sums in locals: in the caller's loop GCC kept them in memory, a store and a reload per
+// grain on their chains (kick_and_ledger_blocks took twice the time).
+void SoftEngineImpl::grain_ledger_sums(std::size_t s0, std::size_t s1, double& dissipative, double& grain_tangential) {
+    double pd = dissipative, pg = grain_tangential;
+    const double *__restrict vx_ = vx.data(), *__restrict vy_ = vy.data(), *__restrict w_ = w.data(),
+                             *__restrict fdx_ = fdx.data(), *__restrict fdy_ = fdy.data(), *__restrict torque_ = torque.data();
+    double *__restrict fgtx_ = fgtx.data(), *__restrict fgty_ = fgty.data();
+    if (tangential) {
+        for (std::size_t i = s0; i < s1; ++i) {
+            // (fdx, fdy: zeroed by the next drift, which reads fdy for the walls' work)
+            pd += fdx_[i] * vx_[i] + fdy_[i] * vy_[i];
+            const double pw = torque_[i] * w_[i];
+            pd += pw;
+            pg += fgtx_[i] * vx_[i] + fgty_[i] * vy_[i] + pw;
+            fgtx_[i] = fgty_[i] = 0.0;
+        }
+    } else {
+        for (std::size_t i = s0; i < s1; ++i) pd += fdx_[i] * vx_[i] + fdy_[i] * vy_[i];
+    }
+    dissipative = pd;
+    grain_tangential = pg;
 }
 
-// The base contacts' part of a block's ledger sums (after the grains' part of the block), from
-// each record list's cursor on.
-void SoftEngineImpl::base_ledger_block(std::size_t b0, std::size_t b1, std::size_t* cur) {
-    LedgerSums& sums = ledger_blocks[b0 / static_cast<std::size_t>(ledger_block)];
-    double p_gt = sums.grain_tangential;
-    double p_bn = 0.0, p_bt = 0.0, base_fy_ = 0.0, base_fdy_ = 0.0, base_fty_ = 0.0;
-    for (;;) {   // the records of the block's grains, in grain order across the lists
+// The walls' work of the step's reflections in grains [s0, s1) of a block, added in grain order
+// to the block's running sum `walls` (the same sums for any number of threads and either SIMD
+// path): the F_n part the drift left in wall_work plus wall_move times the conservative y-force
+// F_{n+1} (gravity and fy - fdy: the damping and friction forces' power is booked as
+// dissipation, and they flip with the velocity at a reflection).  Booked whole in this step.
+double SoftEngineImpl::wall_ledger_part(std::size_t s0, std::size_t s1, double walls) const {
+    for (std::size_t i = s0; i < s1; ++i) walls += wall_work[i] + wall_move[i] * (fy[i] - fdy[i] - mass[i] * g);
+    return walls;
+}
+
+// The base contacts' part of a block's ledger sums, for the records of grains below s1 from each
+// record list's cursor on (in grain order across the lists), added to the block's running sums;
+// each record's torque power is listed for p_gt, which takes them after the block's grains.
+void SoftEngineImpl::base_ledger_part(std::size_t s1, std::size_t* cur, BaseLedgerPart& part) const {
+    double p_bn = part.base_normal, p_bt = part.base_tangential, base_fy_ = part.base_fy, base_fdy_ = part.base_fdy,
+           base_fty_ = part.base_fty;
+    double* torque_powers = part.torque_powers;
+    std::size_t n_powers = part.n_torque_powers;
+    for (;;) {
         std::size_t best = record_lists.size();
-        std::int32_t best_grain = static_cast<std::int32_t>(b1);
+        std::int32_t best_grain = static_cast<std::int32_t>(s1);
         for (std::size_t u = 0; u < record_lists.size(); ++u)
             if (cur[u] < record_lists[u].count && record_lists[u].records[cur[u]].grain < best_grain) {
                 best = u;
@@ -992,14 +1030,19 @@ void SoftEngineImpl::base_ledger_block(std::size_t b0, std::size_t b1, std::size
             p_bn += r.nx * vx[i] + r.ny * vy[i];
             const double pw = r.torque * w[i];
             p_bt += r.tx * vx[i] + r.ty * vy[i] + pw;
-            p_gt -= pw;   // the torque power above was the grain's total
+            torque_powers[n_powers++] = pw;
             const BaseContactTerms& term = l.terms[k];
             base_fy_ += term.fy;
             base_fdy_ += term.fdy;
             if (tangential) base_fty_ += term.fty;
         }
     }
-    sums = {sums.dissipative, p_gt, p_bn, p_bt, base_fy_, base_fdy_, base_fty_, sums.walls};
+    part.base_normal = p_bn;
+    part.base_tangential = p_bt;
+    part.base_fy = base_fy_;
+    part.base_fdy = base_fdy_;
+    part.base_fty = base_fty_;
+    part.n_torque_powers = n_powers;
 }
 
 void SoftEngineImpl::finish_ledger(bool accumulate) {
