@@ -28,79 +28,46 @@ struct SearchGrains {
 namespace {
 SAWFLOW_BEGIN_AVX512
 #include "soft/pair_search_avx512.inc"
+namespace avx512 {   // this region's copy (the portable one is below)
+#include "soft/search_traversal.inc"
+}  // namespace avx512
 
 // The search in AVX-512 lanes (search_candidates4 over each run): the pairs of search_grains
 // (below) in the same order.
 template <bool PeriodicY, bool Half, bool ByCells>
 std::int32_t search_grains_avx512(const PairSearchGrid& g, const SearchGrains& grains, std::int32_t* out,
                                   std::int32_t m) {
-    const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
+    const std::int32_t* cg = g.cell_grains;
     const double *cx = g.cell_x, *cy = g.cell_y;
     const SearchLanes lanes(g.width, g.height, g.rr_max);
-    auto grain = [&](std::int32_t i, int c, std::int32_t slot, std::int32_t* lo) {
-        const __m256d xi = _mm256_set1_pd(cx[slot]), yi = _mm256_set1_pd(cy[slot]);
-        const __m128i self = _mm_set1_epi32(i);
-        auto visit = [&](std::int32_t k0, std::int32_t k1) {
-            m = search_candidates4<PeriodicY, !Half>(lanes, k0, k1, cx, cy, cg, xi, yi, self, out, m, lo);
-        };
-        int s = ss[c];
-        if constexpr (Half) {
-            std::int32_t end = cs[c + 1];
-            if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
-            visit(slot + 1, end);
-        }
-        for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
+    const auto scan = [&](std::int32_t i, std::int32_t slot, std::int32_t* lo, std::int32_t k0, std::int32_t k1,
+                          std::int32_t count) {
+        return search_candidates4<PeriodicY, !Half>(lanes, k0, k1, cx, cy, cg, _mm256_set1_pd(cx[slot]),
+                                                    _mm256_set1_pd(cy[slot]), _mm_set1_epi32(i), out, count, lo);
     };
-    if constexpr (ByCells) {
-        for (auto c = static_cast<int>(grains.first); c < static_cast<int>(grains.last); ++c)
-            for (std::int32_t slot = cs[c]; slot < cs[c + 1]; ++slot) grain(cg[slot], c, slot, grains.lo);
-    } else {
-        for (std::size_t i = grains.first; i < grains.last; ++i) {
-            grains.start[i - grains.first] = m;
-            grain(static_cast<std::int32_t>(i), g.grain_cell[i], g.grain_slot[i], nullptr);
-        }
-        grains.start[grains.last - grains.first] = m;
-    }
-    return m;
+    return avx512::traverse_search_grains<Half, ByCells>(g, grains, m, scan);
 }
 SAWFLOW_END_AVX512
 }  // namespace
 #endif
 
 namespace {
+#include "soft/search_traversal.inc"
+
 // The pair search proper.  Partners of grain i come in the order: later grains of its own cell
-// (Half only), then the stencil cells in order, each in index order.  Every candidate is written
-// and the end pointer advances only for those within range (no unpredictable branch).
+// (Half only), then the stencil cells in order, each in index order (traverse_search_grains).
+// Every candidate is written and the end pointer advances only for those within range (no
+// unpredictable branch).
 template <bool PeriodicY, bool Half, bool ByCells>
 std::int32_t search_grains(const PairSearchGrid& g, const SearchGrains& grains, std::int32_t* out, std::int32_t m) {
-    const std::int32_t *cs = g.cell_start, *cg = g.cell_grains, *ss = g.stencil_start, *st = g.stencil;
+    const std::int32_t* cg = g.cell_grains;
     const double *cx = g.cell_x, *cy = g.cell_y;
-    auto grain = [&](std::int32_t i, int c, std::int32_t slot, std::int32_t* lo) {
-        auto visit = [&](std::int32_t k0, std::int32_t k1) {
-            m = search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, cx[slot], cy[slot], i, g.width, g.height,
-                                                    g.rr_max, out, m, lo);
-        };
-        int s = ss[c];
-        if constexpr (Half) {
-            // The later grains of its own cell, and the first run with them when it starts at
-            // the next cell (the (+1, 0) neighbour away from the seam).
-            std::int32_t end = cs[c + 1];
-            if (s < ss[c + 1] && st[2 * s] == c + 1) end = cs[st[2 * s++ + 1]];
-            visit(slot + 1, end);
-        }
-        for (; s < ss[c + 1]; ++s) visit(cs[st[2 * s]], cs[st[2 * s + 1]]);
+    const auto scan = [&](std::int32_t i, std::int32_t slot, std::int32_t* lo, std::int32_t k0, std::int32_t k1,
+                          std::int32_t count) {
+        return search_candidates<PeriodicY, !Half>(k0, k1, cx, cy, cg, cx[slot], cy[slot], i, g.width, g.height,
+                                                   g.rr_max, out, count, lo);
     };
-    if constexpr (ByCells) {
-        for (auto c = static_cast<int>(grains.first); c < static_cast<int>(grains.last); ++c)
-            for (std::int32_t slot = cs[c]; slot < cs[c + 1]; ++slot) grain(cg[slot], c, slot, grains.lo);
-    } else {
-        for (std::size_t i = grains.first; i < grains.last; ++i) {
-            grains.start[i - grains.first] = m;
-            grain(static_cast<std::int32_t>(i), g.grain_cell[i], g.grain_slot[i], nullptr);
-        }
-        grains.start[grains.last - grains.first] = m;
-    }
-    return m;
+    return traverse_search_grains<Half, ByCells>(g, grains, m, scan);
 }
 
 template <bool ByCells>
