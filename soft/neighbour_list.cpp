@@ -244,14 +244,21 @@ void NeighbourList::build(const std::vector<double>& x, const std::vector<double
 void NeighbourList::canonical_order(std::size_t n, std::size_t m) {
     // Two stable counting sorts (least significant key first), without a data-dependent branch:
     // by the higher index, then by the lower one.
-    std::int32_t* start = start_.data();
-    const std::int32_t* found = partners_.data();
     lo_.resize(m);
     hi_.resize(m);
     by_hi_lo_.resize(m);
     by_hi_hi_.resize(m);
     count_lo_.assign(n + 1, 0);
     count_hi_.assign(n + 1, 0);
+    owners_.resize(m);
+    // The arrays through local restrict pointers: through the members, GCC reloaded them in the
+    // loops (an int store might have changed a vector's pointer, as far as it could tell).
+    std::int32_t* __restrict start = start_.data();
+    std::int32_t* __restrict partners = partners_.data();   // the search's rows on entry
+    std::int32_t* __restrict owners = owners_.data();
+    std::int32_t *__restrict lo = lo_.data(), *__restrict hi = hi_.data();
+    std::int32_t *__restrict by_hi_lo = by_hi_lo_.data(), *__restrict by_hi_hi = by_hi_hi_.data();
+    std::int32_t *__restrict count_lo = count_lo_.data(), *__restrict count_hi = count_hi_.data();
     // A row's own index is one end of each of its pairs: its two counts are summed in registers
     // and added once, so that only the partners' counts are incremented in memory (incrementing
     // the row's own count entry by entry made each increment wait for the previous one's store).
@@ -259,33 +266,32 @@ void NeighbourList::canonical_order(std::size_t n, std::size_t m) {
         const auto self = static_cast<std::int32_t>(i);
         std::int32_t self_lo = 0, self_hi = 0;
         for (std::int32_t k = start[i]; k < start[i + 1]; ++k) {
-            const std::int32_t j = found[k];
+            const std::int32_t j = partners[k];
             const bool up = j > self;
-            lo_[static_cast<std::size_t>(k)] = up ? self : j;
-            hi_[static_cast<std::size_t>(k)] = up ? j : self;
-            count_hi_[static_cast<std::size_t>(j) + 1] += up;
-            count_lo_[static_cast<std::size_t>(j) + 1] += !up;
+            lo[k] = up ? self : j;
+            hi[k] = up ? j : self;
+            count_hi[j + 1] += up;
+            count_lo[j + 1] += !up;
             self_lo += up;
             self_hi += !up;
         }
-        count_lo_[i + 1] += self_lo;
-        count_hi_[i + 1] += self_hi;
+        count_lo[i + 1] += self_lo;
+        count_hi[i + 1] += self_hi;
     }
     for (std::size_t i = 0; i < n; ++i) {
-        count_lo_[i + 1] += count_lo_[i];
-        count_hi_[i + 1] += count_hi_[i];
+        count_lo[i + 1] += count_lo[i];
+        count_hi[i + 1] += count_hi[i];
     }
     for (std::size_t k = 0; k < m; ++k) {
-        const std::int32_t slot = count_hi_[static_cast<std::size_t>(hi_[k])]++;
-        by_hi_lo_[static_cast<std::size_t>(slot)] = lo_[k];
-        by_hi_hi_[static_cast<std::size_t>(slot)] = hi_[k];
+        const std::int32_t slot = count_hi[hi[k]]++;
+        by_hi_lo[slot] = lo[k];
+        by_hi_hi[slot] = hi[k];
     }
-    for (std::size_t i = 0; i <= n; ++i) start[i] = count_lo_[i];
-    owners_.resize(m);
+    for (std::size_t i = 0; i <= n; ++i) start[i] = count_lo[i];
     for (std::size_t k = 0; k < m; ++k) {
-        const std::int32_t slot = count_lo_[static_cast<std::size_t>(by_hi_lo_[k])]++;
-        partners_[static_cast<std::size_t>(slot)] = by_hi_hi_[k];
-        owners_[static_cast<std::size_t>(slot)] = by_hi_lo_[k];
+        const std::int32_t slot = count_lo[by_hi_lo[k]]++;
+        partners[slot] = by_hi_hi[k];
+        owners[slot] = by_hi_lo[k];
     }
     partners_.resize(m);
 }
