@@ -1011,30 +1011,41 @@ double SoftEngineImpl::wall_ledger_part(std::size_t s0, std::size_t s1, double w
 void SoftEngineImpl::base_ledger_part(std::size_t s1, std::size_t* cur, BaseLedgerPart& part) const {
     double p_bn = part.base_normal, p_bt = part.base_tangential, base_fy_ = part.base_fy, base_fdy_ = part.base_fdy,
            base_fty_ = part.base_fty;
-    double* torque_powers = part.torque_powers;
+    double* __restrict torque_powers = part.torque_powers;
     std::size_t n_powers = part.n_torque_powers;
-    for (;;) {
-        std::size_t best = record_lists.size();
-        std::int32_t best_grain = static_cast<std::int32_t>(s1);
-        for (std::size_t u = 0; u < record_lists.size(); ++u)
-            if (cur[u] < record_lists[u].count && record_lists[u].records[cur[u]].grain < best_grain) {
-                best = u;
-                best_grain = record_lists[u].records[cur[u]].grain;
-            }
-        if (best == record_lists.size()) break;
-        const RecordList& l = record_lists[best];
-        std::size_t& k = cur[best];
-        for (; k < l.count && l.records[k].grain == best_grain; ++k) {
-            const BaseContactDissipation& r = l.records[k];
-            const std::size_t i = static_cast<std::size_t>(r.grain);
-            p_bn += r.nx * vx[i] + r.ny * vy[i];
-            const double pw = r.torque * w[i];
-            p_bt += r.tx * vx[i] + r.ty * vy[i] + pw;
-            torque_powers[n_powers++] = pw;
-            const BaseContactTerms& term = l.terms[k];
-            base_fy_ += term.fy;
-            base_fdy_ += term.fdy;
-            if (tangential) base_fty_ += term.fty;
+    // (The engine's arrays and flag in locals: through the members, GCC reloaded them for every
+    // record, the stores above being able to reach them as far as it could tell.)
+    const double *__restrict vx_ = vx.data(), *__restrict vy_ = vy.data(), *__restrict w_ = w.data();
+    const bool tangential_ = tangential;
+    const auto add = [&](const BaseContactDissipation& r, const BaseContactTerms& term) {
+        const std::size_t i = static_cast<std::size_t>(r.grain);
+        p_bn += r.nx * vx_[i] + r.ny * vy_[i];
+        const double pw = r.torque * w_[i];
+        p_bt += r.tx * vx_[i] + r.ty * vy_[i] + pw;
+        torque_powers[n_powers++] = pw;
+        base_fy_ += term.fy;
+        base_fdy_ += term.fdy;
+        if (tangential_) base_fty_ += term.fty;
+    };
+    const auto bound = static_cast<std::int32_t>(s1);
+    if (record_lists.size() == 1) {   // the serial kernel's one list: its records in order
+        const RecordList& l = record_lists[0];
+        std::size_t k = cur[0];
+        for (; k < l.count && l.records[k].grain < bound; ++k) add(l.records[k], l.terms[k]);
+        cur[0] = k;
+    } else {
+        for (;;) {   // the records of grains below s1, in grain order across the lists
+            std::size_t best = record_lists.size();
+            std::int32_t best_grain = bound;
+            for (std::size_t u = 0; u < record_lists.size(); ++u)
+                if (cur[u] < record_lists[u].count && record_lists[u].records[cur[u]].grain < best_grain) {
+                    best = u;
+                    best_grain = record_lists[u].records[cur[u]].grain;
+                }
+            if (best == record_lists.size()) break;
+            const RecordList& l = record_lists[best];
+            std::size_t& k = cur[best];
+            for (; k < l.count && l.records[k].grain == best_grain; ++k) add(l.records[k], l.terms[k]);
         }
     }
     part.base_normal = p_bn;
