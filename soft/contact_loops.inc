@@ -338,8 +338,33 @@ struct BaseBlock {
             for (std::int32_t q = 0; q < m; ++q) term[q] = {f.fy[q], f.fdy[q], f.ty[q], f.energy[q]};
         }
         c.base_dissipation_count += static_cast<std::size_t>(m);
+        // A grain's contacts are consecutive (pass 1 takes the grains one at a time): its force
+        // sums are carried in registers from its first contact to its last and stored then (the
+        // same additions in the same order: a store and reload per contact made each addition
+        // wait for the previous one's store).
+        double *__restrict fx = c.fx, *__restrict fy = c.fy, *__restrict fdx = c.fdx, *__restrict fdy = c.fdy,
+                           *__restrict torque = c.torque;
+        std::int32_t held = -1;   // the grain whose sums are in registers
+        double hx = 0.0, hy = 0.0, hdx = 0.0, hdy = 0.0, ht = 0.0;
+        const auto store_held = [&] {
+            if (held < 0) return;
+            fx[held] = hx;
+            fy[held] = hy;
+            fdx[held] = hdx;
+            fdy[held] = hdy;
+            if constexpr (Tangential) torque[held] = ht;
+        };
         for (std::int32_t q = 0; q < m; ++q) {   // pass 3
             const std::int32_t i = grain[q];
+            if (i != held) {
+                store_held();
+                held = i;
+                hx = fx[i];
+                hy = fy[i];
+                hdx = fdx[i];
+                hdy = fdy[i];
+                if constexpr (Tangential) ht = torque[i];
+            }
             const double sij = 0.5 * (si[q] + sb);
             if (f.r[q] < worst * sij) {
                 worst = f.r[q] / sij;
@@ -347,11 +372,11 @@ struct BaseBlock {
                 c.overlap_j = -1 - static_cast<std::int64_t>(c.base->scan_disk[cand[q]]);
             }
             u += f.energy[q];
-            c.fx[i] += f.fx[q];
-            c.fy[i] += f.fy[q];
-            c.fdx[i] += f.fdx[q];
-            c.fdy[i] += f.fdy[q];
-            if constexpr (Tangential) c.torque[i] += f.tau_i[q];
+            hx += f.fx[q];
+            hy += f.fy[q];
+            hdx += f.fdx[q];
+            hdy += f.fdy[q];
+            if constexpr (Tangential) ht += f.tau_i[q];
             base_fy += f.fy[q];
             base_fdy += f.fdy[q];
             // Channels: fd = normal damping + t (pair_force adds t last, so fd - t is the normal
@@ -359,6 +384,7 @@ struct BaseBlock {
             rec[q] = {i, f.fdx[q] - f.tx[q], f.fdy[q] - f.ty[q], f.tx[q], f.ty[q], Tangential ? f.tau_i[q] : 0.0};
             if constexpr (Tangential) base_fty += f.ty[q];
         }
+        store_held();
         m = 0;
         u_sum = u;
         worst_ratio = worst;
