@@ -146,7 +146,10 @@ template <bool Uniform, bool Tangential>
 //   3. the sums, in exactly the order of a loop over i and its partners: i's share accumulates
 //      in registers and is added to grain i after its last contact, j's share is subtracted at
 //      once; the overlap check and the energy sum go the same way.  The forces are therefore the
-//      same, bit for bit, as those of the plain double loop.
+//      same, bit for bit, as those of the plain double loop.  (Two vector forms of this pass with
+//      the same bits were measured slower on the paper's scenes: per-grain 64-byte records of all
+//      seven sums, 1.05 at h = 4, the transposes in and out loading the shuffle port; and (x, y)
+//      pairs side by side, 1.05-1.06: the scalar pass is not bound by its count of stores.)
 template <class Law, bool Damping, bool Tangential, bool Uniform, bool PeriodicY>
 void grain_contacts(const Law& law, ForceContext& c, double& u_sum, double& worst_ratio) {
     // The energy sum and the overlap ratio in locals, stored once at the end: through the
