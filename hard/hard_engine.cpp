@@ -115,7 +115,7 @@ public:
     // at construction), for flying candidates only (while grains rest, scan_pairs): the same
     // results bit for bit, every candidate's delay being the scalar one and the earliest kept in
     // candidate order.  (Eight AVX-512 lanes, bit for bit the same, ran the elastic gas at
-    // 0.75-0.8 times the events per second of these, with gathers or scalar loads alike: the
+    // 0.70-0.85 times the events per second of these, with gathers or scalar loads alike: the
     // 512-bit division and square root likely lower the clock for the scalar event loop around.)
     __attribute__((target("avx2"))) void scan_pairs_avx2(Prediction& p);
     __attribute__((target("avx2"))) void scan_pairs2_avx2(Prediction& a, Prediction& b);
