@@ -63,7 +63,10 @@ file(GLOB SAWFLOW_HARD_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/har
 add_library(sawflow_hard STATIC ${SAWFLOW_HARD_SOURCES})
 add_library(sawflow::hard ALIAS sawflow_hard)
 target_link_libraries(sawflow_hard PUBLIC sawflow::core)
-target_compile_options(sawflow_hard PRIVATE ${SAWFLOW_WARNINGS} -fno-math-errno)
+# -ffp-contract=off, as the soft engine: no multiply-add is fused, so a -DSAWFLOW_NATIVE=ON build (or
+# any FMA target) gives the default build's events bit for bit (the default x86-64 target has no
+# FMA, so this changes nothing there).
+target_compile_options(sawflow_hard PRIVATE ${SAWFLOW_WARNINGS} -fno-math-errno -ffp-contract=off)
 
 if(SAWFLOW_BUILD_PYTHON)
   find_package(Python COMPONENTS Interpreter Development.Module REQUIRED)
