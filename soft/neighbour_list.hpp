@@ -24,11 +24,9 @@ struct CellGridShape {
     int ncx = 1, ncy = 1;
     double cwx = 1.0, cwy = 1.0, ymin = 0.0;   // cell sizes, and the grid's bottom
     CellGridShape(double width, double height, double range, bool periodic_y, double ylo, double yhi);
-    int cell_of(double x, double y) const {
-        const int cx = std::clamp(static_cast<int>(x / cwx), 0, ncx - 1);
-        const int cy = std::clamp(static_cast<int>((y - ymin) / cwy), 0, ncy - 1);
-        return cx + ncx * cy;
-    }
+    int column_of(double x) const { return std::clamp(static_cast<int>(x / cwx), 0, ncx - 1); }
+    int row_of(double y) const { return std::clamp(static_cast<int>((y - ymin) / cwy), 0, ncy - 1); }
+    int cell_of(double x, double y) const { return column_of(x) + ncx * row_of(y); }   // row-major
 };
 
 // The stencil of each cell of an ncx x ncy grid as runs of consecutive cells: cell c's are

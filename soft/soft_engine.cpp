@@ -76,6 +76,15 @@ struct DriftFlags {
     // close the next drift can come to the walls (SoftEngineImpl::walls_within_reach).
     double highest = -std::numeric_limits<double>::infinity();
     double lowest = std::numeric_limits<double>::infinity();
+    // The flags of this drift and another's (of other grains) as one drift's.
+    void merge(const DriftFlags& f) {
+        too_fast = too_fast || f.too_fast;
+        past_skin = past_skin || f.past_skin;
+        top_hits += f.top_hits;
+        bottom_hits += f.bottom_hits;
+        highest = std::max(highest, f.highest);
+        lowest = std::min(lowest, f.lowest);
+    }
 };
 
 // BookWalls: the drift leaves each reflected grain's walls' work for the ledger (wall_work,
@@ -560,9 +569,7 @@ void SoftEngineImpl::renumber() {
         const CellGridShape grid(scene.box.width, scene.box.height, nlist.list_range(), periodic_y, *lo, *hi);
         std::vector<std::int32_t> key(n), first(static_cast<std::size_t>(grid.ncx) * grid.ncy + 1, 0);
         for (std::size_t k = 0; k < n; ++k) {
-            const int cx = std::clamp(static_cast<int>(x[k] / grid.cwx), 0, grid.ncx - 1);
-            const int cy = std::clamp(static_cast<int>((y[k] - grid.ymin) / grid.cwy), 0, grid.ncy - 1);
-            const std::int32_t c = cx * grid.ncy + cy;
+            const std::int32_t c = grid.column_of(x[k]) * grid.ncy + grid.row_of(y[k]);   // column-major
             key[user_grain(k)] = c;
             ++first[static_cast<std::size_t>(c) + 1];
         }
@@ -951,15 +958,8 @@ void SoftEngineImpl::kick_and_ledger_blocks(bool kick, GrainSlice sl, bool refle
             base_ledger_part(s1, cur, base);
             if (reflected) walls = wall_ledger_part(s0, s1, walls);
             if (next) {   // the next step's drift of the piece, which reads what the sums above read
-                const DriftFlags f = next->drift(offset(next->arrays, s0), s1 - s0, dt, g, next->width, next->height,
-                                                 next->limit2, next->skin2);
-                DriftFlags& m = next->flags;
-                m.too_fast = m.too_fast || f.too_fast;
-                m.past_skin = m.past_skin || f.past_skin;
-                m.top_hits += f.top_hits;
-                m.bottom_hits += f.bottom_hits;
-                m.highest = std::max(m.highest, f.highest);
-                m.lowest = std::min(m.lowest, f.lowest);
+                next->flags.merge(next->drift(offset(next->arrays, s0), s1 - s0, dt, g, next->width, next->height,
+                                              next->limit2, next->skin2));
             }
         }
         for (std::size_t k = 0; k < base.n_torque_powers; ++k)
@@ -1290,18 +1290,11 @@ std::vector<core::CycleRecord> SoftEngineImpl::run_team(std::int64_t target) {
             drifted = false;
             busy += std::chrono::duration<double>(Clock::now() - start).count();
             team_->barrier();
-            bool fast = false, past = false;
-            std::int64_t hits = 0, lows = 0;
-            double highest = -std::numeric_limits<double>::infinity(), lowest = std::numeric_limits<double>::infinity();
-            for (const TeamFlags& f : team_flags) {
-                fast = fast || f.drift.too_fast;
-                past = past || f.drift.past_skin;
-                hits += f.drift.top_hits;
-                lows += f.drift.bottom_hits;
-                highest = std::max(highest, f.drift.highest);
-                lowest = std::min(lowest, f.drift.lowest);
-            }
-            near = walls_within_reach(highest, lowest);
+            DriftFlags all;
+            for (const TeamFlags& f : team_flags) all.merge(f.drift);
+            const bool fast = all.too_fast, past = all.past_skin;
+            const std::int64_t hits = all.top_hits, lows = all.bottom_hits;
+            near = walls_within_reach(all.highest, all.lowest);
             ++s;
             if (t == 0) {
                 if (ledger_open) finish_ledger(true);
