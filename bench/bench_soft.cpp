@@ -259,8 +259,7 @@ void threads_table(int threads, int repeats, double quiet) {
         const Scene s = paper_scene(4, 10, f);
         SoftEngine e(s, threads);
         e.set_simd_path(g_simd);
-        e.set_grains_per_thread(500);   // threads from N = 1000 on, to show where they start to pay,
-        e.set_spatial_order_grains(1000);   // in the spatial order the team runs well in (default from 4096)
+        e.set_grains_per_thread(500);   // threads from N = 1000 on, to show where they start to pay
         e.advance_cycles(1);
         const std::int64_t steps = std::max<std::int64_t>(40, static_cast<std::int64_t>(1e7 / static_cast<double>(e.size())));
         double cpu_one = 0.0, cpu_many = 0.0;

@@ -11,7 +11,9 @@ thread then two, each timed by wall clock.  Printed per F: ns per grain-step of 
 median), and the speedup as the median of the pairs' ratios (a pair sees the machine in one
 state).  With --order, also one thread in the user's order against the spatial order
 (soft/soft_engine.cpp, `order`) in the same process, alternating one cycle each: the spatial
-order's own gain on one core.
+order's own gain on one core.  --paper H,S[,F] ... does only that, on the paper's own box (90
+grains a layer, h layers, s teeth, frequency F, 0.5 unless given; one thread), after --mix cycles:
+the layers the figures run, which mix as they flow (a sweep point runs 1000 cycles).
 """
 
 import argparse
@@ -37,6 +39,21 @@ def ns_per_grain_step(engine: sawflow.SoftEngine, cycles: int) -> float:
     return (time.perf_counter() - start) / steps / engine.size * 1e9
 
 
+def order_ratio(engine: sawflow.SoftEngine, repeats: int) -> str:
+    """One thread, one cycle in the user's order then one in the spatial order, `repeats` times."""
+    engine.threads = 1
+    user, spatial = [], []
+    for _ in range(repeats):
+        engine._engine.spatial_order_grains = 1 << 40   # the user's order, renumbered at once
+        user.append(ns_per_grain_step(engine, 1))
+        engine._engine.spatial_order_grains = _core.SoftEngine.default_spatial_order_grains
+        spatial.append(ns_per_grain_step(engine, 1))
+    user, spatial = np.array(user), np.array(spatial)
+    return (f"1 thread, user's order {np.median(user):.1f}, spatial order {np.median(spatial):.1f} ns "
+            f"(medians); ratio {np.median(spatial / user):.3f} [{(spatial / user).min():.3f}, "
+            f"{(spatial / user).max():.3f}]")
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--factors", default="30,100", help="widths in paper widths, comma-separated")
@@ -44,7 +61,19 @@ def main(argv=None) -> int:
     ap.add_argument("--cycles", type=int, default=3, help="cycles per timed run")
     ap.add_argument("--repeats", type=int, default=5, help="pairs of timed runs")
     ap.add_argument("--order", action="store_true", help="also the spatial order against the user's, 1 thread")
+    ap.add_argument("--paper", nargs="+", metavar="H,S[,F]",
+                    help="only the orders' comparison, on paper-width layers of h layers and s teeth")
     args = ap.parse_args(argv)
+    for spec in args.paper or []:
+        h, s, *f = spec.split(",")
+        scene = sawflow.Scene().replace(**{"grains.layers": int(h), "base.teeth": int(s),
+                                          "drive.frequency": float(f[0]) if f else 0.5})
+        engine = sawflow.SoftEngine(scene, threads=1)
+        engine.advance_cycles(args.mix)
+        print(f"h = {h}, s = {s}, f = {scene.drive.frequency} (N = {engine.size}, after {args.mix} cycles): "
+              f"{order_ratio(engine, args.repeats)}", flush=True)
+    if args.paper:
+        return 0
     for factor in (float(f) for f in args.factors.split(",")):
         engine = sawflow.SoftEngine(wide_scene(factor), threads=2)
         engine.advance_cycles(args.mix)
@@ -59,16 +88,7 @@ def main(argv=None) -> int:
               f"{two.min():.1f} [median {np.median(two):.1f}] ns per grain-step; speedup {np.median(one / two):.2f} "
               f"[{(one / two).min():.2f}, {(one / two).max():.2f}]", flush=True)
         if args.order:
-            engine.threads = 1
-            user, spatial = [], []
-            for _ in range(args.repeats):
-                engine._engine.spatial_order_grains = 1 << 40   # the user's order, renumbered at once
-                user.append(ns_per_grain_step(engine, 1))
-                engine._engine.spatial_order_grains = _core.SoftEngine.default_spatial_order_grains
-                spatial.append(ns_per_grain_step(engine, 1))
-            user, spatial = np.array(user), np.array(spatial)
-            print(f"  1 thread, user's order {np.median(user):.1f}, spatial order {np.median(spatial):.1f} ns "
-                  f"(medians); ratio {np.median(spatial / user):.3f}", flush=True)
+            print(f"  {order_ratio(engine, args.repeats)}", flush=True)
     return 0
 
 

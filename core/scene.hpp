@@ -81,9 +81,11 @@ struct SoftParams {
     double skin = 0.6;   // Verlet-list skin; affects cost only, never the trajectory (bit for bit: soft/neighbour_list.hpp)
     // A layer of at least this many grains is kept inside the engine in a spatial order
     // (soft/soft_engine.cpp, `order`): faster, and its trajectory differs from the user's order's
-    // in rounding only; a larger value keeps a wide layer in the user's order (the bits of
-    // versions before the spatial order).
-    std::int64_t spatial_order_grains = 4096;
+    // in rounding only.  Default 1: every layer (a flowing layer in the user's order scatters its
+    // neighbours over memory as it mixes, 5-16 % dearer per step after 1000 cycles of the paper's
+    // scenes).  4096 gives the bits of the versions before 2026-12-18 (layers below it in the
+    // user's order); a value above the layer's size keeps any layer in the user's order.
+    std::int64_t spatial_order_grains = 1;
     void validate() const;
 };
 

@@ -557,6 +557,10 @@ std::vector<double> SoftEngineImpl::user_view(const std::vector<double>& a) cons
 
 // The grains by cell of the list grid (its columns, rows over the layer's extent), column-major,
 // and by the user's index within a cell: a counting sort over the user's grains in their order.
+// The skin whose list cells the spatial order is numbered by (renumber): soft.skin's default, fixed
+// here because it fixes the bits of every layer in the spatial order.
+constexpr double kOrderSkin = 0.6;
+
 void SoftEngineImpl::renumber() {
     const std::size_t n = x.size();
     std::vector<std::int32_t> next;   // next[k]: the user's grain at the new slot k; empty: the identity
@@ -566,7 +570,13 @@ void SoftEngineImpl::renumber() {
     if (spatial != was_spatial) size_blocks();
     if (spatial) {
         const auto [lo, hi] = std::minmax_element(y.begin(), y.end());
-        const CellGridShape grid(scene.box.width, scene.box.height, nlist.list_range(), periodic_y, *lo, *hi);
+        // The cells of the list at skin kOrderSkin, whatever soft.skin is: the order, and with it
+        // every sum, must not depend on the skin (soft/neighbour_list.hpp: the skin changes the
+        // cost only).  At the default skin they are the list's own cells, whose columns the
+        // team's strips follow.
+        const CellGridShape grid(scene.box.width, scene.box.height,
+                                 law_range_factor(contact) * scene.grains.diameter_max + kOrderSkin, periodic_y, *lo,
+                                 *hi);
         std::vector<std::int32_t> key(n), first(static_cast<std::size_t>(grid.ncx) * grid.ncy + 1, 0);
         for (std::size_t k = 0; k < n; ++k) {
             const std::int32_t c = grid.column_of(x[k]) * grid.ncy + grid.row_of(y[k]);   // column-major

@@ -118,17 +118,17 @@ public:
     int threads_used() const;
     std::int64_t grains_per_thread() const;
     void set_grains_per_thread(std::int64_t n);
-    // Layers of at least spatial_order_grains() grains (soft.spatial_order_grains, default 4096)
-    // are kept internally in a
-    // spatial order, renumbered at every cycle boundary and set_state (soft_engine.cpp, `order`):
-    // every thread count gives the same trajectory, which differs from the user's order's in
-    // rounding only; the interface is always in the user's order.  Smaller layers keep the user's
-    // order (and the trajectories of earlier versions).  A change renumbers the layer at once.
+    // Layers of at least spatial_order_grains() grains (soft.spatial_order_grains, default 1:
+    // every layer) are kept internally in a spatial order, renumbered at every cycle boundary and
+    // set_state (soft_engine.cpp, `order`): every thread count gives the same trajectory, which
+    // differs from the user's order's in rounding only; the interface is always in the user's
+    // order.  Smaller layers keep the user's order (4096: the trajectories of the versions before
+    // 2026-12-18).  A change renumbers the layer at once.
     std::int64_t spatial_order_grains() const;
     void set_spatial_order_grains(std::int64_t n);
     // soft.spatial_order_grains's default (core::SoftParams).
     static constexpr std::int64_t default_spatial_order_grains = core::SoftParams{}.spatial_order_grains;
-    static constexpr std::int64_t default_grains_per_thread = default_spatial_order_grains / 2;
+    static constexpr std::int64_t default_grains_per_thread = 2048;
     static int default_threads();
     static constexpr int max_threads = 1024;
 

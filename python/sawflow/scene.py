@@ -11,7 +11,7 @@ scene TOML; a missing key takes the value of Levanon & Rapaport, PRE 64, 011304 
               surface = "disks"  disk_diameter = 0.33  disk_spacing = 0.165
     [drive]   amplitude = 1.0  frequency = 0.5
     [contact] repulsion = "wca"  gamma_n = 5.0  gamma_s = 5.0  mu = 0.5  k = 1000.0
-    [soft]    dt = 0.005  skin = 0.6  spatial_order_grains = 4096
+    [soft]    dt = 0.005  skin = 0.6  spatial_order_grains = 1
     [hard]    restitution = 0.9  mu = 0.5  beta0 = 0.3  tc = 1e-4
               velocity_threshold = 1e-3  max_event_rate = 1e6
     [measure] cycles = 1000  blocks = 10  stratum = 1.2  equilibration = 0
@@ -319,11 +319,11 @@ class Soft(_Table):
         "core/soft_step_limit.hpp) and below a millionth of the drive period")
     skin: float = _key(0.6, 'd', '> 0',
         "Verlet neighbour-list skin (soft engine); changes speed only, never the trajectory")
-    spatial_order_grains: int = _key(4096, '1', '>= 1',
+    spatial_order_grains: int = _key(1, '1', '>= 1',
         "a layer of at least this many grains runs in the soft engine's internal spatial order "
-        "(faster, and on two threads much faster; the trajectory differs from the user's order's "
-        "in rounding only); a larger value keeps a wide layer in the user's order, as before "
-        "2026-12-17")
+        "(faster: 5-16 % on the paper's flowing layers, and on two threads much faster; the "
+        "trajectory differs from the user's order's in rounding only); 4096 gives the bits of "
+        "the versions before 2026-12-18, a value above the layer's size the user's order")
 
 
 @dataclass(frozen=True)

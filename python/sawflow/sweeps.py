@@ -86,10 +86,12 @@ __all__ = ["Sweep", "sweep", "load_sweep", "SweepPoint", "POINT_FORMAT", "DATASE
 # the non-default keys; 1 was of the full scene text.) Run-file layout 3 (H5MD frames with
 # velocities, units, /base) needed no bump: the dataset reads nothing that changed, and points
 # of layout 2 still load; their checkpoints are refused by read_partial and run afresh.
-# The soft engine's spatial order of wide layers (at least soft.spatial_order_grains = 4096
-# grains) changed their trajectories in rounding without a bump: their digests carry a line of
-# their own (_spatial_order_line), so that only their points run anew and the paper's layers
-# keep theirs.
+# The soft engine's spatial order changed trajectories in rounding without a bump: first of wide
+# layers (soft.spatial_order_grains = 4096, 2026-12-17), then of every layer (its default 1,
+# 2026-12-18). The digests of the points it applies to carry a line of their own
+# (_spatial_order_line) and not the threshold's value, so exactly those points run anew: hard
+# points keep theirs, and so do soft points in the user's order (a threshold above the layer's
+# size, e.g. the old default 4096 for the paper's layers).
 POINT_FORMAT = 4
 SPEC_NAME = "sweep.toml"
 DATASET_NAME = "sweep.nc"
@@ -353,16 +355,26 @@ def point_digest(scene: Scene, engine: str) -> str:
     behaviour, changes no digest; a changed default bumps POINT_FORMAT)."""
     import tomli_w
 
+    keys = non_default_keys(scene)
+    # soft.spatial_order_grains decides only whether the layer runs in the spatial order, which
+    # the line below says: its value itself names nothing (every threshold that puts a layer in
+    # the same order gives the same bits).
+    soft = keys.get("soft", {})
+    soft.pop("spatial_order_grains", None)
+    if "soft" in keys and not soft:
+        del keys["soft"]
     text = (f"sawflow sweep point format {POINT_FORMAT}\nengine = {engine}\n"
-            f"{_spatial_order_line(scene, engine)}{tomli_w.dumps(non_default_keys(scene))}")
+            f"{_spatial_order_line(scene, engine)}{tomli_w.dumps(keys)}")
     return hashlib.sha256(text.encode()).hexdigest()[:24]
 
 
 def _spatial_order_line(scene: Scene, engine: str) -> str:
     """A line of the digest for the soft engine's layers of at least ``soft.spatial_order_grains``
     grains, which run in its internal spatial order (soft/soft_engine.cpp): their trajectories
-    changed (in rounding) when it came, so their points are run anew, while smaller layers -- the
-    paper's figures -- and layers kept in the user's order keep theirs."""
+    differ (in rounding) from the user's order's that every soft point had before the spatial
+    order came (wide layers, 2026-12-17; every layer by default, 2026-12-18), so their points run
+    anew, while a layer kept in the user's order (``soft.spatial_order_grains`` above its size:
+    4096 for the paper's) keeps its earlier points."""
     grains = scene.grains.columns * scene.grains.layers
     if engine == "soft" and grains >= scene.soft.spatial_order_grains:
         return "soft spatial order 1\n"

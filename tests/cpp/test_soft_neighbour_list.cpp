@@ -93,14 +93,17 @@ INSTANTIATE_TEST_SUITE_P(
 
 // The force sums follow the list's canonical order, which the set of contacts alone decides: the
 // trajectory is the same, bit for bit, whatever the skin and however often the list is rebuilt
-// (a paper scene, and a bulk periodic box).
+// (a paper scene, and a bulk periodic box), in the engine's spatial order (renumbered at every
+// cycle boundary by cells that do not depend on the skin either) and in the user's order.
 TEST(NeighbourListOrder, TrajectoryDoesNotDependOnTheSkin) {
     sawflow::core::Scene paper;
     paper.grains.layers = 4;
     paper.drive.frequency = 0.5;
     sawflow::core::Scene bulk = sawflow::test::bulk_box(12.0, 12.0, 10, 8);
     bulk.grains.initial_speed = 1.0;
-    for (sawflow::core::Scene s : {paper, bulk}) {
+    sawflow::core::Scene paper_user = paper, bulk_user = bulk;
+    paper_user.soft.spatial_order_grains = bulk_user.soft.spatial_order_grains = 1 << 30;
+    for (sawflow::core::Scene s : {paper, bulk, paper_user, bulk_user}) {
         s.soft.skin = 0.2;
         sawflow::soft::SoftEngine thin(s);
         s.soft.skin = 0.7;

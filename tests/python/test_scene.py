@@ -20,7 +20,7 @@ DESIGN_DEFAULTS = {
     "drive": {"amplitude": 1.0, "frequency": 0.5},
     "contact": {"repulsion": "wca", "gamma_n": 5.0, "gamma_s": 5.0, "mu": 0.5, "k": 1000.0,
                 "stiffness_scale": 1.0},
-    "soft": {"dt": 0.005, "skin": 0.6, "spatial_order_grains": 4096},
+    "soft": {"dt": 0.005, "skin": 0.6, "spatial_order_grains": 1},
     "hard": {"restitution": 0.9, "mu": 0.5, "beta0": 0.3, "tangential": "walton", "tc": 1e-4,
              "velocity_threshold": 1e-3, "max_event_rate": 1e6},
     "measure": {"cycles": 1000, "blocks": 10, "stratum": 1.2, "equilibration": 0},

@@ -312,23 +312,31 @@ def test_digest_depends_only_on_the_keys_that_differ_from_their_defaults():
         point_digest(scene, "soft")
 
 
-def test_wide_soft_layers_have_digests_of_their_own():
-    """Layers the soft engine keeps in its spatial order (soft/soft_engine.cpp) ran other
-    trajectories before it, so their points get other names; smaller layers and the hard
-    engine's keep theirs."""
+def test_soft_layers_in_the_spatial_order_have_digests_of_their_own():
+    """Every soft layer runs in the engine's spatial order by default (soft/soft_engine.cpp) and
+    ran other trajectories before it, so its points get other names; a layer kept in the user's
+    order keeps its earlier name, and the hard engine's points keep theirs."""
     from sawflow import _core
     from sawflow.sweeps import _spatial_order_line
 
-    threshold = _core.SoftEngine.default_spatial_order_grains
-    paper = sawflow.Scene()
+    assert _core.SoftEngine.default_spatial_order_grains == sawflow.Scene().soft.spatial_order_grains == 1
+    paper = sawflow.Scene().replace(**{"grains.layers": 12, "base.teeth": 20})
+    user = paper.replace(**{"soft.spatial_order_grains": 4096})   # the default before 2026-12-18
+    assert _spatial_order_line(paper, "soft") and not _spatial_order_line(paper, "hard")
+    assert not _spatial_order_line(user, "soft")
+    # In the user's order, the name the point had before: the paper figure set's fig4 point at
+    # h = 12, s = 20, as run on 2026-12-17 (its sweep.toml holds the old default 4096).
+    assert point_digest(user, "soft") == "48407d2ac5c407565864159b"
+    assert point_digest(paper, "soft") != point_digest(user, "soft")
+    # The threshold's value names nothing but the order it picks.
+    assert point_digest(paper.replace(**{"soft.spatial_order_grains": 1000}), "soft") == \
+        point_digest(paper, "soft")
+    assert point_digest(user, "hard") == point_digest(paper, "hard")
     wide = paper.replace(**{"box.width": 500.0, "grains.columns": 500, "base.teeth": 500,
-                            "grains.layers": -(-threshold // 500)})
-    narrow = wide.replace(**{"grains.layers": threshold // 500})
-    assert wide.grains.columns * wide.grains.layers >= threshold
-    assert _spatial_order_line(wide, "soft") and not _spatial_order_line(wide, "hard")
-    assert not _spatial_order_line(narrow, "soft") and not _spatial_order_line(paper, "soft")
-    # Kept in the user's order by the scene: the old trajectory, the old name.
+                            "grains.layers": 9})
+    assert point_digest(wide.replace(**{"soft.spatial_order_grains": 4096}), "soft") == \
+        point_digest(wide, "soft")
     assert not _spatial_order_line(wide.replace(**{"soft.spatial_order_grains": 10**6}), "soft")
-    assert point_digest(wide, "soft") != point_digest(wide, "hard")
-    # The engine applies the same threshold.
-    assert sawflow.SoftEngine(wide)._engine.spatial_order_grains == threshold
+    # The engine applies the scene's threshold.
+    assert sawflow.SoftEngine(paper)._engine.spatial_order_grains == 1
+    assert sawflow.SoftEngine(user)._engine.spatial_order_grains == 4096

@@ -167,6 +167,12 @@ def test_bench_threads_reports_both_counts_and_the_orders(capsys):
     assert m and all(float(v) > 0 for v in m.groups()), out
     m = re.search(r"user's order ([\d.]+), spatial order ([\d.]+) ns .*ratio ([\d.]+)", out)
     assert m and all(float(v) > 0 for v in m.groups()), out
+    # --paper: the orders alone, on a paper-width layer (h = 2, s = 10: 180 grains, one thread).
+    assert bench.main(["--paper", "2,10,0.6", "--mix", "1", "--repeats", "1"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("h = 2, s = 10, f = 0.6 (N = 180, after 1 cycles)"), out
+    m = re.search(r"user's order ([\d.]+), spatial order ([\d.]+) ns .*ratio ([\d.]+)", out)
+    assert m and all(float(v) > 0 for v in m.groups()) and "N = 4320" not in out, out
 
 
 def test_a_wide_layer_in_the_spatial_order_resumes_bit_for_bit_on_any_thread_count(tmp_path):

@@ -361,3 +361,41 @@ def test_spatial_order_script_compares_the_two_orders(tmp_path, capsys):
     assert cells[1] == "4320" and cells[2] == "6"
     assert all(math.isfinite(float(v)) for v in (cells[5], cells[7], cells[8]))
     assert "Largest |z| over every comparison" in text
+
+
+def test_spatial_order_script_compares_two_figure_sets(tmp_path, capsys):
+    """validation/spatial_order.py --figures: the points of a user-order and a spatial-order
+    figure set matched by scene (the threshold aside), a point shared by two figures counted
+    once, one CSV row per point with finite z, the summary table, the control's other seeds;
+    sets given the wrong way round are refused."""
+    import shutil
+
+    from sawflow import figures
+
+    mod = _load("spatial_order")
+    base = figures.FIGURES["fig4"].scene("tiny")
+    for order, threshold in (("user", 4096), ("spatial", 1)):
+        points = tmp_path / order / "fig4" / "points"
+        points.mkdir(parents=True)
+        for h in (1, 4):
+            scene = base.replace(**{"grains.layers": h, "base.teeth": 2, "soft.spatial_order_grains": threshold})
+            sawflow.run(scene, output=str(points / f"h{h}.h5"), progress=False)
+    (tmp_path / "spatial" / "fig2" / "points").mkdir(parents=True)
+    shutil.copy(tmp_path / "spatial" / "fig4" / "points" / "h4.h5", tmp_path / "spatial" / "fig2" / "points")
+    out = tmp_path / "out"
+    assert mod.main(["--figures", str(tmp_path / "user"), str(tmp_path / "spatial"), "-o", str(out),
+                     "--control", "1", "--control-dir", str(tmp_path / "control")]) == 0
+    text = (out / "spatial_order_paper.md").read_text()
+    assert text == capsys.readouterr().out
+    # The control: the point of largest base-work |z| from seeds 1, 2, 3 in each order.
+    control = [line for line in text.splitlines() if line.startswith("| h = ")]
+    assert [c.split("|")[2].strip() for c in control] == ["user", "spatial"], text
+    assert all(len(c.split("|")[4].split(",")) == 3 and math.isfinite(float(c.split("|")[5])) for c in control)
+    assert any(line.startswith("| all | flow | 2 |") for line in text.splitlines())
+    rows = (out / "spatial_order_paper.csv").read_text().splitlines()
+    assert len(rows) == 3 and rows[0].startswith("figures,h,s,f")
+    by_h = {int(r.split(",")[1]): r.split(",") for r in rows[1:]}
+    assert by_h[4][0] == "fig2 fig4" and by_h[1][0] == "fig4"
+    assert all(math.isfinite(float(r[10])) and float(r[11]) > 0 for r in by_h.values())
+    with pytest.raises(ValueError, match="not a spatial-order set"):
+        mod.main(["--figures", str(tmp_path / "spatial"), str(tmp_path / "user"), "-o", str(out)])
