@@ -10,7 +10,7 @@ neighbours (bench_soft --threads times fresh layers); then --repeats pairs of --
 thread then two, each timed by wall clock.  Printed per F: ns per grain-step of each (minimum and
 median), and the speedup as the median of the pairs' ratios (a pair sees the machine in one
 state).  With --order, also one thread in the user's order against the spatial order
-(soft/soft_engine.cpp, `order`) in the same process, alternating one cycle each: the spatial
+(soft/soft_engine.cpp, `order`) in the same process, alternating two cycles each: the spatial
 order's own gain on one core.  --paper H,S[,F] ... does only that, on the paper's own box (90
 grains a layer, h layers, s teeth, frequency F, 0.5 unless given; one thread), after --mix cycles:
 the layers the figures run, which mix as they flow (a sweep point runs 1000 cycles).
@@ -40,14 +40,17 @@ def ns_per_grain_step(engine: sawflow.SoftEngine, cycles: int) -> float:
 
 
 def order_ratio(engine: sawflow.SoftEngine, repeats: int) -> str:
-    """One thread, one cycle in the user's order then one in the spatial order, `repeats` times."""
+    """One thread, two cycles in the user's order then two in the spatial order, `repeats` times.
+    Two, not one: a bed that doubles its period (the paper's at f >= 0.5, h >= 8) alternates a
+    cheap cycle and a dear one (27 and 36 ns per grain-step at h = 8, s = 40, f = 0.6), and one
+    cycle each would time one order on the cheap cycles only."""
     engine.threads = 1
     user, spatial = [], []
     for _ in range(repeats):
         engine._engine.spatial_order_grains = 1 << 40   # the user's order, renumbered at once
-        user.append(ns_per_grain_step(engine, 1))
+        user.append(ns_per_grain_step(engine, 2))
         engine._engine.spatial_order_grains = _core.SoftEngine.default_spatial_order_grains
-        spatial.append(ns_per_grain_step(engine, 1))
+        spatial.append(ns_per_grain_step(engine, 2))
     user, spatial = np.array(user), np.array(spatial)
     return (f"1 thread, user's order {np.median(user):.1f}, spatial order {np.median(spatial):.1f} ns "
             f"(medians); ratio {np.median(spatial / user):.3f} [{(spatial / user).min():.3f}, "
