@@ -78,7 +78,10 @@ points run and 33 placed from a sibling figure, the workers inside points 99.6 %
 the points averaged 51.6 ns per grain-step (their own times summed to 6057 s), which is about
 the 50 ns the estimate above assumes. Again later that day: 2794 s (47.6 ns per grain-step in
 points), with datasets identical to the first run's to the last bit, and after the base loop's
-vector parts, 2468 s (41.8 ns), the datasets again identical.
+vector parts, 2468 s (41.8 ns), the datasets again identical. With every layer in the soft
+engine's spatial order (soft.spatial_order_grains = 1, the default since 2026-12-18; other
+trajectories, in rounding): 2192.5 s (the points' own times 0.884 of the previous run's;
+validation/spatial_order.py --figures compares the two sets point by point).
 
 The ``tiny`` preset (10 grains a layer in a box 10 wide, 4 cycles, 2 blocks, 2 x 2 grids) is
 for tests only: it exercises every drawing path in seconds and measures nothing. Its grids
