@@ -87,7 +87,7 @@ void export_soft_engine(py::module_& m) {
                       "Layers of at least this many grains (default 1: every layer) are kept internally in a "
                       "spatial order, renumbered at every cycle boundary and set_state: faster, the same "
                       "trajectory for any thread count, different from the user's order's in rounding only "
-                      "(4096: the bits of the versions before 2026-12-18). The interface is always in the "
+                      "(4096: the bits of the versions up to 5367ab1, 2026-12-17). The interface is always in the "
                       "user's order. A change renumbers the layer at once.")
         .def_readonly_static("default_spatial_order_grains", &SoftEngine::default_spatial_order_grains)
         .def_readonly_static("default_grains_per_thread", &SoftEngine::default_grains_per_thread)

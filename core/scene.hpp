@@ -83,7 +83,7 @@ struct SoftParams {
     // (soft/soft_engine.cpp, `order`): faster, and its trajectory differs from the user's order's
     // in rounding only.  Default 1: every layer (a flowing layer in the user's order scatters its
     // neighbours over memory as it mixes, 5-16 % dearer per step after 1000 cycles of the paper's
-    // scenes).  4096 gives the bits of the versions before 2026-12-18 (layers below it in the
+    // scenes).  4096 gives the bits of the versions up to 5367ab1, 2026-12-17 (layers below it in the
     // user's order); a value above the layer's size keeps any layer in the user's order.
     std::int64_t spatial_order_grains = 1;
     void validate() const;

@@ -122,8 +122,8 @@ public:
     // every layer) are kept internally in a spatial order, renumbered at every cycle boundary and
     // set_state (soft_engine.cpp, `order`): every thread count gives the same trajectory, which
     // differs from the user's order's in rounding only; the interface is always in the user's
-    // order.  Smaller layers keep the user's order (4096: the trajectories of the versions before
-    // 2026-12-18).  A change renumbers the layer at once.
+    // order.  Smaller layers keep the user's order (4096: the trajectories of the versions up to
+    // 5367ab1, 2026-12-17).  A change renumbers the layer at once.
     std::int64_t spatial_order_grains() const;
     void set_spatial_order_grains(std::int64_t n);
     // soft.spatial_order_grains's default (core::SoftParams).

@@ -16,7 +16,7 @@ mean work per cycle) and the wall time. A difference is significant at |z| > 3. 
 DIR/spatial_order.md (a table) and prints it.
 
 ``--figures`` compares two runs of the paper's figure set (``sawflow figure all -d DIR``), one
-made in the user's order (a version before 2026-12-18, or ``soft.spatial_order_grains = 4096``)
+made in the user's order (a version up to 5367ab1, or ``soft.spatial_order_grains = 4096``)
 and one in the spatial order: every point both hold (matched by scene, the threshold aside;
 a point shared by two figures counted once), the same comparisons point by point, summarised as
 distributions of z per figure and over the set (for independent realisations z is about

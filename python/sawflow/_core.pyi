@@ -374,7 +374,7 @@ class BaseGeometry:
         ...
 class SoftEngine:
     default_grains_per_thread: typing.ClassVar[int] = 2048
-    default_spatial_order_grains: typing.ClassVar[int] = 4096
+    default_spatial_order_grains: typing.ClassVar[int] = 1
     max_threads: typing.ClassVar[int] = 1024
     @staticmethod
     def default_threads() -> int:
@@ -451,7 +451,7 @@ class SoftEngine:
     @property
     def spatial_order_grains(self) -> int:
         """
-        Layers of at least this many grains (default 4096) are kept internally in a spatial order, renumbered at every cycle boundary and set_state: faster, the same trajectory for any thread count, different from the user's order's in rounding only. The interface is always in the user's order. A change renumbers the layer at once.
+        Layers of at least this many grains (default 1: every layer) are kept internally in a spatial order, renumbered at every cycle boundary and set_state: faster, the same trajectory for any thread count, different from the user's order's in rounding only (4096: the bits of the versions up to 5367ab1, 2026-12-17). The interface is always in the user's order. A change renumbers the layer at once.
         """
     @spatial_order_grains.setter
     def spatial_order_grains(self, arg1: typing.SupportsInt | typing.SupportsIndex) -> None:

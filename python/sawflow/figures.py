@@ -79,7 +79,7 @@ the points averaged 51.6 ns per grain-step (their own times summed to 6057 s), w
 the 50 ns the estimate above assumes. Again later that day: 2794 s (47.6 ns per grain-step in
 points), with datasets identical to the first run's to the last bit, and after the base loop's
 vector parts, 2468 s (41.8 ns), the datasets again identical. With every layer in the soft
-engine's spatial order (soft.spatial_order_grains = 1, the default since 2026-12-18; other
+engine's spatial order (soft.spatial_order_grains = 1, the default since 38e1bff, 2026-12-17; other
 trajectories, in rounding): 2192.5 s (the points' own times 0.884 of the previous run's;
 validation/spatial_order.py --figures compares the two sets point by point).
 

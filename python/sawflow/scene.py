@@ -323,7 +323,7 @@ class Soft(_Table):
         "a layer of at least this many grains runs in the soft engine's internal spatial order "
         "(faster: 5-16 % on the paper's flowing layers, and on two threads much faster; the "
         "trajectory differs from the user's order's in rounding only); 4096 gives the bits of "
-        "the versions before 2026-12-18, a value above the layer's size the user's order")
+        "the versions up to 5367ab1 (2026-12-17), a value above the layer's size the user's order")
 
 
 @dataclass(frozen=True)

@@ -88,7 +88,7 @@ __all__ = ["Sweep", "sweep", "load_sweep", "SweepPoint", "POINT_FORMAT", "DATASE
 # of layout 2 still load; their checkpoints are refused by read_partial and run afresh.
 # The soft engine's spatial order changed trajectories in rounding without a bump: first of wide
 # layers (soft.spatial_order_grains = 4096, 2026-12-17), then of every layer (its default 1,
-# 2026-12-18). The digests of the points it applies to carry a line of their own
+# 38e1bff). The digests of the points it applies to carry a line of their own
 # (_spatial_order_line) and not the threshold's value, so exactly those points run anew: hard
 # points keep theirs, and so do soft points in the user's order (a threshold above the layer's
 # size, e.g. the old default 4096 for the paper's layers).
@@ -372,7 +372,7 @@ def _spatial_order_line(scene: Scene, engine: str) -> str:
     """A line of the digest for the soft engine's layers of at least ``soft.spatial_order_grains``
     grains, which run in its internal spatial order (soft/soft_engine.cpp): their trajectories
     differ (in rounding) from the user's order's that every soft point had before the spatial
-    order came (wide layers, 2026-12-17; every layer by default, 2026-12-18), so their points run
+    order came (wide layers, 2026-12-17; every layer by default, 38e1bff), so their points run
     anew, while a layer kept in the user's order (``soft.spatial_order_grains`` above its size:
     4096 for the paper's) keeps its earlier points."""
     grains = scene.grains.columns * scene.grains.layers

@@ -321,7 +321,7 @@ def test_soft_layers_in_the_spatial_order_have_digests_of_their_own():
 
     assert _core.SoftEngine.default_spatial_order_grains == sawflow.Scene().soft.spatial_order_grains == 1
     paper = sawflow.Scene().replace(**{"grains.layers": 12, "base.teeth": 20})
-    user = paper.replace(**{"soft.spatial_order_grains": 4096})   # the default before 2026-12-18
+    user = paper.replace(**{"soft.spatial_order_grains": 4096})   # the default up to 5367ab1
     assert _spatial_order_line(paper, "soft") and not _spatial_order_line(paper, "hard")
     assert not _spatial_order_line(user, "soft")
     # In the user's order, the name the point had before: the paper figure set's fig4 point at
