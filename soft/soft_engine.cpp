@@ -555,12 +555,13 @@ std::vector<double> SoftEngineImpl::user_view(const std::vector<double>& a) cons
     return out;
 }
 
-// The grains by cell of the list grid (its columns, rows over the layer's extent), column-major,
-// and by the user's index within a cell: a counting sort over the user's grains in their order.
 // The skin whose list cells the spatial order is numbered by (renumber): soft.skin's default, fixed
 // here because it fixes the bits of every layer in the spatial order.
 constexpr double kOrderSkin = 0.6;
 
+// The grains by cell of the list grid at skin kOrderSkin (its columns, rows over the layer's
+// extent), column-major, and by the user's index within a cell: a counting sort over the user's
+// grains in their order.
 void SoftEngineImpl::renumber() {
     const std::size_t n = x.size();
     std::vector<std::int32_t> next;   // next[k]: the user's grain at the new slot k; empty: the identity
