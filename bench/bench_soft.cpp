@@ -4,7 +4,13 @@
 //   bench_soft --scaling       h = 1, 2, 4, 8, 16, 32 at s = 20: cost per grain-step vs N
 //                              (thicker layers also have more contacts per grain), then
 //                              h = 4 in boxes 1/2 to 8 times as wide (same layer, N alone grows)
-//   bench_soft --cycles C      cycles timed per repeat (after 5 untimed warm-up cycles)
+//   bench_soft --cycles C      cycles timed per repeat (after the untimed warm-up cycles; keep C
+//                              even: a bed that doubles its period alternates cheap and dear cycles)
+//   bench_soft --settle W      untimed warm-up cycles per repeat (default 5: a fresh layer, whose
+//                              grains still sit near their starting neighbours; a few hundred
+//                              give the mixed layer a long run spends most of its time in)
+//   bench_soft --user-order    every layer in the user's order (soft.spatial_order_grains above
+//                              its size; default: the engine's spatial order, soft_engine.cpp)
 //   bench_soft --repeats R     fresh engines timed per scene (default 5)
 //   bench_soft --skin S        Verlet skin (soft.skin; default the scene's)
 //   bench_soft --simd P        the copy of the hot loops the engines run: portable | avx512
@@ -38,6 +44,7 @@
 #include <chrono>
 #include <cstdio>
 #include <cstring>
+#include <limits>
 #include <string>
 #include <thread>
 #include <utility>
@@ -60,6 +67,8 @@ struct Timing {
 };
 
 double g_skin = Scene{}.soft.skin;   // the scene default unless --skin
+int g_settle = 5;                    // untimed cycles before each repeat's timing (--settle)
+bool g_user_order = false;           // --user-order
 sawflow::soft::SimdPath g_simd = sawflow::soft::native_simd_path();   // unless --simd
 std::vector<double> g_factors{3.0, 10.0, 30.0, 100.0, 300.0};          // --threads box widths, unless --factors
 
@@ -93,14 +102,15 @@ Scene paper_scene(int layers, int teeth, double width_factor = 1.0) {
     return s;
 }
 
-Timing time_scene(const Scene& s, int cycles, int repeats) {   // fresh engines, after 5 warm-up cycles
+Timing time_scene(const Scene& s, int cycles, int repeats) {   // fresh engines, after g_settle warm-up cycles
     std::vector<double> cpu, wall;
     std::size_t n = 0;
     std::int64_t rebuilds = 0;
     for (int r = 0; r < repeats; ++r) {
         SoftEngine e(s);
         e.set_simd_path(g_simd);
-        e.advance_cycles(5);
+        if (g_user_order) e.set_spatial_order_grains(std::numeric_limits<std::int64_t>::max());
+        e.advance_cycles(g_settle);
         const std::int64_t steps0 = e.step(), builds0 = e.neighbour_rebuilds();
         const double c0 = thread_cpu_seconds();
         const auto t0 = std::chrono::steady_clock::now();
@@ -338,6 +348,8 @@ int main(int argc, char** argv) {
         else if (!std::strcmp(argv[i], "--cycles") && i + 1 < argc) cycles = std::stoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--repeats") && i + 1 < argc) repeats = std::stoi(argv[++i]);
         else if (!std::strcmp(argv[i], "--skin") && i + 1 < argc) g_skin = std::stod(argv[++i]);
+        else if (!std::strcmp(argv[i], "--settle") && i + 1 < argc) g_settle = std::stoi(argv[++i]);
+        else if (!std::strcmp(argv[i], "--user-order")) g_user_order = true;
         else if (!std::strcmp(argv[i], "--simd") && i + 1 < argc) {
             const std::string path = argv[++i];
             if (path != "portable" && path != "avx512") {
@@ -360,17 +372,17 @@ int main(int argc, char** argv) {
         } else {
             std::fprintf(stderr,
                          "usage: bench_soft [--scaling | --physics | --threads T [--quiet L]] [--scene H,S]... [--cycles C] [--repeats R] "
-                         "[--skin S] [--simd portable|avx512]\n");
+                         "[--skin S] [--settle W] [--user-order] [--simd portable|avx512]\n");
             return 2;
         }
     }
-    if (cycles < 1 || repeats < 1) {
-        std::fprintf(stderr, "bench_soft: --cycles and --repeats must be >= 1\n");
+    if (cycles < 1 || repeats < 1 || g_settle < 0) {
+        std::fprintf(stderr, "bench_soft: --cycles and --repeats must be >= 1, --settle >= 0\n");
         return 2;
     }
-    std::printf("soft engine, f = 0.5, dt = 0.005, %d cycles per repeat, %d repeats, %s loops; CPU ns per grain-step: "
-                "median [min, max], wall-time median\n",
-                cycles, repeats, sawflow::soft::simd_path_name(g_simd));
+    std::printf("soft engine, f = 0.5, dt = 0.005, %d cycles per repeat after %d untimed, %d repeats, %s loops, %s "
+                "order; CPU ns per grain-step: median [min, max], wall-time median\n",
+                cycles, g_settle, repeats, sawflow::soft::simd_path_name(g_simd), g_user_order ? "user's" : "spatial");
     if (threads) {
         threads_table(threads, repeats, quiet);
         return 0;
