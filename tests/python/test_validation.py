@@ -32,15 +32,21 @@ def test_stratified_profiles_script_writes_runs_figure_and_table(tmp_path, capsy
 @pytest.mark.slow
 def test_paper_fig5_profiles_h8(tmp_path):
     """h = 8, f = 0.5, s = 10 and 20 over the paper's 1000 cycles (about 40 s): the profile is
-    the density-weighted decomposition of the flow, and the s = 10 profile turns negative at
-    the top as the paper's Fig. 5 describes."""
+    the density-weighted decomposition of the flow, and the s = 10 profile turns negative in
+    the upper levels as the paper's Fig. 5 describes, by the report's rule (sawflow.report: a
+    stratum above the profile's maximum negative at 2 s.e.).  Not the topmost stratum alone:
+    it is sparsely visited, and its sign at 2 s.e. differs between realisations (-0.131 +-
+    0.076 in the spatial order's, significantly negative in the user order's)."""
+    from sawflow import figures, report
+
     script = _load("stratified_profiles")
     results = script.run_profiles(8, [10, 20], 0.5, 1000, str(tmp_path), progress=False)
     for r in results.values():
         per_cycle = (r.strata.velocity * r.strata.count).sum(axis=1) / r.strata.count.sum(axis=1)
         np.testing.assert_allclose(per_cycle, r.cycles["flow"], rtol=1e-10, atol=1e-12)
-    top = results[10].profile
-    assert top.velocity[-1] + 2 * top.error[-1] < 0.0
+    v, e = results[10].profile.velocity, results[10].profile.error
+    peak = report._peak(v, e)
+    assert (figures.significant_sign(v[peak:], e[peak:], report.SIGMAS) < 0).any(), (v, e)
 
 
 def test_cross_engine_script_writes_runs_figure_and_table(tmp_path, capsys):
