@@ -41,9 +41,10 @@ def ns_per_grain_step(engine: sawflow.SoftEngine, cycles: int) -> float:
 
 def order_ratio(engine: sawflow.SoftEngine, repeats: int) -> str:
     """One thread, two cycles in the user's order then two in the spatial order, `repeats` times.
-    Two, not one: a bed that doubles its period (the paper's at f >= 0.5, h >= 8) alternates a
-    cheap cycle and a dear one (27 and 36 ns per grain-step at h = 8, s = 40, f = 0.6), and one
-    cycle each would time one order on the cheap cycles only."""
+    Two, not one: a bed that doubles its period (the paper's at f = 0.6 from h = 4 on, at
+    f = 0.5 from about h = 12; measured per cycle, s = 20-40) alternates a cheap cycle and a dear
+    one (27 and 36 ns per grain-step at h = 8, s = 40, f = 0.6), and one cycle each would time
+    one order on the cheap cycles only."""
     engine.threads = 1
     user, spatial = [], []
     for _ in range(repeats):
