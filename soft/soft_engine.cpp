@@ -43,6 +43,11 @@ double law_range_factor(const core::ScaledContact& c) {
     return core::visit_contact_law(c, [](const auto& law) { return law.range(1.0); });
 }
 
+// The neighbour list's range at a skin: the largest grain pair's contact range plus the skin.
+double list_range_at(const core::ScaledContact& c, const core::Scene& scene, double skin) {
+    return law_range_factor(c) * scene.grains.diameter_max + skin;
+}
+
 double law_min_factor(const core::ScaledContact& c) {
     return core::visit_contact_law(c, [](const auto& law) { return law.min_distance(1.0); });
 }
@@ -495,7 +500,7 @@ SoftEngineImpl::SoftEngineImpl(const core::Scene& s, int threads_)
       g(scene.gravity),
       skin(scene.soft.skin),
       nlist(scene.box.width, scene.box.height, scene.box.periodic_y,
-            law_range_factor(contact) * scene.grains.diameter_max + scene.soft.skin),
+            list_range_at(contact, scene, scene.soft.skin)),
       observer(scene) {
     threads = checked_threads(threads_);
     spatial_order_grains = scene.soft.spatial_order_grains;
@@ -575,9 +580,8 @@ void SoftEngineImpl::renumber() {
         // every sum, must not depend on the skin (soft/neighbour_list.hpp: the skin changes the
         // cost only).  At the default skin they are the list's own cells, whose columns the
         // team's strips follow.
-        const CellGridShape grid(scene.box.width, scene.box.height,
-                                 law_range_factor(contact) * scene.grains.diameter_max + kOrderSkin, periodic_y, *lo,
-                                 *hi);
+        const CellGridShape grid(scene.box.width, scene.box.height, list_range_at(contact, scene, kOrderSkin),
+                                 periodic_y, *lo, *hi);
         std::vector<std::int32_t> key(n), first(static_cast<std::size_t>(grid.ncx) * grid.ncy + 1, 0);
         for (std::size_t k = 0; k < n; ++k) {
             const std::int32_t c = grid.column_of(x[k]) * grid.ncy + grid.row_of(y[k]);   // column-major

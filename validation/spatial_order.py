@@ -39,6 +39,7 @@ import time
 import numpy as np
 
 import sawflow
+from sawflow.sweeps import in_spatial_order
 
 # Scenes: (label, paper widths, layers h, sawtooth teeth per paper width s); f = 0.5.
 PRESETS = {
@@ -154,9 +155,9 @@ def compare_figure_sets(user_dir: str, spatial_dir: str) -> list[dict]:
     rows = []
     for key in sorted(set(user) & set(spatial), key=lambda k: spatial[k]["path"]):
         b, a = sawflow.load(user[key]["path"]), sawflow.load(spatial[key]["path"])
-        if a.scene.soft.spatial_order_grains > a.scene.grains.columns * a.scene.grains.layers:
+        if not in_spatial_order(a.scene):
             raise ValueError(f"{spatial[key]['path']} ran in the user's order: {spatial_dir} is not a spatial-order set")
-        if b.scene.soft.spatial_order_grains <= b.scene.grains.columns * b.scene.grains.layers:
+        if in_spatial_order(b.scene):
             raise ValueError(f"{user[key]['path']} ran in the spatial order: {user_dir} is not a user-order set")
         row = {"scene": a.scene, "figures": spatial[key]["figures"], "h": a.scene.grains.layers, "s": a.scene.base.teeth,
                "f": a.scene.drive.frequency, "grains": a.scene.grains.columns * a.scene.grains.layers,
@@ -218,11 +219,10 @@ def control_runs(rows: list[dict], k: int, directory: str) -> list[dict]:
     sweep); per point, every realisation's flow and base work per cycle (block mean ± s.e.),
     the figure sets' own first."""
     worst = sorted(rows, key=lambda r: -abs(r["work_base_z"]))[:k]
-    grid = ("grains.layers", "base.teeth", "drive.frequency")
     base = worst[0]["scene"]
-    for r in worst:   # one sweep: the points' scenes differ in the grid's keys alone
-        if r["scene"].replace(**{key: getattr(getattr(base, key.split(".")[0]), key.split(".")[1])
-                                 for key in grid}) != base:
+    for r in worst:   # one sweep: the points' scenes differ in h, s and f alone
+        if r["scene"].replace(**{"grains.layers": base.grains.layers, "base.teeth": base.base.teeth,
+                                 "drive.frequency": base.drive.frequency}) != base:
             raise ValueError(f"the point h = {r['h']}, s = {r['s']}, f = {r['f']} differs from the others "
                              "beyond h, s and f: no control sweep")
     points = [{"grains.layers": r["h"], "base.teeth": r["s"], "drive.frequency": r["f"], "grains.seed": seed,

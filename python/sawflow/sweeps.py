@@ -375,10 +375,13 @@ def _spatial_order_line(scene: Scene, engine: str) -> str:
     order came (wide layers, 2026-12-17; every layer by default, 38e1bff), so their points run
     anew, while a layer kept in the user's order (``soft.spatial_order_grains`` above its size:
     4096 for the paper's) keeps its earlier points."""
-    grains = scene.grains.columns * scene.grains.layers
-    if engine == "soft" and grains >= scene.soft.spatial_order_grains:
-        return "soft spatial order 1\n"
-    return ""
+    return "soft spatial order 1\n" if engine == "soft" and in_spatial_order(scene) else ""
+
+
+def in_spatial_order(scene: Scene) -> bool:
+    """Whether the soft engine runs the scene's layer in its internal spatial order: at least
+    ``soft.spatial_order_grains`` grains (the scene's grid, columns x layers)."""
+    return scene.grains.columns * scene.grains.layers >= scene.soft.spatial_order_grains
 
 
 def non_default_keys(scene: Scene) -> dict[str, Any]:

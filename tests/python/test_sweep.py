@@ -317,13 +317,14 @@ def test_soft_layers_in_the_spatial_order_have_digests_of_their_own():
     ran other trajectories before it, so its points get other names; a layer kept in the user's
     order keeps its earlier name, and the hard engine's points keep theirs."""
     from sawflow import _core
-    from sawflow.sweeps import _spatial_order_line
+    from sawflow.sweeps import _spatial_order_line, in_spatial_order
 
     assert _core.SoftEngine.default_spatial_order_grains == sawflow.Scene().soft.spatial_order_grains == 1
     paper = sawflow.Scene().replace(**{"grains.layers": 12, "base.teeth": 20})
     user = paper.replace(**{"soft.spatial_order_grains": 4096})   # the default up to 5367ab1
     assert _spatial_order_line(paper, "soft") and not _spatial_order_line(paper, "hard")
     assert not _spatial_order_line(user, "soft")
+    assert in_spatial_order(paper) and not in_spatial_order(user)
     # In the user's order, the name the point had before: the paper figure set's fig4 point at
     # h = 12, s = 20, as run on 2026-12-17 (its sweep.toml holds the old default 4096).
     assert point_digest(user, "soft") == "48407d2ac5c407565864159b"
