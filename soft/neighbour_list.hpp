@@ -4,7 +4,9 @@
 // in rows of i ascending and each row by j ascending: an order set by the indices alone, so the
 // force sums do not depend on the skin or on when the list was built.  It stays
 // valid while no two grains have closed in by more than the skin, which the engine guarantees
-// by rebuilding once the summed largest displacement since the last build exceeds skin / 2.
+// by rebuilding once some grain's displacement since the build exceeds skin / 2 both as it is
+// and less the mean displacement (SoftEngineImpl::within_skin_of_mean; bench/rebuild_criteria.py
+// prices other rules).
 // x is periodic over width; y is periodic over height when periodic_y, otherwise the cell grid
 // spans the grains' current extent in y.
 #pragma once

@@ -189,7 +189,7 @@ def figure(res: dict, p: dict, path: str) -> None:
     for j, trend in enumerate(trends):
         key, values = p["trends"][trend]
         x = list(range(len(values))) if isinstance(values[0], str) else values
-        for row, (q, qerr, label) in enumerate((("D", "D_err", "D per grain and cycle"),
+        for row, (q, qerr, label) in enumerate((("D", "D_err", "D per grain and cycle  (ε)"),
                                                  ("DK", None, "D / K_lowest per cycle"))):
             ax = fig.add_subplot(2, len(trends), row * len(trends) + j + 1)
             for n, engine in enumerate(ENGINES):
