@@ -405,3 +405,29 @@ def test_spatial_order_script_compares_two_figure_sets(tmp_path, capsys):
     assert all(math.isfinite(float(r[10])) and float(r[11]) > 0 for r in by_h.values())
     with pytest.raises(ValueError, match="not a spatial-order set"):
         mod.main(["--figures", str(tmp_path / "spatial"), str(tmp_path / "user"), "-o", str(out)])
+
+
+def test_seed_spread_statistics_and_script(tmp_path, capsys):
+    """seed_spread's statistics on known numbers, and the script end to end: one sweep over
+    grains.seed per scene, whose seeds are different samples (diameters drawn per seed)."""
+    script = _load("seed_spread")
+    st = script.spread(np.array([1.0, 2.0, 3.0, 4.0]), np.array([0.5, 1.0, 1.0, 2.0]))
+    sd = float(np.std([1.0, 2.0, 3.0, 4.0], ddof=1))
+    assert st["n"] == 4 and st["mean"] == 2.5 and st["median_se"] == 1.0
+    assert math.isclose(st["spread"], sd) and math.isclose(st["ratio"], sd)
+    assert math.isclose(st["mean_err"], sd / 2.0) and math.isclose(st["ratio_err"], sd / math.sqrt(6.0))
+    assert math.isnan(script.spread(np.array([1.0]), np.array([0.1]))["ratio"])
+    with pytest.raises(SystemExit):
+        script.main(["--preset", "tiny", "--seeds", "1", "-o", str(tmp_path)])
+    capsys.readouterr()
+    assert script.main(["--preset", "tiny", "-o", str(tmp_path)]) == 0
+    text = (tmp_path / "seed_spread.md").read_text()
+    assert capsys.readouterr().out.strip() == text.strip()
+    (row,) = [line for line in text.splitlines() if line.startswith("| 1 | 5 | 0.6 |")]
+    cells = [c.strip() for c in row.strip("|").split("|")]
+    assert cells[3] == "3" and cells[-1] == "0"
+    assert float(cells[5]) > 0.0   # the seeds' flows differ: each is its own sample
+    summary = json.loads((tmp_path / "seed_spread.json").read_text())
+    assert summary["study"] == "seed_spread" and summary["tables"][0]["rows"][0][:4] == ["1", "5", "0.6", "3"]
+    ds = sawflow.load_sweep(str(tmp_path / "h1_s5_f0.6"))
+    assert list(ds["grains.seed"].values) == [1, 2, 3]
