@@ -65,11 +65,7 @@ TANGENTIAL = ("dissipated_tangential_grain", "dissipated_tangential_base")
 
 
 def sweeps_for(p: dict, columns: int | None = None) -> dict[tuple[str, str], sawflow.Sweep]:
-    base = {**p["base"], "measure.cycles": p["cycles"],
-            "measure.equilibration": p["equilibration"], "measure.blocks": min(10, p["cycles"])}
-    if columns is not None:
-        base.update({"grains.columns": columns, "box.width": float(columns)})
-    scene = sawflow.Scene().replace(**base)
+    scene = xc.protocol_scene(p, columns, **p["base"])
     hard = scene.replace(**{"hard.restitution": "soft", "hard.tangential": "soft"})
     out = {}
     for trend, (key, values) in p["trends"].items():

@@ -17,8 +17,9 @@ reused) and compares the seeds' spread of flows with their error bars:
 
 The ``paper`` preset is the paper's protocol (1000 cycles, 10 blocks, no equilibration) on
 h = 4, 8 and 12 at s = 20, f = 0.5; ``quick`` the same over 300 cycles after 30.  Writes
-``OUT/seed_spread.md`` and ``OUT/seed_spread.json`` (the verdict table for ``sawflow report``)
-and prints the Markdown.  Nothing is tuned.
+``OUT/seed_spread.md`` and ``OUT/seed_spread.json`` (its table in the other studies' summary
+format; ``sawflow report`` leaves it out, its section being the engines' comparison) and prints
+the Markdown.  Nothing is tuned.
 """
 
 import argparse
@@ -48,14 +49,10 @@ def scene_name(h: int, s: int, f: float) -> str:
 
 
 def sweeps_for(p: dict, columns: int | None = None) -> dict[str, sawflow.Sweep]:
-    base = {"measure.cycles": p["cycles"], "measure.equilibration": p["equilibration"],
-            "measure.blocks": min(10, p["cycles"])}
-    if columns is not None:
-        base.update({"grains.columns": columns, "box.width": float(columns)})
     out = {}
     for h, s, f in p["scenes"]:
-        scene = sawflow.Scene().replace(**base, **{"grains.layers": h, "base.teeth": s,
-                                                   "drive.frequency": f})
+        scene = xc.protocol_scene(p, columns, **{"grains.layers": h, "base.teeth": s,
+                                                  "drive.frequency": f})
         out[scene_name(h, s, f)] = sawflow.Sweep(
             scene, axes={"grains.seed": list(range(1, p["seeds"] + 1))}, engine="soft")
     return out
@@ -96,7 +93,7 @@ def rows(res: dict, p: dict) -> list[list]:
 def report(res: dict, p: dict) -> str:
     lines = ["# The spread between seeds against one run's error bar", "",
              f"Soft engine, the paper's model; {p['cycles']} measured cycles after "
-             f"{p['equilibration']}, {min(10, p['cycles'])} blocks; seeds 1-{p['seeds']} "
+             f"{p['equilibration']}, {xc.protocol_blocks(p)} blocks; seeds 1-{p['seeds']} "
              "(grains.seed draws the diameters and the initial velocities). spread: the sample "
              "s.d. of the seeds' flows; ratio = spread / median block s.e. (1: a run's error "
              "bar is the whole spread), its s.e. ratio / sqrt(2 (n - 1)).", ""]

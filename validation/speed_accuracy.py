@@ -133,10 +133,7 @@ def plan(p: dict) -> dict:
 
 
 def sweeps_for(p: dict, columns: int | None = None) -> dict[str, sawflow.Sweep]:
-    base = {"measure.blocks": BLOCKS}
-    if columns is not None:   # a narrower box (the tests)
-        base.update({"grains.columns": columns, "box.width": float(columns)})
-    scene = sawflow.Scene().replace(**base)
+    scene = sawflow.Scene().replace(**{"measure.blocks": BLOCKS, **xc.columns_box(columns)})
     pts = plan(p)
     return {
         "soft": sawflow.Sweep(scene, points=[pt for *_, pt in pts["soft"]], engine="soft"),

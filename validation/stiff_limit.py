@@ -106,11 +106,7 @@ KEYS = ("grains.layers", "base.teeth", "drive.frequency")
 
 def sweeps_for(p: dict, columns: int | None = None,
                wca_speed: float = WCA_MATCH_SPEED) -> dict[str, sawflow.Sweep]:
-    base = {"measure.cycles": p["cycles"], "measure.equilibration": p["equilibration"],
-            "measure.blocks": min(10, p["cycles"])}
-    if columns is not None:   # a narrower box (the tests)
-        base.update({"grains.columns": columns, "box.width": float(columns)})
-    scene = sawflow.Scene().replace(**base)
+    scene = xc.protocol_scene(p, columns)
     axes = {"grains.layers": p["layers"], "base.teeth": p["teeth"],
             "drive.frequency": p["frequencies"]}
     linear = scene.replace(**{"contact.repulsion": "linear"})

@@ -88,11 +88,7 @@ def gamma(f: float) -> float:
 
 def sweeps_for(p: dict, columns: int | None = None,
                hard_max_event_rate: float | None = None) -> dict[tuple[str, str], sawflow.Sweep]:
-    base = {"measure.cycles": p["cycles"], "measure.equilibration": p["equilibration"],
-            "measure.blocks": min(10, p["cycles"])}
-    if columns is not None:
-        base.update({"grains.columns": columns, "box.width": float(columns)})
-    scene = sawflow.Scene().replace(**base)
+    scene = xc.protocol_scene(p, columns)
     matched = {"hard.restitution": "soft", "hard.tangential": "soft"}
     if hard_max_event_rate is not None:
         matched["hard.max_event_rate"] = hard_max_event_rate

@@ -69,11 +69,7 @@ KEYS = ("grains.layers", "base.teeth", "drive.frequency")
 
 def sweeps_for(p: dict, columns: int | None = None,
                hard_max_event_rate: float | None = None) -> dict[str, sawflow.Sweep]:
-    base = {"measure.cycles": p["cycles"], "measure.equilibration": p["equilibration"],
-            "measure.blocks": min(10, p["cycles"])}
-    if columns is not None:
-        base.update({"grains.columns": columns, "box.width": float(columns)})
-    scene = sawflow.Scene().replace(**base)
+    scene = xc.protocol_scene(p, columns)
     axes = {"grains.layers": p["layers"], "base.teeth": p["teeth"],
             "drive.frequency": p["frequencies"]}
     matched = {"hard.restitution": "soft", "hard.tangential": "soft"}

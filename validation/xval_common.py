@@ -1,5 +1,5 @@
-"""Shared pieces of the cross-validation scripts (issue 8): a Dask client of N single-threaded
-workers, the points of a sweep dataset as plain records, the binary-collision contact time, and
+"""Shared pieces of the cross-validation scripts (issue 8): a preset's protocol scene, a Dask
+client of N single-threaded workers, the points of a sweep dataset as plain records, the binary-collision contact time, and
 Markdown tables.
 
 The scripts import it as a sibling module (``validation/`` is put on ``sys.path`` by each)."""
@@ -21,6 +21,25 @@ RECORD_VARIABLES = ("flow", "flow_err", "fluidization", "wall_seconds", "dissipa
                     "kinetic_lowest", "work_base", "dissipated_normal_grain",
                     "dissipated_tangential_grain", "dissipated_normal_base",
                     "dissipated_tangential_base", "work_walls")
+
+
+def columns_box(columns: int | None) -> dict:
+    """The scene keys of a box of ``columns`` grains per layer, as wide (the tests' narrower box),
+    or none for the paper's box."""
+    return {} if columns is None else {"grains.columns": columns, "box.width": float(columns)}
+
+
+def protocol_blocks(p: dict) -> int:
+    """The blocks of a study preset's runs: 10, or one per cycle below 10 cycles."""
+    return min(10, p["cycles"])
+
+
+def protocol_scene(p: dict, columns: int | None = None, **changes) -> "sawflow.Scene":
+    """The default scene with ``changes`` (dotted keys), under a study preset's protocol (its
+    ``cycles`` and ``equilibration``, protocol_blocks(p) blocks), in columns_box(columns)."""
+    return sawflow.Scene().replace(**{**changes, "measure.cycles": p["cycles"],
+                                      "measure.equilibration": p["equilibration"],
+                                      "measure.blocks": protocol_blocks(p), **columns_box(columns)})
 
 
 @contextmanager
