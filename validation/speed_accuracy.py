@@ -768,7 +768,7 @@ def figure(res: dict, p: dict, path: str) -> None:
         ax.axvline(sc["max_stable_dt"], color=f"C{i}", ls=":", lw=0.8)
     ax.axvline(PAPER_DT, color="0.5", ls="--", lw=0.8)
     _dt_axis(ax, p)
-    ax.set_xlabel("soft.dt (x: blew up; dotted: stated limit; dashed: paper)")
+    ax.set_xlabel("soft.dt (x: blew up or refused; dotted: stated limit; dashed: paper)")
     ax.set_ylabel(FLOW_LABEL)
     ax.set_title("flow against dt (band: reference ± s.e.)", fontsize=8)
     ax.legend(fontsize=6)
